@@ -1,0 +1,44 @@
+# salt_ros: every target creates or reuses the project's own virtual environment (.venv).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test venv lint models report bench lock clean
+
+# Main job on the shipped models (no training).
+demo: $(STAMP)
+	$(PY) -m salt_ros.demo --out docs/demo
+
+# The test suite.
+test: $(STAMP)
+	$(PY) -m pytest -q test
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt setup.py
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+lint: $(STAMP)
+	$(PY) -m ruff check salt_ros test bench
+	$(PY) -m ruff format --check salt_ros test bench
+
+# Offline pipeline: expert -> demos -> BC -> both value solvers -> export -> Table I -> report.
+models: $(STAMP)
+	$(PY) -m salt_ros.pipeline --config params/nav_offline.yaml
+
+report: $(STAMP)
+	$(PY) -m salt_ros.evaluation.report --config params/nav_offline.yaml
+
+bench: $(STAMP)
+	$(PY) bench/nav_grid_eval.py
+	$(PY) bench/nav_value_training.py
+
+lock: $(STAMP)
+	$(PY) tools/freeze_requirements.py > requirements.lock && mv requirements.lock requirements.txt
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,61 @@
+# Offline SALT pipeline for the navigation task (Dubins car through a narrow passage).
+# Every stage reads its section; override any key with --set section.key=value.
+paths:
+  demos: salt_ros/models/nav/demos.npz      # shipped: the Fig. 3 picture draws them
+  models: salt_ros/models/nav               # policy.pt, value.pt, value_rarl.pt, manifest.json
+  artifacts: artifacts/nav                  # not shipped: ground-truth grid, training logs
+  report: docs/nav
+
+env:
+  name: dubins
+
+expert:
+  grid: [101, 101, 72]        # x, y nodes over [-5, 5] (0.1 m), phi cells over [0, 2 pi) (5 deg)
+  n_omegas: 9                 # turn rates in [-2, 2] rad/s
+  macro_steps: 3              # hold the turn rate 0.3 s per grid update
+  safety_margin: 0.1          # m of extra wall clearance the expert keeps
+  max_iterations: 200
+  tolerance: 1.0e-5
+  train_goals: [-3.0, 0.0, 3.0]
+  demos_per_goal: 50
+  start_clearance: 0.2        # m from any wall for demonstration starts
+  seed: 0
+
+bc:
+  epochs: 500
+  patience: 100
+  batch_size: 256
+  lr: 1.0e-3
+  weight_decay: 0.0
+  val_fraction: 0.2
+  seed: 0
+  network: {hidden: 128, layers: 3, activation: relu}
+
+value:
+  solver: rollout             # rollout (ours) | rarl (the paper's); pipeline trains both
+  chosen: rollout             # exported as value.pt; the other solver's net is value_<solver>.pt
+  seed: 0
+  network: {hidden: 512, layers: 3, activation: tanh, value_scale: 1.0}  # SymLog scale, m^2
+  batch_size: 1000
+  lr: 1.0e-3
+  weight_decay: 1.0e-4
+  warmup_steps: 1000          # fit max(l, h) on uniform samples first (both solvers)
+  sign_weight: 1.0            # logistic term on the label's sign, temperature below
+  sign_temperature: 0.02
+  validation_points: 20000    # held-out uniform (s, g) with rollout truth, for the curves
+  eval_every: 1000
+  rollout:
+    starts: 50000             # uniform (s, g) rolled out 400 steps, every state labelled
+    steps: 8000
+    start_fraction: 0.5       # share of each batch drawn from the start states
+    min_lr: 1.0e-5
+  rarl:
+    iterations: 44000         # the paper's schedule scaled 5x down: see the README
+    gamma_period: 4000        # gamma = 1 - 0.1 * 0.5^k, k = iteration // period, <= 0.9999
+    gamma_max: 0.9999
+    lr_decay: 0.8             # learning rate x0.8 every period
+    tau: 0.01                 # soft target update
+    buffer_size: 500000
+    buffer_rollout_len: 50    # transitions from 10,000 policy rollouts of 50 steps
+
+threads: 2

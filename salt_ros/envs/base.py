@@ -1,0 +1,142 @@
+"""The environment interface every other module of salt_ros talks to.
+
+An environment is batched: every call takes N states and N goals as torch tensors and
+returns N results. States and goals are plain float tensors whose layout the environment
+documents; the goal of a problem is a *virtual state* with zero dynamics, so learning code
+concatenates the two into one augmented state when it needs to.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import torch
+
+
+class InvalidInputError(ValueError):
+    """Raised when a state, goal or action handed to the core library is malformed."""
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned bounds of a vector quantity (inclusive), one entry per dimension."""
+
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    names: tuple[str, ...]
+
+    @property
+    def dim(self) -> int:
+        """Number of dimensions."""
+        return len(self.low)
+
+    def low_tensor(self, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        """Lower bounds as a tensor of shape [dim]."""
+        return torch.tensor(self.low, dtype=dtype)
+
+    def high_tensor(self, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        """Upper bounds as a tensor of shape [dim]."""
+        return torch.tensor(self.high, dtype=dtype)
+
+    def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Draw n points uniformly inside the box, shape [n, dim]."""
+        u = torch.rand(n, self.dim, generator=generator)
+        return self.low_tensor() + u * (self.high_tensor() - self.low_tensor())
+
+
+def check_batch(name: str, x: torch.Tensor, dim: int) -> torch.Tensor:
+    """Validate that ``x`` is a finite float tensor of shape [N, dim] and return it.
+
+    Raises InvalidInputError with a message that names the offending argument.
+    """
+    if not isinstance(x, torch.Tensor):
+        raise InvalidInputError(f"{name} must be a torch.Tensor, got {type(x).__name__}")
+    if x.ndim != 2 or x.shape[1] != dim:
+        raise InvalidInputError(f"{name} must have shape [N, {dim}], got {list(x.shape)}")
+    if not torch.is_floating_point(x):
+        raise InvalidInputError(f"{name} must be a floating-point tensor, got {x.dtype}")
+    bad = ~torch.isfinite(x).all(dim=1)
+    if bool(bad.any()):
+        first = int(torch.nonzero(bad)[0, 0])
+        raise InvalidInputError(
+            f"{name} holds {int(bad.sum())} non-finite row(s) (NaN or inf), first at index {first}"
+        )
+    return x
+
+
+class Environment(ABC):
+    """A batched, deterministic, goal-conditioned environment with reach-avoid margins.
+
+    Conventions (shared with the value learning code): the target set is ``l(s, g) <= 0`` and
+    the failure set is ``h(s, g) > 0``. A rollout succeeds when some step tau has ``l <= 0``
+    while ``h <= 0`` at every step up to and including tau.
+    """
+
+    #: Short identifier used in configs, manifests and model folders.
+    name: str = ""
+    state_space: Box
+    goal_space: Box
+    action_space: Box
+    dt: float
+    horizon: int
+
+    @abstractmethod
+    def step(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Advance N states by one control step under N actions; returns [N, state_dim]."""
+
+    @abstractmethod
+    def target_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """Margin l(s, g) of the target set, [N]; the target is reached where l <= 0."""
+
+    @abstractmethod
+    def failure_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """Margin h(s, g) of the failure set, [N]; the state has failed where h > 0."""
+
+    @abstractmethod
+    def features(self) -> torch.nn.Module:
+        """A scriptable module mapping augmented states [N, state_dim + goal_dim] to features."""
+
+    @property
+    def aug_dim(self) -> int:
+        """Size of the augmented state (state then goal)."""
+        return self.state_space.dim + self.goal_space.dim
+
+    def sample_states(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Uniform states over the state space, [n, state_dim]."""
+        return self.state_space.sample(n, generator)
+
+    def sample_goals(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Uniform goals over the goal space, [n, goal_dim]."""
+        return self.goal_space.sample(n, generator)
+
+    def check_states(self, states: torch.Tensor) -> torch.Tensor:
+        """Raise InvalidInputError unless ``states`` is a finite [N, state_dim] float tensor."""
+        return check_batch("states", states, self.state_space.dim)
+
+    def check_goals(self, goals: torch.Tensor) -> torch.Tensor:
+        """Raise InvalidInputError unless goals are finite, [N, goal_dim] and inside bounds."""
+        check_batch("goals", goals, self.goal_space.dim)
+        low = self.goal_space.low_tensor(goals.dtype)
+        high = self.goal_space.high_tensor(goals.dtype)
+        out = (goals < low - 1e-6) | (goals > high + 1e-6)
+        if bool(out.any()):
+            row = int(torch.nonzero(out.any(dim=1))[0, 0])
+            raise InvalidInputError(
+                f"goal {goals[row].tolist()} at index {row} is outside the goal space "
+                f"[{list(self.goal_space.low)}, {list(self.goal_space.high)}]"
+            )
+        return goals
+
+    def augment(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """Concatenate states and goals into the augmented state the value network sees."""
+        return torch.cat([states, goals], dim=1)
+
+    def split(self, augmented: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Inverse of :meth:`augment`."""
+        d = self.state_space.dim
+        return augmented[:, :d], augmented[:, d:]
+
+    def describe(self) -> dict:
+        """Parameters that define the environment, for manifests."""
+        return {"name": self.name, "dt": self.dt, "horizon": self.horizon}

@@ -1,0 +1,170 @@
+"""Dubins car in a walled 10 m x 10 m world with one narrow passage (SALT's navigation task).
+
+State ``s = (x, y, phi)``: position in metres and heading in radians, with the heading
+measured from the +y axis towards +x (so ``x' = v sin(phi)``, ``y' = v cos(phi)``) and wrapped
+to [0, 2 pi). Action: turn rate ``omega`` in rad/s, clipped to [-2, 2] and held constant over a
+0.1 s step, integrated exactly. Goal ``g = (3, g_y)``, g_y in [-3, 3]; only ``g_y`` is a goal
+coordinate (the goal tensor is [N, 1]) because g_x is fixed.
+
+Obstacles: 0.5 m thick walls inside the border of [-5, 5]^2 and a wall at x in [-0.5, 0.5]
+split by a gap at |y| < 0.5, i.e. two blocks y in [0.5, 5] and y in [-5, -0.5].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+
+from salt_ros.envs.base import Box, Environment
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class DubinsParams:
+    """Every constant that defines the navigation task."""
+
+    speed: float = 1.0
+    omega_max: float = 2.0
+    dt: float = 0.1
+    horizon: int = 400
+    world_half: float = 5.0
+    border: float = 0.5
+    wall_half_width: float = 0.5
+    gap_half: float = 0.5
+    goal_x: float = 3.0
+    goal_y_min: float = -3.0
+    goal_y_max: float = 3.0
+    goal_radius: float = 0.5
+
+
+class DubinsFeatures(torch.nn.Module):
+    """Network input encoding of the augmented state (x, y, phi, g_y), scriptable.
+
+    Returns (x, y, sin phi, cos phi, g_x, g_y) with positions divided by the half-width of
+    the world, so every feature lies in about [-1, 1]. The BC policy and the value network
+    share it, and it travels inside their TorchScript files.
+    """
+
+    def __init__(self, goal_x: float = 3.0, scale: float = 5.0):
+        super().__init__()
+        self.goal_x = goal_x
+        self.scale = scale
+        self.out_dim = 6
+
+    def forward(self, aug: torch.Tensor) -> torch.Tensor:
+        """Encode [N, 4] raw augmented states as [N, 6] features."""
+        phi = aug[:, 2]
+        gx = torch.full_like(phi, self.goal_x)
+        return torch.stack(
+            [
+                aug[:, 0] / self.scale,
+                aug[:, 1] / self.scale,
+                torch.sin(phi),
+                torch.cos(phi),
+                gx / self.scale,
+                aug[:, 3] / self.scale,
+            ],
+            dim=1,
+        )
+
+
+def _box_sdf(px: torch.Tensor, py: torch.Tensor, cx: float, cy: float, hx: float, hy: float):
+    """Exact signed distance to an axis-aligned box (negative inside)."""
+    qx = (px - cx).abs() - hx
+    qy = (py - cy).abs() - hy
+    outside = torch.hypot(qx.clamp(min=0.0), qy.clamp(min=0.0))
+    inside = torch.maximum(qx, qy).clamp(max=0.0)
+    return outside + inside
+
+
+class DubinsCorridor(Environment):
+    """Batched Dubins car through a narrow passage; see the module docstring for the layout."""
+
+    name = "dubins"
+
+    def __init__(self, params: DubinsParams | None = None):
+        self.params = p = params or DubinsParams()
+        w = p.world_half
+        self.state_space = Box((-w, -w, 0.0), (w, w, TWO_PI), ("x", "y", "phi"))
+        self.goal_space = Box((p.goal_y_min,), (p.goal_y_max,), ("g_y",))
+        self.action_space = Box((-p.omega_max,), (p.omega_max,), ("omega",))
+        self.dt = p.dt
+        self.horizon = p.horizon
+        # Obstacle boxes as (centre x, centre y, half x, half y): the two blocks of the middle wall.
+        block_half_y = (w - p.gap_half) / 2.0
+        block_cy = p.gap_half + block_half_y
+        self._blocks = (
+            (0.0, block_cy, p.wall_half_width, block_half_y),
+            (0.0, -block_cy, p.wall_half_width, block_half_y),
+        )
+        self._inner_half = w - p.border
+
+    # ------------------------------------------------------------------ dynamics
+    def step(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Exact integration over one step with omega held constant.
+
+        Uses x(t) - x0 = v t sinc(w t / 2) sin(phi0 + w t / 2) (and cos for y), which is the
+        closed form for w != 0 and tends to the straight line as w -> 0 with no branch.
+        """
+        p = self.params
+        omega = actions.reshape(-1).clamp(-p.omega_max, p.omega_max)
+        x, y, phi = states[:, 0], states[:, 1], states[:, 2]
+        half = 0.5 * omega * p.dt
+        # torch.sinc is the normalised sinc sin(pi u) / (pi u).
+        chord = p.speed * p.dt * torch.sinc(half / math.pi)
+        mid = phi + half
+        out = torch.empty_like(states)
+        out[:, 0] = x + chord * torch.sin(mid)
+        out[:, 1] = y + chord * torch.cos(mid)
+        out[:, 2] = torch.remainder(phi + omega * p.dt, TWO_PI)
+        return out
+
+    # ------------------------------------------------------------------ margins
+    def goal_positions(self, goals: torch.Tensor) -> torch.Tensor:
+        """Goal positions (g_x, g_y) in metres, [N, 2], from goal tensors [N, 1]."""
+        gy = goals.reshape(-1)
+        return torch.stack([torch.full_like(gy, self.params.goal_x), gy], dim=1)
+
+    def target_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """l = ||(x, y) - g||^2 - eps^2 (m^2); the car is at the goal where l <= 0."""
+        dx = states[:, 0] - self.params.goal_x
+        dy = states[:, 1] - goals.reshape(-1)
+        return dx * dx + dy * dy - self.params.goal_radius**2
+
+    def failure_margin(self, states: torch.Tensor, goals: torch.Tensor | None = None):
+        """h = signed distance to the walls (m), positive inside a wall or outside the world."""
+        return self.wall_distance(states[:, 0], states[:, 1])
+
+    def wall_distance(self, px: torch.Tensor, py: torch.Tensor) -> torch.Tensor:
+        """Signed distance from points to the union of walls, positive inside (m)."""
+        inner = self._inner_half
+        # Outside the free square is a wall: the box SDF of the free square, sign kept.
+        h = _box_sdf(px, py, 0.0, 0.0, inner, inner)
+        for cx, cy, hx, hy in self._blocks:
+            h = torch.maximum(h, -_box_sdf(px, py, cx, cy, hx, hy))
+        return h
+
+    # ------------------------------------------------------------------ helpers
+    def sample_free_states(
+        self, n: int, generator: torch.Generator | None = None, clearance: float = 0.0
+    ) -> torch.Tensor:
+        """Uniform states whose position is at least ``clearance`` metres from every wall."""
+        out: list[torch.Tensor] = []
+        have = 0
+        while have < n:
+            s = self.sample_states(2 * (n - have) + 16, generator)
+            s = s[self.failure_margin(s) <= -clearance]
+            out.append(s)
+            have += s.shape[0]
+        return torch.cat(out)[:n]
+
+    def features(self) -> DubinsFeatures:
+        """The network input encoding for this task's augmented state."""
+        return DubinsFeatures(goal_x=self.params.goal_x, scale=self.params.world_half)
+
+    def describe(self) -> dict:
+        """Parameters that define the environment, for manifests."""
+        return {"name": self.name, **asdict(self.params)}

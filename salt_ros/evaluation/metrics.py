@@ -1,0 +1,61 @@
+"""Confusion rates of a value function used as a success predictor, and F1 (success positive).
+
+Naming follows the paper's Table I: TSR (predicted success, and it succeeds), TFR (predicted
+failure, and it fails), FSR (predicted success, but it fails: the dangerous error) and FFR
+(predicted failure, but it would have succeeded), each as a percentage of all points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class Confusion:
+    """Percentages of all points in each cell, and F1 with success as the positive class."""
+
+    tsr: float
+    tfr: float
+    fsr: float
+    ffr: float
+    n: int
+
+    @property
+    def f1(self) -> float:
+        """TSR / (TSR + (FSR + FFR) / 2); 0 when nothing is predicted or actually a success."""
+        denom = self.tsr + 0.5 * (self.fsr + self.ffr)
+        return self.tsr / denom if denom > 0 else 0.0
+
+    @property
+    def accuracy(self) -> float:
+        """Fraction of points classified correctly."""
+        return (self.tsr + self.tfr) / 100.0
+
+    def as_dict(self) -> dict:
+        """Plain mapping with F1 and accuracy included, for reports and manifests."""
+        return {**asdict(self), "f1": self.f1, "accuracy": self.accuracy}
+
+
+def confusion(predicted_success: torch.Tensor, actual_success: torch.Tensor) -> Confusion:
+    """Confusion rates from two boolean tensors of the same shape."""
+    p = predicted_success.reshape(-1).bool()
+    a = actual_success.reshape(-1).bool()
+    if p.shape != a.shape:
+        raise ValueError(f"shape mismatch: {tuple(p.shape)} predictions, {tuple(a.shape)} truths")
+    n = p.numel()
+    if n == 0:
+        raise ValueError("confusion of zero points is undefined")
+
+    def pct(mask: torch.Tensor) -> float:
+        return 100.0 * float(mask.sum()) / n
+
+    return Confusion(
+        tsr=pct(p & a), tfr=pct(~p & ~a), fsr=pct(p & ~a), ffr=pct(~p & a), n=n
+    )
+
+
+def value_confusion(values: torch.Tensor, actual_success: torch.Tensor) -> Confusion:
+    """Confusion of the rule "V <= 0 predicts success" against rollout ground truth."""
+    return confusion(values <= 0, actual_success)

@@ -1,0 +1,151 @@
+"""Behaviour cloning of the goal-conditioned policy from expert demonstrations.
+
+MSE regression of the expert's action on the augmented state, with a held-out split by
+trajectory (so no trajectory is in both), early stopping on the held-out loss, and the best
+checkpoint kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from salt_ros.envs.base import Environment
+from salt_ros.learning.networks import PolicyNet, build_policy
+
+
+@dataclass
+class BCConfig:
+    """Behaviour-cloning settings (the ``bc`` section of the offline config)."""
+
+    epochs: int = 500
+    patience: int = 100
+    batch_size: int = 256
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    val_fraction: float = 0.2
+    seed: int = 0
+    network: dict | None = None
+
+    @classmethod
+    def from_dict(cls, d: dict) -> BCConfig:
+        """Build from a config mapping (unknown keys raise TypeError)."""
+        return cls(**d)
+
+
+def load_demonstrations(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a demonstrations .npz written by the expert stage, with a clear error if unusable."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"demonstrations file not found: {p} (run the expert stage)")
+    with np.load(p) as data:
+        arrays = {k: data[k] for k in data.files}
+    missing = {"states", "actions", "goals", "traj"} - set(arrays)
+    if missing:
+        raise ValueError(f"demonstrations file {p} lacks arrays {sorted(missing)}")
+    return arrays
+
+
+def train_bc(
+    env: Environment, demos: dict[str, np.ndarray], cfg: BCConfig, progress: bool = True
+) -> tuple[PolicyNet, dict]:
+    """Train a policy by behaviour cloning; returns the best policy and its training record."""
+    torch.manual_seed(cfg.seed)
+    gen = np.random.default_rng(cfg.seed)
+    x = torch.as_tensor(
+        np.concatenate([demos["states"], demos["goals"]], axis=1), dtype=torch.float32
+    )
+    y = torch.as_tensor(demos["actions"], dtype=torch.float32).reshape(x.shape[0], -1)
+    traj = demos["traj"]
+    ids = np.unique(traj)
+    gen.shuffle(ids)
+    n_val = max(1, int(round(cfg.val_fraction * len(ids))))
+    val_mask = torch.as_tensor(np.isin(traj, ids[:n_val]))
+    xt, yt, xv, yv = x[~val_mask], y[~val_mask], x[val_mask], y[val_mask]
+
+    policy = build_policy(env, cfg.network or {})
+    opt = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    best_state, best_val, best_epoch = None, float("inf"), -1
+    history = {"train_loss": [], "val_loss": []}
+    t0 = time.perf_counter()
+    bar = tqdm(range(cfg.epochs), desc="behaviour cloning", disable=not progress)
+    for epoch in bar:
+        policy.train()
+        perm = torch.randperm(xt.shape[0])
+        total = 0.0
+        for idx in perm.split(cfg.batch_size):
+            loss = torch.nn.functional.mse_loss(policy.raw(xt[idx]), yt[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * idx.numel()
+        policy.eval()
+        with torch.no_grad():
+            val = float(torch.nn.functional.mse_loss(policy.raw(xv), yv))
+        history["train_loss"].append(total / xt.shape[0])
+        history["val_loss"].append(val)
+        if val < best_val:
+            best_val, best_epoch = val, epoch
+            best_state = copy.deepcopy(policy.state_dict())
+        bar.set_postfix(train=f"{total / xt.shape[0]:.4f}", val=f"{val:.4f}")
+        if epoch - best_epoch >= cfg.patience:
+            break
+    policy.load_state_dict(best_state)
+    policy.eval()
+    record = {
+        "epochs_run": len(history["val_loss"]),
+        "best_epoch": best_epoch,
+        "best_val_mse": best_val,
+        "train_samples": int(xt.shape[0]),
+        "val_samples": int(xv.shape[0]),
+        "train_trajectories": int(len(ids) - n_val),
+        "val_trajectories": int(n_val),
+        "seconds": round(time.perf_counter() - t0, 2),
+        "history": history,
+    }
+    return policy, record
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: train the BC policy from the demonstrations and export it."""
+    from salt_ros.config import load_config
+    from salt_ros.envs import make_env
+    from salt_ros.model_store import save_model
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="params/nav_offline.yaml")
+    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
+    args = ap.parse_args(argv)
+    cfg = load_config(args.config, args.set)
+    env = make_env(cfg["env"])
+    demos = load_demonstrations(cfg["paths"]["demos"])
+    policy, record = train_bc(env, demos, BCConfig.from_dict(cfg["bc"]))
+    bc_cfg = BCConfig.from_dict(cfg["bc"])
+    metrics = {k: v for k, v in record.items() if k != "history"}
+    out = save_model(
+        policy,
+        Path(cfg["paths"]["models"]),
+        "policy.pt",
+        kind="policy",
+        env_description=env.describe(),
+        config=cfg["bc"],
+        seed=bc_cfg.seed,
+        metrics=metrics,
+        input_dim=env.aug_dim,
+    )
+    art = Path(cfg["paths"]["artifacts"])
+    art.mkdir(parents=True, exist_ok=True)
+    (art / "bc_history.json").write_text(json.dumps(record["history"]))
+    print(f"policy exported to {out}; best held-out MSE {record['best_val_mse']:.4f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,117 @@
+"""The one home of the network definitions: MLPs, the policy module and the value module.
+
+Both modules take *raw* augmented states (state then goal, as the environment lays them out)
+and carry the environment's feature encoding inside, so their TorchScript files are
+self-contained: ``policy(aug) -> action`` and ``value(aug) -> V``.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from salt_ros.learning.backup import SymLog
+
+_ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
+
+
+def mlp(in_dim: int, hidden: int, layers: int, out_dim: int, activation: str) -> nn.Sequential:
+    """``layers`` hidden layers of width ``hidden`` with the named activation, linear output."""
+    if activation not in _ACTIVATIONS:
+        raise ValueError(f"unknown activation {activation!r}; choose from {sorted(_ACTIVATIONS)}")
+    mods: list[nn.Module] = []
+    d = in_dim
+    for _ in range(layers):
+        mods += [nn.Linear(d, hidden), _ACTIVATIONS[activation]()]
+        d = hidden
+    mods.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*mods)
+
+
+class PolicyNet(nn.Module):
+    """Deterministic goal-conditioned policy pi(s; g): raw augmented state -> clipped action."""
+
+    def __init__(
+        self,
+        features: nn.Module,
+        feature_dim: int,
+        action_low: list[float],
+        action_high: list[float],
+        hidden: int = 128,
+        layers: int = 3,
+        activation: str = "relu",
+    ):
+        super().__init__()
+        self.features = features
+        self.body = mlp(feature_dim, hidden, layers, len(action_low), activation)
+        self.register_buffer("action_low", torch.tensor(action_low, dtype=torch.float32))
+        self.register_buffer("action_high", torch.tensor(action_high, dtype=torch.float32))
+
+    def raw(self, aug: torch.Tensor) -> torch.Tensor:
+        """Unclipped network output [N, action_dim] (what behaviour cloning regresses)."""
+        return self.body(self.features(aug))
+
+    def forward(self, aug: torch.Tensor) -> torch.Tensor:
+        """Action [N, action_dim] clipped to the action bounds; [N] for a 1-D action."""
+        a = torch.maximum(torch.minimum(self.raw(aug), self.action_high), self.action_low)
+        if a.shape[1] == 1:
+            return a[:, 0]
+        return a
+
+
+class ValueNet(nn.Module):
+    """Reach-avoid value V(s; g): raw augmented state -> V (V <= 0: safe and live).
+
+    The network regresses ``f(V)`` for the SymLog squashing ``f`` of scale ``value_scale``
+    (``value_scale <= 0`` means no squashing); ``forward`` returns V in margin units and
+    ``squashed`` returns the network output itself. Both have the same sign.
+    """
+
+    def __init__(
+        self,
+        features: nn.Module,
+        feature_dim: int,
+        hidden: int = 512,
+        layers: int = 3,
+        activation: str = "tanh",
+        value_scale: float = 0.0,
+    ):
+        super().__init__()
+        self.features = features
+        self.body = mlp(feature_dim, hidden, layers, 1, activation)
+        self.squash = SymLog(value_scale)
+
+    def squashed(self, aug: torch.Tensor) -> torch.Tensor:
+        """Network output f(V), [N]."""
+        return self.body(self.features(aug))[:, 0]
+
+    def forward(self, aug: torch.Tensor) -> torch.Tensor:
+        """Value V in margin units, [N]."""
+        return self.squash.inverse(self.squashed(aug))
+
+
+def build_policy(env, cfg: dict) -> PolicyNet:
+    """A policy network for ``env`` from the ``bc.network`` config section."""
+    feats = env.features()
+    return PolicyNet(
+        feats,
+        feats.out_dim,
+        list(env.action_space.low),
+        list(env.action_space.high),
+        hidden=int(cfg.get("hidden", 128)),
+        layers=int(cfg.get("layers", 3)),
+        activation=str(cfg.get("activation", "relu")),
+    )
+
+
+def build_value(env, cfg: dict) -> ValueNet:
+    """A value network for ``env`` from the ``value.network`` config section."""
+    feats = env.features()
+    return ValueNet(
+        feats,
+        feats.out_dim,
+        hidden=int(cfg.get("hidden", 512)),
+        layers=int(cfg.get("layers", 3)),
+        activation=str(cfg.get("activation", "tanh")),
+        value_scale=float(cfg.get("value_scale", 0.0)),
+    )

@@ -1,0 +1,190 @@
+"""Goal search: the closest goal to the requested one that the monitor predicts safe and live.
+
+SALT solves argmin_g d(g, g_h) subject to V(s; g) <= threshold. For continuous goals it samples
+around g_h from a Gaussian truncated to the goal space, keeps the feasible samples and returns
+the one closest to g_h (the paper's rule, not merely the first feasible one), doubling the
+variance after a round with no feasible sample. For discrete goals it enumerates the
+candidates. Each round is one batched monitor call.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from salt_ros.envs.base import InvalidInputError
+from salt_ros.safety.monitor import Monitor
+
+#: The requested goal is safe and live: execute it.
+REQUESTED = "requested"
+#: The requested goal is not; ``goal`` is the closest feasible alternative found.
+ALTERNATIVE = "alternative"
+#: Neither the requested goal nor any candidate is feasible.
+NO_SAFE_GOAL = "no_safe_goal"
+
+Distance = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def euclidean(candidates: torch.Tensor, requested: torch.Tensor) -> torch.Tensor:
+    """L2 distance of each candidate goal [M, d] to the requested goal [d]."""
+    return (candidates - requested.reshape(1, -1)).norm(dim=1)
+
+
+@dataclass(frozen=True)
+class ContinuousSearchConfig:
+    """Settings of the sampling search (the paper: 100 samples, sigma^2 = 0.1)."""
+
+    samples: int = 100
+    sigma2: float = 0.1
+    max_rounds: int = 6
+    threshold: float = 0.0
+
+    def __post_init__(self):
+        if self.samples < 1 or self.max_rounds < 1 or not self.sigma2 > 0:
+            raise ValueError(
+                "search needs samples >= 1, max_rounds >= 1 and sigma2 > 0, got "
+                f"{self.samples}, {self.max_rounds}, {self.sigma2}"
+            )
+
+
+@dataclass
+class SearchResult:
+    """What the search decided, with everything a person or a log needs to trust it."""
+
+    status: str
+    goal: torch.Tensor | None  # the goal to execute or propose; None when no safe goal
+    value: float  # V(s; goal), or the best value seen when no safe goal
+    requested_value: float
+    distance: float  # d(goal, requested); 0 when the request itself is approved
+    candidates_evaluated: int
+    rounds: int
+    reason: str = ""
+
+
+def closest(distances: torch.Tensor, values: torch.Tensor) -> int:
+    """Index of the smallest distance, ties broken by the lower value (lexicographic)."""
+    best = distances.min()
+    tied = torch.nonzero(distances == best)[:, 0]
+    return int(tied[torch.argmin(values[tied])])
+
+
+def truncated_normal(
+    mean: torch.Tensor,
+    std: float,
+    low: torch.Tensor,
+    high: torch.Tensor,
+    n: int,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    """Exact samples [n, d] of N(mean, std^2) truncated to [low, high] per dimension."""
+    a = torch.special.ndtr((low - mean) / std)
+    b = torch.special.ndtr((high - mean) / std)
+    u = torch.rand(n, mean.numel(), generator=generator, dtype=torch.float64)
+    p = a.double() + u * (b - a).double()
+    p = p.clamp(1e-12, 1 - 1e-12)
+    x = mean.double() + std * torch.special.ndtri(p)
+    return torch.minimum(torch.maximum(x, low.double()), high.double()).to(mean.dtype)
+
+
+def continuous_goal_search(
+    monitor: Monitor,
+    state: torch.Tensor,
+    requested: torch.Tensor,
+    config: ContinuousSearchConfig | None = None,
+    generator: torch.Generator | None = None,
+    distance: Distance = euclidean,
+) -> SearchResult:
+    """Approve ``requested`` if feasible, else the closest feasible Gaussian sample.
+
+    ``state`` is one state [state_dim] and ``requested`` one goal [goal_dim]; both are checked
+    (InvalidInputError on NaN, wrong size or a goal outside the goal space).
+    """
+    cfg = config or ContinuousSearchConfig()
+    env = monitor.env
+    state = state.reshape(1, -1).to(torch.float32)
+    requested = requested.reshape(1, -1).to(torch.float32)
+    env.check_states(state)
+    env.check_goals(requested)
+    v_req = float(monitor.values(state, requested)[0])
+    if v_req <= cfg.threshold:
+        return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
+    low = env.goal_space.low_tensor()
+    high = env.goal_space.high_tensor()
+    sigma2 = cfg.sigma2
+    evaluated = 1
+    best_seen = v_req
+    for r in range(1, cfg.max_rounds + 1):
+        cand = truncated_normal(requested[0], sigma2**0.5, low, high, cfg.samples, generator)
+        v = monitor.values_at(state[0], cand)
+        evaluated += cand.shape[0]
+        best_seen = min(best_seen, float(v.min()))
+        ok = v <= cfg.threshold
+        if bool(ok.any()):
+            d = distance(cand[ok], requested[0])
+            i = closest(d, v[ok])
+            return SearchResult(
+                ALTERNATIVE,
+                cand[ok][i],
+                float(v[ok][i]),
+                v_req,
+                float(d[i]),
+                evaluated,
+                r,
+            )
+        sigma2 *= 2.0
+    return SearchResult(
+        NO_SAFE_GOAL,
+        None,
+        best_seen,
+        v_req,
+        float("nan"),
+        evaluated,
+        cfg.max_rounds,
+        reason=f"no feasible goal in {evaluated - 1} samples over {cfg.max_rounds} rounds "
+        f"(final sigma^2 {sigma2 / 2:.3g}); lowest value seen {best_seen:.3g}",
+    )
+
+
+def discrete_goal_search(
+    monitor: Monitor,
+    state: torch.Tensor,
+    candidates: torch.Tensor,
+    requested_index: int,
+    distances: torch.Tensor,
+    threshold: float = 0.0,
+) -> SearchResult:
+    """Enumerate candidate goals [M, goal_dim] in one monitor call.
+
+    ``distances`` [M] are d(candidate, requested) from the configured similarity measure. The
+    requested candidate is approved when feasible; otherwise the feasible candidate with the
+    smallest distance wins, ties broken by lower value.
+    """
+    m = candidates.shape[0]
+    if not 0 <= requested_index < m:
+        raise InvalidInputError(f"requested index {requested_index} not among {m} candidates")
+    if distances.shape != (m,) or not bool(torch.isfinite(distances).all()):
+        raise InvalidInputError(f"need {m} finite distances, got {list(distances.shape)}")
+    v = monitor.values_at(state, candidates)
+    v_req = float(v[requested_index])
+    if v_req <= threshold:
+        return SearchResult(REQUESTED, candidates[requested_index], v_req, v_req, 0.0, m, 1)
+    ok = v <= threshold
+    ok[requested_index] = False
+    if not bool(ok.any()):
+        return SearchResult(
+            NO_SAFE_GOAL,
+            None,
+            float(v.min()),
+            v_req,
+            float("nan"),
+            m,
+            1,
+            reason=f"none of the {m} candidates is predicted safe (lowest value {float(v.min()):.3g})",
+        )
+    idx = torch.nonzero(ok)[:, 0]
+    best = int(idx[closest(distances[idx], v[idx])])
+    return SearchResult(
+        ALTERNATIVE, candidates[best], float(v[best]), v_req, float(distances[best]), m, 1
+    )

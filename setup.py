@@ -1,0 +1,37 @@
+"""ament_python build of salt_ros; also a plain setuptools package for pip-only machines."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "salt_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
+    package_data={PACKAGE: ["models/*/*.pt", "models/*/*.json", "models/*/*.npz"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/params", glob("params/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="salt_ros maintainers",
+    maintainer_email="salt-ros-maintainers@example.org",
+    description="SALT reach-avoid goal filtering for ROS 2",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "salt_demo = salt_ros.demo:main",
+            "salt_pipeline = salt_ros.pipeline:main",
+            "salt_solve_expert = salt_ros.experts.grid_reach_avoid:main",
+            "salt_train_bc = salt_ros.learning.bc:main",
+            "salt_train_value = salt_ros.learning.value:main",
+            "salt_eval_nav = salt_ros.evaluation.table1:main",
+            "salt_report = salt_ros.evaluation.report:main",
+        ],
+    },
+)
