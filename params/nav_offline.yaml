@@ -59,3 +59,6 @@ value:
     buffer_rollout_len: 50    # transitions from 10,000 policy rollouts of 50 steps
 
 threads: 2
+
+eval:
+  grid: [50, 50, 20, 20]      # x, y, phi, g_y: the paper's dense grid, 1,000,000 points

@@ -97,6 +97,10 @@ class Environment(ABC):
     def features(self) -> torch.nn.Module:
         """A scriptable module mapping augmented states [N, state_dim + goal_dim] to features."""
 
+    @abstractmethod
+    def margin_module(self) -> torch.nn.Module:
+        """A scriptable module mapping augmented states to the margins (l, h), each [N]."""
+
     @property
     def aug_dim(self) -> int:
         """Size of the augmented state (state then goal)."""

@@ -80,6 +80,45 @@ def _box_sdf(px: torch.Tensor, py: torch.Tensor, cx: float, cy: float, hx: float
     return outside + inside
 
 
+class DubinsMargins(torch.nn.Module):
+    """The task's margins l and h as a scriptable module: the one definition of both.
+
+    The environment calls it, and a value network may carry it (see ValueNet) so that the
+    structure V = max{h, min{l, .}} holds exactly.
+    """
+
+    def __init__(self, p: DubinsParams):
+        super().__init__()
+        w = p.world_half
+        self.inner_half = w - p.border
+        # The two blocks of the middle wall as (centre y, half height); both centred at x = 0.
+        self.block_half_x = p.wall_half_width
+        self.block_half_y = (w - p.gap_half) / 2.0
+        self.block_cy = p.gap_half + self.block_half_y
+        self.goal_x = p.goal_x
+        self.radius2 = p.goal_radius**2
+
+    @torch.jit.export
+    def target(self, px: torch.Tensor, py: torch.Tensor, gy: torch.Tensor) -> torch.Tensor:
+        """l = squared distance to (goal_x, gy) minus radius^2."""
+        dx = px - self.goal_x
+        dy = py - gy
+        return dx * dx + dy * dy - self.radius2
+
+    @torch.jit.export
+    def walls(self, px: torch.Tensor, py: torch.Tensor) -> torch.Tensor:
+        """Signed distance to the union of walls, positive inside."""
+        # Outside the free square is a wall: the box SDF of the free square, sign kept.
+        h = _box_sdf(px, py, 0.0, 0.0, self.inner_half, self.inner_half)
+        hx, hy, cy = self.block_half_x, self.block_half_y, self.block_cy
+        h = torch.maximum(h, -_box_sdf(px, py, 0.0, cy, hx, hy))
+        return torch.maximum(h, -_box_sdf(px, py, 0.0, -cy, hx, hy))
+
+    def forward(self, aug: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(l, h) at augmented states [N, 4] (x, y, phi, g_y)."""
+        return self.target(aug[:, 0], aug[:, 1], aug[:, 3]), self.walls(aug[:, 0], aug[:, 1])
+
+
 class DubinsCorridor(Environment):
     """Batched Dubins car through a narrow passage; see the module docstring for the layout."""
 
@@ -93,14 +132,7 @@ class DubinsCorridor(Environment):
         self.action_space = Box((-p.omega_max,), (p.omega_max,), ("omega",))
         self.dt = p.dt
         self.horizon = p.horizon
-        # Obstacle boxes as (centre x, centre y, half x, half y): the two blocks of the middle wall.
-        block_half_y = (w - p.gap_half) / 2.0
-        block_cy = p.gap_half + block_half_y
-        self._blocks = (
-            (0.0, block_cy, p.wall_half_width, block_half_y),
-            (0.0, -block_cy, p.wall_half_width, block_half_y),
-        )
-        self._inner_half = w - p.border
+        self.margins = DubinsMargins(p)
 
     # ------------------------------------------------------------------ dynamics
     def step(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -119,7 +151,9 @@ class DubinsCorridor(Environment):
         out = torch.empty_like(states)
         out[:, 0] = x + chord * torch.sin(mid)
         out[:, 1] = y + chord * torch.cos(mid)
-        out[:, 2] = torch.remainder(phi + omega * p.dt, TWO_PI)
+        heading = torch.remainder(phi + omega * p.dt, TWO_PI)
+        # In float32 a tiny negative heading wraps to exactly 2 pi: fold it back to 0.
+        out[:, 2] = torch.where(heading >= TWO_PI, heading - TWO_PI, heading)
         return out
 
     # ------------------------------------------------------------------ margins
@@ -130,22 +164,11 @@ class DubinsCorridor(Environment):
 
     def target_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """l = ||(x, y) - g||^2 - eps^2 (m^2); the car is at the goal where l <= 0."""
-        dx = states[:, 0] - self.params.goal_x
-        dy = states[:, 1] - goals.reshape(-1)
-        return dx * dx + dy * dy - self.params.goal_radius**2
+        return self.margins.target(states[:, 0], states[:, 1], goals.reshape(-1))
 
     def failure_margin(self, states: torch.Tensor, goals: torch.Tensor | None = None):
         """h = signed distance to the walls (m), positive inside a wall or outside the world."""
-        return self.wall_distance(states[:, 0], states[:, 1])
-
-    def wall_distance(self, px: torch.Tensor, py: torch.Tensor) -> torch.Tensor:
-        """Signed distance from points to the union of walls, positive inside (m)."""
-        inner = self._inner_half
-        # Outside the free square is a wall: the box SDF of the free square, sign kept.
-        h = _box_sdf(px, py, 0.0, 0.0, inner, inner)
-        for cx, cy, hx, hy in self._blocks:
-            h = torch.maximum(h, -_box_sdf(px, py, cx, cy, hx, hy))
-        return h
+        return self.margins.walls(states[:, 0], states[:, 1])
 
     # ------------------------------------------------------------------ helpers
     def sample_free_states(
@@ -154,12 +177,20 @@ class DubinsCorridor(Environment):
         """Uniform states whose position is at least ``clearance`` metres from every wall."""
         out: list[torch.Tensor] = []
         have = 0
-        while have < n:
+        for _ in range(1000):
+            if have >= n:
+                break
             s = self.sample_states(2 * (n - have) + 16, generator)
             s = s[self.failure_margin(s) <= -clearance]
             out.append(s)
             have += s.shape[0]
+        if have < n:
+            raise ValueError(f"could not sample {n} states with {clearance} m wall clearance")
         return torch.cat(out)[:n]
+
+    def margin_module(self) -> DubinsMargins:
+        """The scriptable (l, h) module of this task."""
+        return self.margins
 
     def features(self) -> DubinsFeatures:
         """The network input encoding for this task's augmented state."""

@@ -40,10 +40,13 @@ class Confusion:
 
 def confusion(predicted_success: torch.Tensor, actual_success: torch.Tensor) -> Confusion:
     """Confusion rates from two boolean tensors of the same shape."""
+    if predicted_success.shape != actual_success.shape:
+        raise ValueError(
+            f"shape mismatch: {tuple(predicted_success.shape)} predictions, "
+            f"{tuple(actual_success.shape)} truths"
+        )
     p = predicted_success.reshape(-1).bool()
     a = actual_success.reshape(-1).bool()
-    if p.shape != a.shape:
-        raise ValueError(f"shape mismatch: {tuple(p.shape)} predictions, {tuple(a.shape)} truths")
     n = p.numel()
     if n == 0:
         raise ValueError("confusion of zero points is undefined")

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from salt_ros.evaluation import figures
-from salt_ros.evaluation.table1 import GRID_SHAPE, evaluate, format_table
+from salt_ros.evaluation.table1 import evaluate, format_table
 from salt_ros.model_store import load_model, read_manifest
 from salt_ros.safety.monitor import LearnedValueMonitor
 
@@ -60,8 +60,8 @@ def build_report(cfg: dict, progress: bool = True) -> Path:
         "",
         "## Table I (navigation row), dense grid",
         "",
-        f"Grid {' x '.join(map(str, GRID_SHAPE))} over (x, y, phi, g_y) = "
-        f"{np.prod(GRID_SHAPE):,} points; ground truth from 400-step rollouts of the BC policy "
+        f"Grid {' x '.join(map(str, table['grid']))} over (x, y, phi, g_y) = "
+        f"{int(np.prod(table['grid'])):,} points; ground truth from 400-step rollouts of the BC policy "
         f"({table['ground_truth']['success_pct']:.2f} % succeed, "
         f"{table['ground_truth']['failed_pct']:.2f} % collide, "
         f"{table['ground_truth']['timeout_pct']:.2f} % time out). Percentages are of all "

@@ -80,7 +80,8 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     env = make_env(cfg["env"])
     models = Path(cfg["paths"]["models"])
     policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
-    aug = dense_grid(env)
+    shape = tuple(cfg.get("eval", {}).get("grid", GRID_SHAPE))
+    aug = dense_grid(env, shape)
     cache = Path(cfg["paths"]["artifacts"]) / "dense_grid_truth.npz"
     truth, gt_info = ground_truth(env, policy, aug, cache, sha256_of(models / "policy.pt"), progress)
     rows = {}
@@ -93,7 +94,7 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
         conf["solver"] = entry["config"].get("solver", "?")
         rows[path.name] = conf
         update_metrics(models, path.name, {"table1_dense_grid": conf})
-    result = {"ground_truth": gt_info, "grid": list(GRID_SHAPE), "rows": rows, "paper": PAPER}
+    result = {"ground_truth": gt_info, "grid": list(shape), "rows": rows, "paper": PAPER}
     out = Path(cfg["paths"]["artifacts"]) / "table1.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))

@@ -250,7 +250,13 @@ def collect_demonstrations(
     tid = 0
     for gy in tqdm(config.train_goals, desc="demonstrations", disable=not progress):
         kept, tried, reached = 0, 0, 0
+        max_tries = 64 * max(20, 4 * config.demos_per_goal)
         while kept < config.demos_per_goal:
+            if tried >= max_tries:
+                raise RuntimeError(
+                    f"expert reached goal (3, {gy:+.2f}) in only {kept} of {tried} rollouts; "
+                    "refusing to loop forever (check the grid solve)"
+                )
             s0 = env.sample_free_states(64, gen, clearance=config.start_clearance)
             for rec in expert.rollout(s0, gy):
                 tried += 1

@@ -66,6 +66,11 @@ def train_bc(
     y = torch.as_tensor(demos["actions"], dtype=torch.float32).reshape(x.shape[0], -1)
     traj = demos["traj"]
     ids = np.unique(traj)
+    if len(ids) < 2:
+        raise ValueError(
+            f"behaviour cloning needs at least 2 demonstration trajectories (one held out), "
+            f"got {len(ids)}"
+        )
     gen.shuffle(ids)
     n_val = max(1, int(round(cfg.val_fraction * len(ids))))
     val_mask = torch.as_tensor(np.isin(traj, ids[:n_val]))

@@ -64,26 +64,40 @@ class ValueNet(nn.Module):
 
     The network regresses ``f(V)`` for the SymLog squashing ``f`` of scale ``value_scale``
     (``value_scale <= 0`` means no squashing); ``forward`` returns V in margin units and
-    ``squashed`` returns the network output itself. Both have the same sign.
+    ``squashed`` returns f(V) itself. Both have the same sign.
+
+    With ``structured`` the MLP output W is wrapped in the exact one-step structure of the
+    reach-avoid value, f(V) = max{f(h), min{f(l), W}}, using the task's analytic margins
+    (``margins`` returns (l, h)). Every value then obeys V >= h and V <= max{l, h} (up to
+    float rounding of the squashing, and exactly in sign): a state inside a wall is never
+    called safe, a state in the target is never called unsafe.
     """
 
     def __init__(
         self,
         features: nn.Module,
         feature_dim: int,
+        margins: nn.Module,
         hidden: int = 512,
         layers: int = 3,
         activation: str = "tanh",
         value_scale: float = 0.0,
+        structured: bool = False,
     ):
         super().__init__()
         self.features = features
+        self.margins = margins
         self.body = mlp(feature_dim, hidden, layers, 1, activation)
         self.squash = SymLog(value_scale)
+        self.structured = bool(structured)
 
     def squashed(self, aug: torch.Tensor) -> torch.Tensor:
-        """Network output f(V), [N]."""
-        return self.body(self.features(aug))[:, 0]
+        """f(V), [N]."""
+        w = self.body(self.features(aug))[:, 0]
+        if self.structured:
+            lm, h = self.margins(aug)
+            w = torch.maximum(self.squash(h), torch.minimum(self.squash(lm), w))
+        return w
 
     def forward(self, aug: torch.Tensor) -> torch.Tensor:
         """Value V in margin units, [N]."""
@@ -110,8 +124,10 @@ def build_value(env, cfg: dict) -> ValueNet:
     return ValueNet(
         feats,
         feats.out_dim,
+        env.margin_module(),
         hidden=int(cfg.get("hidden", 512)),
         layers=int(cfg.get("layers", 3)),
         activation=str(cfg.get("activation", "tanh")),
         value_scale=float(cfg.get("value_scale", 0.0)),
+        structured=bool(cfg.get("structured", False)),
     )

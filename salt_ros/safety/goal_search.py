@@ -103,10 +103,11 @@ def continuous_goal_search(
     """
     cfg = config or ContinuousSearchConfig()
     env = monitor.env
-    state = state.reshape(1, -1).to(torch.float32)
-    requested = requested.reshape(1, -1).to(torch.float32)
-    env.check_states(state)
-    env.check_goals(requested)
+    for name, x in (("state", state), ("requested goal", requested)):
+        if not isinstance(x, torch.Tensor):
+            raise InvalidInputError(f"{name} must be a torch.Tensor, got {type(x).__name__}")
+    state = env.check_states(state.reshape(1, -1)).to(torch.float32)
+    requested = env.check_goals(requested.reshape(1, -1)).to(torch.float32)
     v_req = float(monitor.values(state, requested)[0])
     if v_req <= cfg.threshold:
         return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)

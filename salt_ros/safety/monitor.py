@@ -35,8 +35,8 @@ class Monitor(ABC):
 
     def values(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """V for N states and N goals, after validating both (InvalidInputError if bad)."""
-        states = self.env.check_states(states.to(torch.float32))
-        goals = self.env.check_goals(goals.to(torch.float32))
+        states = self.env.check_states(states).to(torch.float32)
+        goals = self.env.check_goals(goals).to(torch.float32)
         if states.shape[0] != goals.shape[0]:
             raise InvalidInputError(
                 f"{states.shape[0]} states but {goals.shape[0]} goals: pass one goal per state"

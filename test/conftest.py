@@ -1,0 +1,101 @@
+"""Shared fixtures for the salt_ros core-library tests.
+
+Only 2 CPU cores are available and other jobs run beside the tests, so torch is pinned to one
+thread at import and every fixture is kept small.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+torch.set_num_threads(1)
+
+from salt_ros.envs.dubins import DubinsCorridor  # noqa: E402
+from salt_ros.experts.grid_reach_avoid import (  # noqa: E402
+    ExpertConfig,
+    build_expert,
+    collect_demonstrations,
+)
+from salt_ros.safety.monitor import Monitor  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Keep torch on one thread even if a test or library call changed it."""
+    torch.set_num_threads(1)
+    yield
+
+
+@pytest.fixture(scope="session")
+def env() -> DubinsCorridor:
+    return DubinsCorridor()
+
+
+def pursuit_policy(aug: torch.Tensor) -> torch.Tensor:
+    """A simple hand-written controller: turn towards the goal (3, g_y) at up to 2 rad/s.
+
+    Heading is measured from +y towards +x, so the bearing to the goal is atan2(dx, dy).
+    """
+    dx = 3.0 - aug[:, 0]
+    dy = aug[:, 3] - aug[:, 1]
+    err = torch.remainder(torch.atan2(dx, dy) - aug[:, 2] + math.pi, 2 * math.pi) - math.pi
+    return (4.0 * err).clamp(-2.0, 2.0)
+
+
+@pytest.fixture(scope="session")
+def pursuit():
+    return pursuit_policy
+
+
+@pytest.fixture(scope="session")
+def expert_config() -> ExpertConfig:
+    # A coarse grid (0.25 m, 15 deg) so that the solve takes a couple of seconds.
+    return ExpertConfig(grid=(41, 41, 24), train_goals=(0.0,), demos_per_goal=8, seed=0)
+
+
+@pytest.fixture(scope="session")
+def expert(env, expert_config):
+    exp, info = build_expert(env, expert_config, progress=False)
+    return exp, info
+
+
+@pytest.fixture(scope="session")
+def expert_demos(expert, expert_config):
+    exp, _ = expert
+    return collect_demonstrations(exp, expert_config, progress=False)
+
+
+class AnalyticMonitor(Monitor):
+    """A real Monitor whose value is analytic in the goal: V = |g_y - centre| - half_width.
+
+    Feasible (V <= 0) exactly for g_y in [centre - half_width, centre + half_width]. It records
+    every batch it is asked about, so tests can count monitor calls.
+    """
+
+    name = "analytic"
+
+    def __init__(self, env, centre: float, half_width: float):
+        super().__init__(env)
+        self.centre = centre
+        self.half_width = half_width
+        self.calls: list[torch.Tensor] = []
+
+    def _values(self, aug: torch.Tensor) -> torch.Tensor:
+        self.calls.append(aug.clone())
+        return (aug[:, 3] - self.centre).abs() - self.half_width
+
+
+@pytest.fixture
+def analytic_monitor(env):
+    def make(centre: float, half_width: float) -> AnalyticMonitor:
+        return AnalyticMonitor(env, centre, half_width)
+
+    return make
+
+
+def pytest_configure(config):
+    # TorchScript is what the package ships; its deprecation notice is noise here.
+    config.addinivalue_line("filterwarnings", "ignore:`torch.jit.*deprecated:DeprecationWarning")

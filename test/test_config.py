@@ -1,0 +1,106 @@
+"""load_config and its section.key=value overrides."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+
+from salt_ros.config import ConfigError, apply_overrides, load_config
+from salt_ros.learning.bc import BCConfig
+
+YAML = """\
+a:
+  b: 1
+  name: first
+bc:
+  epochs: 500
+  network: {hidden: 128}
+top: 2
+"""
+
+
+@pytest.fixture
+def cfg_file(tmp_path):
+    p = tmp_path / "cfg.yaml"
+    p.write_text(YAML)
+    return p
+
+
+def test_load_without_overrides(cfg_file):
+    cfg = load_config(cfg_file)
+    assert cfg == {
+        "a": {"b": 1, "name": "first"},
+        "bc": {"epochs": 500, "network": {"hidden": 128}},
+        "top": 2,
+    }
+
+
+def test_overrides_are_parsed_as_yaml(cfg_file):
+    cfg = load_config(
+        str(cfg_file),
+        [
+            "a.b=3",
+            "a.ratio=1.0e-3",
+            "a.list=[1, 2.5, x]",
+            "a.flag=true",
+            "a.name=second=2",  # only the first '=' splits
+            "bc.network.hidden=64",
+            "new.deep.key=null",
+            "top=hello",
+        ],
+    )
+    assert cfg["a"]["b"] == 3 and isinstance(cfg["a"]["b"], int)
+    assert cfg["a"]["ratio"] == pytest.approx(1e-3) and isinstance(cfg["a"]["ratio"], float)
+    assert cfg["a"]["list"] == [1, 2.5, "x"]
+    assert cfg["a"]["flag"] is True
+    assert cfg["a"]["name"] == "second=2"
+    assert cfg["bc"] == {"epochs": 500, "network": {"hidden": 64}}
+    assert cfg["new"] == {"deep": {"key": None}}
+    assert cfg["top"] == "hello"
+    # and a stage config built from it sees the override
+    assert BCConfig.from_dict(cfg["bc"]).network == {"hidden": 64}
+
+
+def test_apply_overrides_copies():
+    base = {"a": {"b": 1}}
+    out = apply_overrides(base, ["a.b=2"])
+    assert out == {"a": {"b": 2}} and base == {"a": {"b": 1}}
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("text", ["a: [1, 2\n", "a: b: c\n", "key: 'unterminated\n", "\tx: 1\n"])
+def test_malformed_yaml(tmp_path, text):
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(p)
+
+
+@pytest.mark.parametrize("text", ["- 1\n- 2\n", "just a string\n", ""])
+def test_top_level_must_be_a_mapping(tmp_path, text):
+    p = tmp_path / "list.yaml"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match="mapping"):
+        load_config(p)
+
+
+def test_bad_overrides(cfg_file):
+    with pytest.raises(ConfigError, match="section.key=value"):
+        load_config(cfg_file, ["a.b"])
+    with pytest.raises(ConfigError, match="not a section"):
+        load_config(cfg_file, ["a.b.c=1"])  # a.b is the scalar 1
+    with pytest.raises(ConfigError, match="not a section"):
+        load_config(cfg_file, ["top.x=1"])
+
+
+def test_config_error_is_a_value_error():
+    assert issubclass(ConfigError, ValueError)
+
+
+def test_unparseable_override_value_raises_config_error(cfg_file):
+    with pytest.raises(ConfigError):
+        load_config(cfg_file, ["a.b=[1,"])

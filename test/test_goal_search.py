@@ -1,0 +1,283 @@
+"""Goal search against a real Monitor with an analytic value, and truncated_normal."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from salt_ros.envs.base import InvalidInputError
+from salt_ros.safety.goal_search import (
+    ALTERNATIVE,
+    NO_SAFE_GOAL,
+    REQUESTED,
+    ContinuousSearchConfig,
+    closest,
+    continuous_goal_search,
+    discrete_goal_search,
+    euclidean,
+    truncated_normal,
+)
+
+STATE = torch.tensor([-3.0, 0.0, 1.0])
+LOW, HIGH = torch.tensor([-3.0]), torch.tensor([3.0])
+
+
+def replay(seed, rounds, requested, cfg):
+    """Re-draw the candidates of each round the search made, with the same seed."""
+    gen = torch.Generator().manual_seed(seed)
+    out, sigma2 = [], cfg.sigma2
+    for _ in range(rounds):
+        out.append(
+            truncated_normal(torch.tensor([requested]), sigma2**0.5, LOW, HIGH, cfg.samples, gen)
+        )
+        sigma2 *= 2.0
+    return out
+
+
+# --------------------------------------------------------------- monitor itself
+
+
+def test_analytic_monitor_values_and_validation(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    v = mon.values(STATE.expand(3, -1), torch.tensor([[1.0], [0.7], [-1.0]]))
+    assert v.tolist() == pytest.approx([-0.3, 0.0, 1.7])
+    assert mon.values_at(STATE, torch.tensor([[1.2], [2.0]])).tolist() == pytest.approx(
+        [-0.1, 0.7]
+    )
+    with pytest.raises(InvalidInputError, match="2 states but 3 goals"):
+        mon.values(STATE.expand(2, -1), torch.zeros(3, 1))
+    with pytest.raises(InvalidInputError):
+        mon.values(torch.tensor([[0.0, float("nan"), 0.0]]), torch.zeros(1, 1))
+    with pytest.raises(InvalidInputError):
+        mon.values(STATE.reshape(1, -1), torch.tensor([[3.5]]))
+
+
+# --------------------------------------------------------------- continuous search
+
+
+def test_requested_goal_is_approved_when_feasible(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    res = continuous_goal_search(
+        mon, STATE, torch.tensor([1.1]), generator=torch.Generator().manual_seed(0)
+    )
+    assert res.status == REQUESTED
+    assert res.goal.tolist() == pytest.approx([1.1])
+    assert res.value == pytest.approx(-0.2) and res.requested_value == pytest.approx(-0.2)
+    assert res.distance == 0.0 and res.candidates_evaluated == 1 and res.rounds == 0
+    assert len(mon.calls) == 1 and mon.calls[0].shape == (1, 4)
+
+
+def test_threshold_decides_feasibility(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    cfg = ContinuousSearchConfig(threshold=0.5)
+    res = continuous_goal_search(mon, STATE, torch.tensor([1.7]), cfg)  # V = 0.4
+    assert res.status == REQUESTED and res.value == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_alternative_is_the_closest_feasible_sample(analytic_monitor, seed):
+    mon = analytic_monitor(1.0, 0.3)  # feasible for g_y in [0.7, 1.3]
+    cfg = ContinuousSearchConfig(samples=100, sigma2=0.1, max_rounds=6)
+    res = continuous_goal_search(
+        mon, STATE, torch.tensor([0.0]), cfg, generator=torch.Generator().manual_seed(seed)
+    )
+    assert res.status == ALTERNATIVE
+    assert res.requested_value == pytest.approx(0.7)
+    g = float(res.goal[0])
+    assert 0.7 <= g <= 1.3
+    assert res.value == pytest.approx(abs(g - 1.0) - 0.3, abs=1e-6)
+    assert res.distance == pytest.approx(abs(g), abs=1e-6)
+    assert res.candidates_evaluated == 1 + 100 * res.rounds
+    assert len(mon.calls) == 1 + res.rounds  # one batched monitor call per round
+    rounds = replay(seed, res.rounds, 0.0, cfg)
+    for cand in rounds[:-1]:  # earlier rounds had nothing feasible
+        assert not bool(((cand - 1.0).abs() - 0.3 <= 0).any())
+    last = rounds[-1][:, 0]
+    feasible = last[(last - 1.0).abs() - 0.3 <= 0]
+    assert feasible.numel() >= 1
+    best = feasible[feasible.abs().argmin()]
+    assert g == float(best)
+    assert bool((feasible.abs() >= res.distance - 1e-7).all())
+
+
+def test_variance_doubling_reaches_a_far_feasible_region(analytic_monitor):
+    mon = analytic_monitor(2.5, 0.5)  # feasible for g_y in [2, 3], requested 0: 6 sigma away
+    cfg = ContinuousSearchConfig(samples=100, sigma2=0.1, max_rounds=10)
+    res = continuous_goal_search(
+        mon, STATE, torch.tensor([0.0]), cfg, generator=torch.Generator().manual_seed(0)
+    )
+    assert res.status == ALTERNATIVE
+    assert res.rounds > 1, "a first round at sigma^2 = 0.1 cannot reach 6 sigma"
+    assert 2.0 <= float(res.goal[0]) <= 3.0
+    last = replay(0, res.rounds, 0.0, cfg)[-1][:, 0]
+    feasible = last[(last - 2.5).abs() - 0.5 <= 0]
+    assert float(res.goal[0]) == float(feasible.min())
+    # Without the doubling (one round only) the same draw finds nothing.
+    one = continuous_goal_search(
+        analytic_monitor(2.5, 0.5),
+        STATE,
+        torch.tensor([0.0]),
+        ContinuousSearchConfig(samples=100, sigma2=0.1, max_rounds=1),
+        generator=torch.Generator().manual_seed(0),
+    )
+    assert one.status == NO_SAFE_GOAL
+
+
+def test_no_safe_goal(analytic_monitor):
+    mon = analytic_monitor(0.0, -1.0)  # V = |g_y| + 1 >= 1 everywhere
+    cfg = ContinuousSearchConfig(samples=50, sigma2=0.1, max_rounds=4)
+    res = continuous_goal_search(
+        mon, STATE, torch.tensor([0.5]), cfg, generator=torch.Generator().manual_seed(4)
+    )
+    assert res.status == NO_SAFE_GOAL
+    assert res.goal is None
+    assert math.isnan(res.distance)
+    assert res.rounds == 4 and res.candidates_evaluated == 1 + 50 * 4
+    assert res.requested_value == pytest.approx(1.5)
+    allc = torch.cat(replay(4, 4, 0.5, cfg))[:, 0]
+    assert res.value == pytest.approx(min(1.5, float(allc.abs().min()) + 1.0), abs=1e-6)
+    assert "no feasible goal in 200 samples over 4 rounds" in res.reason
+    assert "0.8" in res.reason  # final sigma^2 = 0.1 * 2^3
+
+
+def test_invalid_requests_raise(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    with pytest.raises(InvalidInputError):
+        continuous_goal_search(mon, torch.tensor([0.0, float("nan"), 0.0]), torch.tensor([0.0]))
+    with pytest.raises(InvalidInputError):
+        continuous_goal_search(mon, STATE, torch.tensor([3.5]))
+    with pytest.raises(InvalidInputError):
+        continuous_goal_search(mon, STATE, torch.tensor([float("inf")]))
+    with pytest.raises(InvalidInputError):
+        continuous_goal_search(mon, torch.zeros(4), torch.tensor([0.0]))
+    with pytest.raises(InvalidInputError):
+        continuous_goal_search(mon, STATE, torch.tensor([0.0, 1.0]))
+    assert mon.calls == []  # nothing reached the monitor
+
+
+@pytest.mark.parametrize(
+    "kw", [{"samples": 0}, {"max_rounds": 0}, {"sigma2": 0.0}, {"sigma2": float("nan")}]
+)
+def test_bad_search_config(kw):
+    with pytest.raises(ValueError):
+        ContinuousSearchConfig(**kw)
+
+
+# --------------------------------------------------------------- truncated normal
+
+
+def _truncated_mean(mu, sd, a, b):
+    phi = lambda z: math.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)  # noqa: E731
+    cdf = lambda z: 0.5 * (1 + math.erf(z / math.sqrt(2)))  # noqa: E731
+    al, be = (a - mu) / sd, (b - mu) / sd
+    return mu + sd * (phi(al) - phi(be)) / (cdf(be) - cdf(al))
+
+
+@pytest.mark.parametrize("mu, sd", [(0.0, 0.3), (2.5, 1.0), (-3.0, 2.0), (1.0, 10.0)])
+def test_truncated_normal_bounds_and_mean(mu, sd):
+    gen = torch.Generator().manual_seed(0)
+    x = truncated_normal(torch.tensor([mu]), sd, LOW, HIGH, 20000, gen)
+    assert x.shape == (20000, 1) and x.dtype == torch.float32
+    assert bool((x >= -3.0).all()) and bool((x <= 3.0).all())
+    expected = _truncated_mean(mu, sd, -3.0, 3.0)
+    assert float(x.mean()) == pytest.approx(expected, abs=0.03)
+    if mu == 2.5:
+        assert expected == pytest.approx(1.9908, abs=1e-3)  # by hand: 2.5 - 0.3521 / 0.6915
+
+
+def test_truncated_normal_untruncated_moments_and_seeding():
+    g1, g2 = torch.Generator().manual_seed(9), torch.Generator().manual_seed(9)
+    a = truncated_normal(torch.tensor([0.5]), 0.1, LOW, HIGH, 20000, g1)
+    b = truncated_normal(torch.tensor([0.5]), 0.1, LOW, HIGH, 20000, g2)
+    assert torch.equal(a, b)
+    assert float(a.mean()) == pytest.approx(0.5, abs=0.005)
+    assert float(a.std()) == pytest.approx(0.1, abs=0.005)
+
+
+def test_truncated_normal_multi_dimensional():
+    gen = torch.Generator().manual_seed(1)
+    x = truncated_normal(
+        torch.tensor([0.0, 0.9]),
+        1.0,
+        torch.tensor([-1.0, -3.0]),
+        torch.tensor([1.0, 1.0]),
+        5000,
+        gen,
+    )
+    assert x.shape == (5000, 2)
+    assert bool((x[:, 0].abs() <= 1.0).all()) and bool((x[:, 1] >= -3.0).all())
+    assert bool((x[:, 1] <= 1.0).all())
+    assert float(x[:, 0].mean()) == pytest.approx(0.0, abs=0.03)
+
+
+# --------------------------------------------------------------- discrete search
+
+CANDS = torch.tensor([[-2.0], [0.0], [0.8], [1.05], [2.5]])
+
+
+def test_discrete_requested_feasible(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    res = discrete_goal_search(mon, STATE, CANDS, 2, euclidean(CANDS, CANDS[2]))
+    assert res.status == REQUESTED and res.goal.tolist() == pytest.approx([0.8])
+    assert res.value == pytest.approx(-0.1) and res.candidates_evaluated == 5
+    assert len(mon.calls) == 1 and mon.calls[0].shape == (5, 4)
+
+
+def test_discrete_picks_nearest_feasible(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)  # feasible: 0.8 (V -0.1), 1.05 (V -0.25)
+    d = euclidean(CANDS, CANDS[1])
+    torch.testing.assert_close(d, torch.tensor([2.0, 0.0, 0.8, 1.05, 2.5]))
+    res = discrete_goal_search(mon, STATE, CANDS, 1, d)
+    assert res.status == ALTERNATIVE
+    assert res.goal.tolist() == pytest.approx([0.8])
+    assert res.value == pytest.approx(-0.1) and res.requested_value == pytest.approx(0.7)
+    assert res.distance == pytest.approx(0.8)
+
+
+def test_discrete_ties_broken_by_lower_value(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    d = torch.tensor([2.0, 0.0, 1.0, 1.0, 3.0])  # 0.8 and 1.05 equally similar to the request
+    res = discrete_goal_search(mon, STATE, CANDS, 1, d)
+    assert res.status == ALTERNATIVE
+    assert res.goal.tolist() == pytest.approx([1.05])
+    assert res.value == pytest.approx(-0.25) and res.distance == 1.0
+
+
+def test_discrete_no_safe_goal(analytic_monitor):
+    mon = analytic_monitor(-2.8, 0.1)  # feasible only for g_y in [-2.9, -2.7]
+    res = discrete_goal_search(mon, STATE, CANDS, 1, euclidean(CANDS, CANDS[1]))
+    assert res.status == NO_SAFE_GOAL and res.goal is None
+    assert res.value == pytest.approx(0.7)  # lowest value: the candidate -2.0
+    assert "none of the 5 candidates" in res.reason
+
+
+def test_discrete_invalid_inputs(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    d = euclidean(CANDS, CANDS[1])
+    with pytest.raises(InvalidInputError):
+        discrete_goal_search(mon, STATE, CANDS, 5, d)
+    with pytest.raises(InvalidInputError):
+        discrete_goal_search(mon, STATE, CANDS, -1, d)
+    with pytest.raises(InvalidInputError):
+        discrete_goal_search(mon, STATE, CANDS, 1, d[:4])
+    with pytest.raises(InvalidInputError):
+        discrete_goal_search(mon, STATE, CANDS, 1, torch.tensor([0.0, float("nan"), 1, 1, 1]))
+    with pytest.raises(InvalidInputError):
+        discrete_goal_search(mon, torch.tensor([float("nan"), 0.0, 0.0]), CANDS, 1, d)
+    with pytest.raises(InvalidInputError):
+        discrete_goal_search(mon, STATE, torch.tensor([[0.0], [4.0]]), 0, torch.tensor([0.0, 4.0]))
+
+
+def test_closest_lexicographic():
+    assert closest(torch.tensor([0.5, 0.2, 0.2, 0.9]), torch.tensor([0.0, -0.1, -0.3, -5.0])) == 2
+    assert closest(torch.tensor([0.3]), torch.tensor([1.0])) == 0
+
+
+def test_monitor_rejects_non_tensor_input_with_invalid_input_error(analytic_monitor):
+    import numpy as np
+
+    mon = analytic_monitor(1.0, 0.3)
+    with pytest.raises(InvalidInputError):
+        mon.values(np.zeros((1, 3), dtype=np.float32), torch.zeros(1, 1))

@@ -1,0 +1,56 @@
+"""Confusion rates and F1 on hand-built vectors."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from salt_ros.evaluation.metrics import Confusion, confusion, value_confusion
+
+T, F = True, False
+PRED = torch.tensor([T, T, T, F, F, F, T, F, T, F])
+TRUE = torch.tensor([T, F, T, F, T, F, T, F, F, F])
+# pairs: TS at 0, 2, 6 (3); FS at 1, 8 (2); FF at 4 (1); TF at 3, 5, 7, 9 (4)
+
+
+def test_confusion_hand_counts():
+    c = confusion(PRED, TRUE)
+    assert c.n == 10
+    assert (c.tsr, c.tfr, c.fsr, c.ffr) == pytest.approx((30.0, 40.0, 20.0, 10.0))
+    assert c.tsr + c.tfr + c.fsr + c.ffr == pytest.approx(100.0)
+    # F1 = TSR / (TSR + (FSR + FFR) / 2) = 30 / 45, which is 2TP / (2TP + FP + FN) = 6 / 9
+    assert c.f1 == pytest.approx(2.0 / 3.0)
+    assert c.accuracy == pytest.approx(0.7)
+    d = c.as_dict()
+    assert d["f1"] == pytest.approx(2.0 / 3.0) and d["accuracy"] == pytest.approx(0.7)
+    assert d["n"] == 10 and d["fsr"] == pytest.approx(20.0)
+
+
+def test_confusion_accepts_int_and_float_flags():
+    c = confusion(PRED.int(), TRUE.float())
+    assert (c.tsr, c.tfr, c.fsr, c.ffr) == pytest.approx((30.0, 40.0, 20.0, 10.0))
+
+
+def test_perfect_and_degenerate_f1():
+    assert confusion(TRUE, TRUE).f1 == 1.0
+    assert confusion(TRUE, TRUE).fsr == 0.0
+    nothing = torch.zeros(4, dtype=torch.bool)
+    c = confusion(nothing, nothing)
+    assert c.tfr == 100.0 and c.f1 == 0.0 and c.accuracy == 1.0
+    assert confusion(~TRUE, TRUE).f1 == 0.0
+    assert Confusion(tsr=10.0, tfr=0.0, fsr=20.0, ffr=0.0, n=5).f1 == pytest.approx(0.5)
+
+
+def test_value_confusion_uses_v_le_zero():
+    values = torch.tensor([-1.0, 0.0, 1e-6, 2.0])
+    actual = torch.tensor([T, F, T, F])
+    c = value_confusion(values, actual)
+    # predicted success: [T, T, F, F] -> TS 1, FS 1, FF 1, TF 1
+    assert (c.tsr, c.tfr, c.fsr, c.ffr) == pytest.approx((25.0, 25.0, 25.0, 25.0))
+
+
+def test_confusion_errors():
+    with pytest.raises(ValueError, match="zero points"):
+        confusion(torch.zeros(0, dtype=torch.bool), torch.zeros(0, dtype=torch.bool))
+    with pytest.raises(ValueError, match="shape mismatch"):
+        confusion(torch.zeros(3, dtype=torch.bool), torch.zeros(4, dtype=torch.bool))
