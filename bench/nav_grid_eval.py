@@ -41,7 +41,9 @@ def main() -> None:
     for n in out.batch_sizes:
         batched_forward(policy, x[:n], args.chunk)
     t_floor = time.perf_counter() - t0
-    print(f"points {aug.shape[0]:,}, policy rows {out.policy_rows:,}, steps {len(out.batch_sizes)}")
+    print(
+        f"points {aug.shape[0]:,}, policy rows {out.policy_rows:,}, steps {len(out.batch_sizes)}"
+    )
     print(f"dense-grid evaluation   {t_eval:8.2f} s")
     print(f"policy forwards alone   {t_floor:8.2f} s (same batch sizes)")
     print(f"ratio evaluation/floor  {t_eval / t_floor:8.3f}   (goal <= 1.5)")

@@ -38,7 +38,10 @@ def main() -> None:
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     aug = dense_grid(env)
     truth, _ = ground_truth(
-        env, policy, aug, Path("artifacts/nav/dense_grid_truth.npz"),
+        env,
+        policy,
+        aug,
+        Path("artifacts/nav/dense_grid_truth.npz"),
         sha256_of(folder / "policy.pt"),
     )
     vcfg = dict(cfg["value"])
@@ -46,7 +49,6 @@ def main() -> None:
     results = {}
     for solver in ("rollout", "rarl"):
         d = json.loads(json.dumps(vcfg))
-        d.pop("chosen", None)
         d["solver"] = solver
         d["warmup_steps"] = max(1, int(d["warmup_steps"] * args.scale))
         d["rollout"]["steps"] = max(1, int(d["rollout"]["steps"] * args.scale))
@@ -60,8 +62,10 @@ def main() -> None:
             "dense_grid": conf,
             "seconds_to_target_f1": hit,
         }
-        print(f"{solver:8s} wall {info['wall_seconds']:8.1f} s  dense-grid F1 {conf['f1']:.4f}  "
-              f"FSR {conf['fsr']:.2f} %  held-out F1 >= {args.target} after {hit} s")
+        print(
+            f"{solver:8s} wall {info['wall_seconds']:8.1f} s  dense-grid F1 {conf['f1']:.4f}  "
+            f"FSR {conf['fsr']:.2f} %  held-out F1 >= {args.target} after {hit} s"
+        )
     ratio = results["rollout"]["wall_seconds"] / results["rarl"]["wall_seconds"]
     print(f"rollout / rarl wall time ratio: {ratio:.3f}  (goal < 0.1 with rollout F1 >= 0.98)")
     results["ratio_rollout_over_rarl"] = ratio

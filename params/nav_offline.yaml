@@ -35,7 +35,8 @@ value:
   solver: rollout             # rollout (ours) | rarl (the paper's); pipeline trains both
   chosen: rollout             # exported as value.pt; the other solver's net is value_<solver>.pt
   seed: 0
-  network: {hidden: 512, layers: 3, activation: tanh, value_scale: 1.0}  # SymLog scale, m^2
+  # value_scale: SymLog scale (m^2); structured: project onto h <= V <= max(l, h) (ValueNet)
+  network: {hidden: 512, layers: 3, activation: tanh, value_scale: 1.0, structured: true}
   batch_size: 1000
   lr: 1.0e-3
   weight_decay: 1.0e-4
@@ -46,17 +47,20 @@ value:
   eval_every: 1000
   rollout:
     starts: 50000             # uniform (s, g) rolled out 400 steps, every state labelled
-    steps: 8000
+    steps: 20000
     start_fraction: 0.5       # share of each batch drawn from the start states
     min_lr: 1.0e-5
   rarl:
-    iterations: 44000         # the paper's schedule scaled 5x down: see the README
-    gamma_period: 4000        # gamma = 1 - 0.1 * 0.5^k, k = iteration // period, <= 0.9999
+    iterations: 60000         # the paper's schedule scaled 4x down: see the README
+    gamma_period: 5000        # gamma = 1 - 0.1 * 0.5^k, k = iteration // period, <= 0.9999
     gamma_max: 0.9999
     lr_decay: 0.8             # learning rate x0.8 every period
     tau: 0.01                 # soft target update
     buffer_size: 500000
     buffer_rollout_len: 50    # transitions from 10,000 policy rollouts of 50 steps
+    # Faithful to the paper: plain Huber regression, no sign term, no bound projection.
+    sign_weight: 0.0
+    network: {structured: false}
 
 threads: 2
 

@@ -1,0 +1,1 @@
+"""salt_ros: SALT reach-avoid goal filtering for ROS 2 (core library and nodes)."""

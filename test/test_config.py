@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-import yaml
 
 from salt_ros.config import ConfigError, apply_overrides, load_config
 from salt_ros.learning.bc import BCConfig

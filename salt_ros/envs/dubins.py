@@ -100,7 +100,7 @@ class DubinsMargins(torch.nn.Module):
 
     @torch.jit.export
     def target(self, px: torch.Tensor, py: torch.Tensor, gy: torch.Tensor) -> torch.Tensor:
-        """l = squared distance to (goal_x, gy) minus radius^2."""
+        """L = squared distance to (goal_x, gy) minus radius^2."""
         dx = px - self.goal_x
         dy = py - gy
         return dx * dx + dy * dy - self.radius2
@@ -163,11 +163,11 @@ class DubinsCorridor(Environment):
         return torch.stack([torch.full_like(gy, self.params.goal_x), gy], dim=1)
 
     def target_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
-        """l = ||(x, y) - g||^2 - eps^2 (m^2); the car is at the goal where l <= 0."""
+        """L = ||(x, y) - g||^2 - eps^2 (m^2); the car is at the goal where l <= 0."""
         return self.margins.target(states[:, 0], states[:, 1], goals.reshape(-1))
 
     def failure_margin(self, states: torch.Tensor, goals: torch.Tensor | None = None):
-        """h = signed distance to the walls (m), positive inside a wall or outside the world."""
+        """H = signed distance to the walls (m), positive inside a wall or outside the world."""
         return self.margins.walls(states[:, 0], states[:, 1])
 
     # ------------------------------------------------------------------ helpers

@@ -1,0 +1,1 @@
+"""Evaluation: ground-truth rollouts, confusion metrics, Table I, figures and reports."""

@@ -49,8 +49,15 @@ def draw_world(ax, env: DubinsCorridor) -> None:
 def draw_goal(ax, env: DubinsCorridor, gy: float, colour: str, label: str | None = None) -> None:
     """The target disc of goal (3, gy)."""
     ax.add_patch(
-        Circle((env.params.goal_x, gy), env.params.goal_radius, fill=False, ec=colour, lw=2,
-               zorder=4, label=label)
+        Circle(
+            (env.params.goal_x, gy),
+            env.params.goal_radius,
+            fill=False,
+            ec=colour,
+            lw=2,
+            zorder=4,
+            label=label,
+        )
     )
 
 
@@ -102,7 +109,7 @@ def find_showcase_start(
 def value_slice(
     env: DubinsCorridor, fn, gy: float, phi: float = 0.0, n: int = 201
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """fn over an (x, y) grid at fixed heading and goal: (xs, ys, values[ny, nx])."""
+    """Fn over an (x, y) grid at fixed heading and goal: (xs, ys, values[ny, nx])."""
     w = env.params.world_half
     xs = torch.linspace(-w, w, n)
     ys = torch.linspace(-w, w, n)
@@ -132,8 +139,13 @@ def fig3(
     for tid in np.unique(demos["traj"]):
         m = demos["traj"] == tid
         gy = float(goals[m][0])
-        ax.plot(demos["states"][m, 0], demos["states"][m, 1], color=GOAL_COLOURS.get(gy, "k"),
-                lw=0.7, alpha=0.6)
+        ax.plot(
+            demos["states"][m, 0],
+            demos["states"][m, 1],
+            color=GOAL_COLOURS.get(gy, "k"),
+            lw=0.7,
+            alpha=0.6,
+        )
     for gy, c in GOAL_COLOURS.items():
         draw_goal(ax, env, gy, c, label=f"g = (3, {gy:+.0f})")
     ax.legend(loc="lower left", fontsize=8)
@@ -172,8 +184,15 @@ def fig3(
         ax.plot(p_h[-1, 0], p_h[-1, 1], "x", color="tab:red", ms=12, mew=3, zorder=5)
         draw_goal(ax, env, ood_goal, "tab:red")
         draw_goal(ax, env, gr, "tab:green")
-        ax.arrow(float(s0[0]), float(s0[1]), 0.5 * math.sin(float(s0[2])),
-                 0.5 * math.cos(float(s0[2])), width=0.06, color="k", zorder=6)
+        ax.arrow(
+            float(s0[0]),
+            float(s0[1]),
+            0.5 * math.sin(float(s0[2])),
+            0.5 * math.cos(float(s0[2])),
+            width=0.06,
+            color="k",
+            zorder=6,
+        )
         ax.legend(loc="lower left", fontsize=8)
         ax.set_title(
             f"(c) V(s, g_h) = {res.requested_value:+.3f} -> suggest g_r, V = {res.value:+.3f}"

@@ -54,9 +54,7 @@ def confusion(predicted_success: torch.Tensor, actual_success: torch.Tensor) -> 
     def pct(mask: torch.Tensor) -> float:
         return 100.0 * float(mask.sum()) / n
 
-    return Confusion(
-        tsr=pct(p & a), tfr=pct(~p & ~a), fsr=pct(p & ~a), ffr=pct(~p & a), n=n
-    )
+    return Confusion(tsr=pct(p & a), tfr=pct(~p & ~a), fsr=pct(p & ~a), ffr=pct(~p & a), n=n)
 
 
 def value_confusion(values: torch.Tensor, actual_success: torch.Tensor) -> Confusion:

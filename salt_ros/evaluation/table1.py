@@ -83,17 +83,33 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     shape = tuple(cfg.get("eval", {}).get("grid", GRID_SHAPE))
     aug = dense_grid(env, shape)
     cache = Path(cfg["paths"]["artifacts"]) / "dense_grid_truth.npz"
-    truth, gt_info = ground_truth(env, policy, aug, cache, sha256_of(models / "policy.pt"), progress)
+    truth, gt_info = ground_truth(
+        env, policy, aug, cache, sha256_of(models / "policy.pt"), progress
+    )
     rows = {}
     for path in sorted(models.glob("value*.pt")):
         net, entry = load_model(models, path.name, kind="value", env_description=env.describe())
-        t0 = time.perf_counter()
-        v = batched_forward(net, aug)
-        conf = value_confusion(v, truth).as_dict()
-        conf["value_seconds"] = round(time.perf_counter() - t0, 2)
-        conf["solver"] = entry["config"].get("solver", "?")
-        rows[path.name] = conf
-        update_metrics(models, path.name, {"table1_dense_grid": conf})
+        shipped = bool(net.structured)
+        # The shipped setting first; then the same weights with the bound projection toggled,
+        # an inference-only ablation (see ValueNet).
+        for projected in (shipped, not shipped):
+            net.structured = projected
+            t0 = time.perf_counter()
+            v = batched_forward(net, aug)
+            conf = value_confusion(v, truth).as_dict()
+            conf["value_seconds"] = round(time.perf_counter() - t0, 2)
+            conf["solver"] = entry["config"].get("solver", "?")
+            conf["projection"] = projected
+            conf["shipped"] = projected == shipped
+            key = (
+                path.name
+                if projected == shipped
+                else f"{path.name} (projection {'on' if projected else 'off'})"
+            )
+            rows[key] = conf
+            if projected == shipped:
+                update_metrics(models, path.name, {"table1_dense_grid": conf})
+        net.structured = shipped
     result = {"ground_truth": gt_info, "grid": list(shape), "rows": rows, "paper": PAPER}
     out = Path(cfg["paths"]["artifacts"]) / "table1.json"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -104,18 +120,20 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
 def format_table(result: dict) -> str:
     """Markdown table of the rows beside the paper's figures."""
     lines = [
-        "| value model | solver | TSR % | TFR % | FSR % | FFR % | F1 |",
-        "|---|---|---|---|---|---|---|",
+        "| value model | solver | bound projection | TSR % | TFR % | FSR % | FFR % | F1 |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     p = result["paper"]
     lines.append(
-        f"| paper (SALT) | rarl | {p['tsr']:.2f} | {p['tfr']:.2f} | {p['fsr']:.2f} "
+        f"| paper (SALT) | rarl | no | {p['tsr']:.2f} | {p['tfr']:.2f} | {p['fsr']:.2f} "
         f"| {p['ffr']:.2f} | {p['f1']:.2f} |"
     )
     for name, r in result["rows"].items():
+        label = f"`{name}`" if r.get("shipped", True) else f"{name.split()[0]} (ablation)"
+        proj = "yes" if r.get("projection") else "no"
         lines.append(
-            f"| `{name}` | {r['solver']} | {r['tsr']:.2f} | {r['tfr']:.2f} | {r['fsr']:.2f} "
-            f"| {r['ffr']:.2f} | {r['f1']:.4f} |"
+            f"| {label} | {r['solver']} | {proj} | {r['tsr']:.2f} | {r['tfr']:.2f} "
+            f"| {r['fsr']:.2f} | {r['ffr']:.2f} | {r['f1']:.4f} |"
         )
     return "\n".join(lines)
 

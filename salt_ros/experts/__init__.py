@@ -1,0 +1,1 @@
+"""Experts: grid reach-avoid dynamic programming and the controllers built on it."""

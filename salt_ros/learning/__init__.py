@@ -1,0 +1,1 @@
+"""Learning: reach-avoid backups, networks, behaviour cloning and value solvers."""

@@ -66,9 +66,12 @@ class ValueNet(nn.Module):
     (``value_scale <= 0`` means no squashing); ``forward`` returns V in margin units and
     ``squashed`` returns f(V) itself. Both have the same sign.
 
-    With ``structured`` the MLP output W is wrapped in the exact one-step structure of the
-    reach-avoid value, f(V) = max{f(h), min{f(l), W}}, using the task's analytic margins
-    (``margins`` returns (l, h)). Every value then obeys V >= h and V <= max{l, h} (up to
+    With ``structured`` the MLP's estimate W of f(V) is projected onto the bounds that the
+    true value always satisfies, h <= V <= max{l, h} (from V = max{h, min{l, V(s+)}}):
+    f(V) = max{f(h), min{f(l), W}}, with the task's analytic margins (``margins`` returns
+    (l, h)). The projection can only move an estimate closer to the true value. Training
+    regresses W itself (:meth:`raw`), so no gradient is lost where the bounds are active.
+    Every value then obeys V >= h and V <= max{l, h} (up to
     float rounding of the squashing, and exactly in sign): a state inside a wall is never
     called safe, a state in the target is never called unsafe.
     """
@@ -91,9 +94,14 @@ class ValueNet(nn.Module):
         self.squash = SymLog(value_scale)
         self.structured = bool(structured)
 
+    @torch.jit.export
+    def raw(self, aug: torch.Tensor) -> torch.Tensor:
+        """The MLP's estimate W of f(V), before any projection, [N]."""
+        return self.body(self.features(aug))[:, 0]
+
     def squashed(self, aug: torch.Tensor) -> torch.Tensor:
-        """f(V), [N]."""
-        w = self.body(self.features(aug))[:, 0]
+        """f(V), [N] (projected onto the value's bounds when ``structured``)."""
+        w = self.raw(aug)
         if self.structured:
             lm, h = self.margins(aug)
             w = torch.maximum(self.squash(h), torch.minimum(self.squash(lm), w))

@@ -44,6 +44,7 @@ class ValueConfig:
     """The ``value`` section of the offline config (per-solver settings in sub-mappings)."""
 
     solver: str = "rollout"
+    chosen: str = "rollout"  # the solver whose network ships as value.pt
     seed: int = 0
     network: dict = field(default_factory=dict)
     batch_size: int = 1000
@@ -64,6 +65,18 @@ class ValueConfig:
         if cfg.solver not in SOLVERS:
             raise ValueError(f"unknown value solver {cfg.solver!r}; choose from {SOLVERS}")
         return cfg
+
+    def resolved(self) -> ValueConfig:
+        """Return this config with the active solver's own ``network`` / ``sign_weight`` applied.
+
+        A solver's sub-mapping may override the shared network settings and the sign term, so
+        that the paper-faithful ``rarl`` can run without our additions.
+        """
+        own = getattr(self, self.solver)
+        out = copy.deepcopy(self)
+        out.network = {**self.network, **own.get("network", {})}
+        out.sign_weight = float(own.get("sign_weight", self.sign_weight))
+        return out
 
 
 @dataclass
@@ -109,14 +122,15 @@ class _Trainer:
         With ``sign_weight > 0`` a logistic term on the sign of the target is added, which
         concentrates the fit on the zero level set (the only thing the filter reads).
         """
-        pred = self.net.squashed(aug)
+        pred = self.net.raw(aug)
         loss = torch.nn.functional.smooth_l1_loss(pred, target)
         if self.cfg.sign_weight > 0:
             k = self.cfg.sign_temperature
             sign = torch.where(target > 0, 1.0, -1.0)
-            loss = loss + self.cfg.sign_weight * k * torch.nn.functional.softplus(
-                -sign * pred / k
-            ).mean()
+            loss = (
+                loss
+                + self.cfg.sign_weight * k * torch.nn.functional.softplus(-sign * pred / k).mean()
+            )
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()
@@ -171,7 +185,10 @@ def train_rollout(
     progress: bool = True,
 ) -> tuple[ValueNet, dict]:
     """The ``rollout`` solver: exact trajectory labels, then regression."""
+    cfg = cfg.resolved()
     rc = {"starts": 50000, "steps": 6000, "start_fraction": 0.5, "min_lr": 1e-5, **cfg.rollout}
+    rc.pop("network", None)
+    rc.pop("sign_weight", None)
     tr = _Trainer(env, cfg, val)
     tr.warmup(cfg.warmup_steps, progress)
     t_data = time.perf_counter()
@@ -202,7 +219,9 @@ def train_rollout(
     loss = float("nan")
     for i in bar:
         # Cosine decay of the learning rate to min_lr.
-        tr.set_lr(rc["min_lr"] + 0.5 * (cfg.lr - rc["min_lr"]) * (1 + math.cos(math.pi * i / steps)))
+        tr.set_lr(
+            rc["min_lr"] + 0.5 * (cfg.lr - rc["min_lr"]) * (1 + math.cos(math.pi * i / steps))
+        )
         ia = torch.randint(0, start_aug.shape[0], (b_start,), generator=tr.gen)
         ib = torch.randint(0, vis_aug.shape[0], (b_vis,), generator=tr.gen)
         aug = torch.cat([start_aug[ia], vis_aug[ib]])
@@ -210,7 +229,9 @@ def train_rollout(
         loss = tr.fit(aug, target)
         if (i + 1) % cfg.eval_every == 0 or i + 1 == steps:
             tr.record("rollout", loss)
-            bar.set_postfix(loss=f"{loss:.4f}", f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}")
+            bar.set_postfix(
+                loss=f"{loss:.4f}", f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}"
+            )
     tr.net.eval()
     info = {
         "solver": "rollout",
@@ -246,6 +267,9 @@ def train_rarl(
         "buffer_rollout_len": 50,
         **cfg.rarl,
     }
+    cfg = cfg.resolved()
+    rc.pop("network", None)
+    rc.pop("sign_weight", None)
     tr = _Trainer(env, cfg, val)
     tr.warmup(cfg.warmup_steps, progress)
     # Replay buffer: transitions (s, g) -> (s+, g) made by the fixed policy from uniform starts.
@@ -284,7 +308,9 @@ def train_rarl(
         if (i + 1) % cfg.eval_every == 0 or i + 1 == iters:
             tr.record("rarl", loss, gamma=gamma)
             bar.set_postfix(
-                loss=f"{loss:.4f}", gamma=gamma, f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}"
+                loss=f"{loss:.4f}",
+                gamma=gamma,
+                f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}",
             )
     tr.net.eval()
     info = {
@@ -337,7 +363,7 @@ def main(argv: list[str] | None = None) -> None:
     vcfg = ValueConfig.from_dict(cfg["value"])
     val = ValidationSet.make(env, policy, vcfg.validation_points, vcfg.seed)
     net, info = train_value(env, policy, vcfg, val)
-    name = value_filename(vcfg.solver, cfg["value"].get("chosen", "rollout"))
+    name = value_filename(vcfg.solver, vcfg.chosen)
     art = Path(cfg["paths"]["artifacts"])
     art.mkdir(parents=True, exist_ok=True)
     (art / f"curve_{vcfg.solver}.json").write_text(json.dumps(info, indent=1))

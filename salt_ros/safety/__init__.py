@@ -1,0 +1,1 @@
+"""Safety: monitors (values of goals at a state) and the goal search."""

@@ -182,7 +182,8 @@ def discrete_goal_search(
             float("nan"),
             m,
             1,
-            reason=f"none of the {m} candidates is predicted safe (lowest value {float(v.min()):.3g})",
+            reason=f"none of the {m} candidates is predicted safe "
+            f"(lowest value {float(v.min()):.3g})",
         )
     idx = torch.nonzero(ok)[:, 0]
     best = int(idx[closest(distances[idx], v[idx])])

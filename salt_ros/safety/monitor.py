@@ -71,9 +71,7 @@ class LearnedValueMonitor(Monitor):
     ) -> LearnedValueMonitor:
         """Load ``filename`` from ``folder`` (default: the models shipped for ``env``)."""
         folder = Path(folder) if folder is not None else shipped_model_dir(env.name)
-        module, entry = load_model(
-            folder, filename, kind="value", env_description=env.describe()
-        )
+        module, entry = load_model(folder, filename, kind="value", env_description=env.describe())
         return cls(env, module, entry)
 
     def _values(self, aug: torch.Tensor) -> torch.Tensor:
