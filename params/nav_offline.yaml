@@ -66,3 +66,9 @@ threads: 2
 
 eval:
   grid: [50, 50, 20, 20]      # x, y, phi, g_y: the paper's dense grid, 1,000,000 points
+
+search:                       # continuous goal search (the paper: 100 samples, sigma^2 = 0.1)
+  samples: 100
+  sigma2: 0.1                 # m^2, doubled after a round with no feasible sample
+  max_rounds: 6
+  threshold: -0.1             # suggest/approve only V <= threshold: see docs/nav/report.md

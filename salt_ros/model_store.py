@@ -97,6 +97,23 @@ def save_model(
     return path
 
 
+def record_data(folder: Path, filename: str, *, kind: str, config: dict, info: dict) -> None:
+    """Record a shipped data file (not a model), with its sha256, in the folder's manifest."""
+    folder = Path(folder)
+    path = folder / filename
+    manifest = read_manifest(folder)
+    manifest.setdefault("data", {})[filename] = {
+        "kind": kind,
+        "sha256": sha256_of(path),
+        "bytes": path.stat().st_size,
+        "config": config,
+        "info": info,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "git_revision": _git_revision(),
+    }
+    (folder / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+
+
 def update_metrics(folder: Path, filename: str, metrics: dict) -> None:
     """Merge evaluation metrics into a model's manifest entry."""
     manifest = read_manifest(folder)

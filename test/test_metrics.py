@@ -54,3 +54,17 @@ def test_confusion_errors():
         confusion(torch.zeros(0, dtype=torch.bool), torch.zeros(0, dtype=torch.bool))
     with pytest.raises(ValueError, match="shape mismatch"):
         confusion(torch.zeros(3, dtype=torch.bool), torch.zeros(4, dtype=torch.bool))
+
+
+def test_calibrated_threshold_meets_the_fsr_budget_and_is_the_largest_that_does():
+    from salt_ros.evaluation.metrics import calibrate_threshold
+
+    v = torch.tensor([-0.5, -0.3, -0.2, -0.1, 0.1, 0.2])
+    ok = torch.tensor([True, False, True, False, False, True])
+    assert calibrate_threshold(v, ok, 50.0) == 0.0  # V <= 0 already gives FSR 2/6 < 50 %
+    tau = calibrate_threshold(v, ok, 0.0)
+    assert tau < -0.3 and tau > -0.5  # just below the most negative failure
+    assert confusion(v <= tau, ok).fsr == 0.0
+    tau = calibrate_threshold(v, ok, 20.0)  # one false success of six allowed
+    assert -0.2 < tau < -0.1
+    assert confusion(v <= tau, ok).fsr == pytest.approx(100 / 6)

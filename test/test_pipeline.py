@@ -63,11 +63,14 @@ def test_manifest_records_config_seed_metrics_and_hashes(tiny_run):
     for name in ("policy.pt", "value.pt", "value_rarl.pt"):
         load_model(root / "models", name)  # sha256 verified
     table1 = json.loads((root / "artifacts" / "table1.json").read_text())
-    assert set(table1["rows"]) == {
+    calibrated = [k for k in table1["rows"] if k.startswith("value.pt (V <= ")]
+    assert len(calibrated) == 1
+    assert set(table1["rows"]) - set(calibrated) == {
         "value.pt",
         "value_rarl.pt",
         "value.pt (projection off)",
         "value_rarl.pt (projection on)",
     }
+    assert table1["rows"][calibrated[0]]["threshold"] <= 0.0
     assert table1["rows"]["value.pt"]["projection"] is True  # rollout ships projected
     assert table1["rows"]["value_rarl.pt"]["projection"] is False  # rarl as in the paper

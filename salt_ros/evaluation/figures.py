@@ -81,7 +81,12 @@ def trajectory(env: DubinsCorridor, policy, s0: torch.Tensor, gy: float) -> tupl
 
 
 def find_showcase_start(
-    env: DubinsCorridor, policy, monitor: Monitor, gy: float, seed: int = 3
+    env: DubinsCorridor,
+    policy,
+    monitor: Monitor,
+    gy: float,
+    search: ContinuousSearchConfig,
+    seed: int = 3,
 ) -> tuple[torch.Tensor, object] | None:
     """A start from which the policy fails for (3, gy) and the search finds a goal that works.
 
@@ -95,9 +100,7 @@ def find_showcase_start(
     v = monitor.values(s, torch.full((s.shape[0], 1), gy))
     cands = torch.nonzero((out.outcome == -1) & (v > 0))[:, 0]
     for i in cands[:200].tolist():
-        res = continuous_goal_search(
-            monitor, s[i], torch.tensor([gy]), ContinuousSearchConfig(), gen
-        )
+        res = continuous_goal_search(monitor, s[i], torch.tensor([gy]), search, gen)
         if res.status != ALTERNATIVE:
             continue
         _, oc = trajectory(env, policy, s[i], float(res.goal[0]))
@@ -128,6 +131,7 @@ def fig3(
     monitor: Monitor,
     demos: dict[str, np.ndarray],
     out: Path,
+    search: ContinuousSearchConfig | None = None,
     ood_goal: float = 2.0,
 ) -> dict:
     """The Fig. 3 panel: demonstrations, V at phi = 0 for the OOD goal, g_h vs g_r rollouts."""
@@ -173,7 +177,9 @@ def fig3(
     ax = axes[2]
     draw_world(ax, env)
     info: dict = {"ood_goal": ood_goal}
-    found = find_showcase_start(env, policy, monitor, ood_goal)
+    search = search or ContinuousSearchConfig()
+    info["search_threshold"] = search.threshold
+    found = find_showcase_start(env, policy, monitor, ood_goal, search)
     if found is not None:
         s0, res = found
         gr = float(res.goal[0])
@@ -238,6 +244,24 @@ def learning_curves(curves: dict[str, dict], bc_history: dict | None, out: Path)
     ax.set_ylabel("MSE [(rad/s)^2]")
     ax.set_title("behaviour cloning")
     ax.grid(alpha=0.3)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def suggestion_reliability_plot(rows: list[dict], out: Path) -> None:
+    """Share of suggestions that really work, and share of requests that get one, vs threshold."""
+    thr = [r["threshold"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    ax.plot(thr, [r["worked_pct_of_suggested"] for r in rows], "o-", label="suggestion works")
+    ax.plot(thr, [r["suggested_pct"] for r in rows], "s--", label="a suggestion is found")
+    ax.set_xlabel("search threshold tau (suggest only goals with V <= tau) [m^2]")
+    ax.set_ylabel("% of rejected, truly failing requests")
+    ax.set_title(f"suggestions on {rows[0]['requests']} held-out unsafe requests")
+    ax.set_ylim(0, 102)
+    ax.grid(alpha=0.3)
+    ax.legend()
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

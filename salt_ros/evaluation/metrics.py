@@ -60,3 +60,24 @@ def confusion(predicted_success: torch.Tensor, actual_success: torch.Tensor) -> 
 def value_confusion(values: torch.Tensor, actual_success: torch.Tensor) -> Confusion:
     """Confusion of the rule "V <= 0 predicts success" against rollout ground truth."""
     return confusion(values <= 0, actual_success)
+
+
+def calibrate_threshold(
+    values: torch.Tensor, actual_success: torch.Tensor, max_fsr_pct: float
+) -> float:
+    """Largest threshold tau <= 0 for which "V <= tau" keeps FSR at or below ``max_fsr_pct``.
+
+    Meant for held-out data: the returned tau is then used, unchanged, on other points. A
+    lower tau makes the monitor more conservative (fewer false successes, more false failures).
+    """
+    v = values.reshape(-1).double()
+    fail_v = torch.sort(v[~actual_success.reshape(-1).bool()]).values
+    allowed = int(max_fsr_pct / 100.0 * v.numel())  # false successes we may keep
+    if fail_v.numel() <= allowed:
+        return 0.0
+    # Predicted safe means V <= tau: tau must lie below the (allowed + 1)-th smallest failure.
+    bound = float(fail_v[allowed])
+    tau = min(0.0, bound)
+    if tau == bound:
+        tau = float(torch.nextafter(torch.tensor(bound), torch.tensor(-float("inf"))))
+    return tau

@@ -15,8 +15,10 @@ import numpy as np
 import torch
 
 from salt_ros.evaluation import figures
+from salt_ros.evaluation.suggestions import suggestion_reliability
 from salt_ros.evaluation.table1 import evaluate, format_table
 from salt_ros.model_store import load_model, read_manifest
+from salt_ros.safety.goal_search import search_config
 from salt_ros.safety.monitor import LearnedValueMonitor
 
 
@@ -41,7 +43,6 @@ def build_report(cfg: dict, progress: bool = True) -> Path:
     with np.load(cfg["paths"]["demos"]) as d:
         demos = {k: d[k] for k in d.files}
     torch.manual_seed(0)
-    fig3_info = figures.fig3(env, policy, monitor, demos, out_dir / "fig3_navigation.png")
     curves = {}
     for solver in ("rollout", "rarl"):
         c = _load_json(art / f"curve_{solver}.json")
@@ -49,6 +50,15 @@ def build_report(cfg: dict, progress: bool = True) -> Path:
             curves[solver] = c
     bc_hist = _load_json(art / "bc_history.json")
     figures.learning_curves(curves, bc_hist, out_dir / "learning_curves.png")
+    scfg = search_config(cfg)
+    thresholds = sorted({0.0, scfg.threshold, -0.025, -0.05, -0.075, -0.1, -0.15}, reverse=True)
+    reliability = suggestion_reliability(
+        env, policy, monitor, thresholds, base=scfg, progress=progress
+    )
+    figures.suggestion_reliability_plot(reliability, out_dir / "suggestion_reliability.png")
+    fig3_info = figures.fig3(
+        env, policy, monitor, demos, out_dir / "fig3_navigation.png", search=scfg
+    )
 
     pol = manifest["models"]["policy.pt"]
     lines = [
@@ -89,12 +99,49 @@ def build_report(cfg: dict, progress: bool = True) -> Path:
             + "."
         )
     pm = pol["metrics"]
+    demo = manifest.get("data", {}).get(Path(cfg["paths"]["demos"]).name)
+    if demo is not None:
+        info, ec = demo["info"], demo["config"]
+        solve = info["solve"]
+        lines.append(
+            f"- expert: grid DP on {' x '.join(map(str, ec['grid']))} = {info['grid_nodes']:,} "
+            f"(x, y, phi) nodes, {ec['n_omegas']} turn rates held {ec['macro_steps']} steps, "
+            f"{ec['safety_margin']} m extra clearance; solve time per goal "
+            + ", ".join(
+                f"{g}: {s['solve_seconds']} s ({s['iterations']} iterations)"
+                for g, s in solve.items()
+            )
+            + ". Success of the expert from random free starts: "
+            + ", ".join(
+                f"{g}: {d['reached']}/{d['tried']}" for g, d in info["demonstrations"].items()
+            )
+            + f"; {info['pairs']:,} state-action pairs kept."
+        )
     lines += [
         f"- `policy.pt`: behaviour cloning, best held-out MSE {pm.get('best_val_mse', 0):.4f} "
         f"at epoch {pm.get('best_epoch')} of {pm.get('epochs_run')} "
         f"({pm.get('train_samples')} training pairs).",
         "",
         "![learning curves](learning_curves.png)",
+        "",
+        "## Suggestions: how often they really work",
+        "",
+        f"{reliability[0]['requests']} held-out requests (free start, uniform goal) that the "
+        "policy fails and the monitor rejects; for each search threshold tau, the share that "
+        "gets a suggestion, and the share of suggestions that succeed in a rollout. The closest "
+        "feasible goal lies on the predicted boundary, where the value is least certain, so "
+        "tau = 0 (the paper's rule) suggests goals that often fail; the shipped search uses "
+        f"tau = {scfg.threshold} (`search.threshold` in `params/nav_offline.yaml`).",
+        "",
+        "| tau [m^2] | suggested % | suggestion works % | mean distance to g_h [m] |",
+        "|---|---|---|---|",
+        *[
+            f"| {r['threshold']:+.3f} | {r['suggested_pct']:.1f} | "
+            f"{r['worked_pct_of_suggested']:.1f} | {r['mean_distance_m']:.3f} |"
+            for r in reliability
+        ],
+        "",
+        "![suggestion reliability](suggestion_reliability.png)",
         "",
         "## Fig. 3",
         "",

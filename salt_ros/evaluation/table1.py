@@ -18,8 +18,9 @@ import numpy as np
 import torch
 
 from salt_ros.envs.base import Environment
-from salt_ros.evaluation.metrics import value_confusion
+from salt_ros.evaluation.metrics import calibrate_threshold, value_confusion
 from salt_ros.evaluation.rollout import batched_forward, rollout_outcomes
+from salt_ros.learning.value import ValidationSet
 from salt_ros.model_store import load_model, sha256_of, update_metrics
 
 GRID_SHAPE = (50, 50, 20, 20)
@@ -110,6 +111,24 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
             if projected == shipped:
                 update_metrics(models, path.name, {"table1_dense_grid": conf})
         net.structured = shipped
+    # A conservative operating point: the threshold that holds FSR <= max_fsr on held-out
+    # uniform points (never the grid itself), then applied unchanged to the grid.
+    max_fsr = float(cfg.get("eval", {}).get("calibrate_fsr_pct", 0.5))
+    vcfg = cfg.get("value", {})
+    val = ValidationSet.make(
+        env, policy, int(vcfg.get("validation_points", 20000)), int(vcfg.get("seed", 0))
+    )
+    net, entry = load_model(models, "value.pt", kind="value", env_description=env.describe())
+    tau = calibrate_threshold(batched_forward(net, val.aug), val.success, max_fsr)
+    conf = value_confusion(batched_forward(net, aug) - tau, truth).as_dict()
+    conf.update(solver=entry["config"].get("solver", "?"), projection=bool(net.structured))
+    conf.update(shipped=False, threshold=tau, threshold_for_fsr_pct=max_fsr)
+    rows[f"value.pt (V <= {tau:.4f})"] = conf
+    update_metrics(
+        models,
+        "value.pt",
+        {"calibrated_threshold": {"fsr_pct_target": max_fsr, "threshold": tau, "grid": conf}},
+    )
     result = {"ground_truth": gt_info, "grid": list(shape), "rows": rows, "paper": PAPER}
     out = Path(cfg["paths"]["artifacts"]) / "table1.json"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -129,7 +148,15 @@ def format_table(result: dict) -> str:
         f"| {p['ffr']:.2f} | {p['f1']:.2f} |"
     )
     for name, r in result["rows"].items():
-        label = f"`{name}`" if r.get("shipped", True) else f"{name.split()[0]} (ablation)"
+        if r.get("shipped", True):
+            label = f"`{name}`"
+        elif "threshold" in r:
+            label = (
+                f"{name.split()[0]}, V <= {r['threshold']:.4f} (held-out FSR "
+                f"<= {r['threshold_for_fsr_pct']} %)"
+            )
+        else:
+            label = f"{name.split()[0]} (ablation)"
         proj = "yes" if r.get("projection") else "no"
         lines.append(
             f"| {label} | {r['solver']} | {proj} | {r['tsr']:.2f} | {r['tfr']:.2f} "

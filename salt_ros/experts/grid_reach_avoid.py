@@ -308,6 +308,7 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: solve the grid problem and write demonstrations to an .npz file."""
     from salt_ros.config import load_config
     from salt_ros.envs import make_env
+    from salt_ros.model_store import record_data
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="params/nav_offline.yaml")
@@ -322,7 +323,14 @@ def main(argv: list[str] | None = None) -> None:
     out = Path(args.out or cfg["paths"]["demos"])
     out.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out, **arrays)
-    print({"solve": info, "demos": stats, "out": str(out)})
+    summary = {
+        "grid_nodes": int(np.prod(ecfg.grid)),
+        "solve": info,
+        "demonstrations": stats,
+        "pairs": int(arrays["actions"].shape[0]),
+    }
+    record_data(out.parent, out.name, kind="demonstrations", config=cfg["expert"], info=summary)
+    print(summary, f"-> {out}")
 
 
 if __name__ == "__main__":

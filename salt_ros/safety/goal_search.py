@@ -49,6 +49,11 @@ class ContinuousSearchConfig:
             )
 
 
+def search_config(cfg: dict) -> ContinuousSearchConfig:
+    """The ``search`` section of a config (missing keys take the paper's values)."""
+    return ContinuousSearchConfig(**cfg.get("search", {}))
+
+
 @dataclass
 class SearchResult:
     """What the search decided, with everything a person or a log needs to trust it."""
