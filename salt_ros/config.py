@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import copy
 from pathlib import Path
 
@@ -45,3 +46,24 @@ def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
         except yaml.YAMLError as exc:
             raise ConfigError(f"override {item!r}: value is not valid YAML: {exc}") from exc
     return out
+
+
+DEFAULT_CONFIG = "params/nav_offline.yaml"
+
+
+def stage_parser(doc: str | None) -> argparse.ArgumentParser:
+    """Argument parser every offline stage shares: ``--config`` and ``--set`` overrides."""
+    ap = argparse.ArgumentParser(description=(doc or "").strip().splitlines()[0])
+    ap.add_argument("--config", default=DEFAULT_CONFIG, help="YAML config (params/)")
+    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
+    return ap
+
+
+def load_stage_config(args: argparse.Namespace) -> dict:
+    """Load the config named by parsed stage arguments and apply its ``threads`` setting."""
+    import torch
+
+    cfg = load_config(args.config, args.set)
+    if "threads" in cfg:
+        torch.set_num_threads(int(cfg["threads"]))
+    return cfg

@@ -6,11 +6,7 @@ Each stage is also its own command (see the README); this runs them in order.
 
 from __future__ import annotations
 
-import argparse
-
-import torch
-
-from salt_ros.config import load_config
+from salt_ros.config import load_stage_config, stage_parser
 
 STAGES = ("expert", "bc", "value_rollout", "value_rarl", "report")
 
@@ -21,13 +17,10 @@ def main(argv: list[str] | None = None) -> None:
     from salt_ros.experts import grid_reach_avoid
     from salt_ros.learning import bc, value
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="params/nav_offline.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--stages", nargs="*", default=list(STAGES), choices=STAGES)
-    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
     args = ap.parse_args(argv)
-    cfg = load_config(args.config, args.set)  # fail early on a bad config
-    torch.set_num_threads(int(cfg.get("threads", torch.get_num_threads())))
+    load_stage_config(args)  # fail early on a bad config; also sets threads
     common = ["--config", args.config]
     sets = ["--set", *args.set] if args.set else []
     for stage in args.stages:

@@ -7,7 +7,6 @@ ground truth is cached under ``paths.artifacts``), redraws the figures and write
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -164,14 +163,11 @@ def build_report(cfg: dict, progress: bool = True) -> Path:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: rebuild the navigation report."""
-    from salt_ros.config import load_config
+    from salt_ros.config import load_stage_config, stage_parser
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="params/nav_offline.yaml")
-    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
+    ap = stage_parser(__doc__)
     args = ap.parse_args(argv)
-    cfg = load_config(args.config, args.set)
-    torch.set_num_threads(int(cfg.get("threads", torch.get_num_threads())))
+    cfg = load_stage_config(args)
     print(f"report written to {build_report(cfg)}")
 
 

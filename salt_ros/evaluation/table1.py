@@ -8,7 +8,6 @@ sign V <= 0 is compared with the outcome.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
@@ -167,13 +166,11 @@ def format_table(result: dict) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: compute Table I on the dense grid and print it."""
-    from salt_ros.config import load_config
+    from salt_ros.config import load_stage_config, stage_parser
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="params/nav_offline.yaml")
-    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
+    ap = stage_parser(__doc__)
     args = ap.parse_args(argv)
-    result = evaluate(load_config(args.config, args.set))
+    result = evaluate(load_stage_config(args))
     print(format_table(result))
     print(f"ground truth: {result['ground_truth']}")
 

@@ -18,7 +18,6 @@ at s it finds the smallest k with ``V_k(s) <= 0`` and picks the turn rate that m
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -306,16 +305,14 @@ def build_expert(
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: solve the grid problem and write demonstrations to an .npz file."""
-    from salt_ros.config import load_config
+    from salt_ros.config import load_stage_config, stage_parser
     from salt_ros.envs import make_env
     from salt_ros.model_store import record_data
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="params/nav_offline.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--out", default=None, help="demonstrations .npz (default: from config)")
-    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
     args = ap.parse_args(argv)
-    cfg = load_config(args.config, args.set)
+    cfg = load_stage_config(args)
     env = make_env(cfg["env"])
     ecfg = ExpertConfig.from_dict(cfg["expert"])
     expert, info = build_expert(env, ecfg)

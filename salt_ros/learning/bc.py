@@ -7,7 +7,6 @@ checkpoint kept.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
 import time
@@ -121,15 +120,13 @@ def train_bc(
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: train the BC policy from the demonstrations and export it."""
-    from salt_ros.config import load_config
+    from salt_ros.config import load_stage_config, stage_parser
     from salt_ros.envs import make_env
     from salt_ros.model_store import save_model
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="params/nav_offline.yaml")
-    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
+    ap = stage_parser(__doc__)
     args = ap.parse_args(argv)
-    cfg = load_config(args.config, args.set)
+    cfg = load_stage_config(args)
     env = make_env(cfg["env"])
     demos = load_demonstrations(cfg["paths"]["demos"])
     policy, record = train_bc(env, demos, BCConfig.from_dict(cfg["bc"]))

@@ -15,7 +15,6 @@ Huber loss; the exported module returns V in margin units.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import math
 import time
@@ -177,6 +176,14 @@ class _Trainer:
             group["lr"] = lr
 
 
+def _settings(cfg: ValueConfig, defaults: dict) -> tuple[ValueConfig, dict]:
+    """The config resolved for its solver, and that solver's own settings over ``defaults``."""
+    own = {
+        k: v for k, v in getattr(cfg, cfg.solver).items() if k not in ("network", "sign_weight")
+    }
+    return cfg.resolved(), {**defaults, **own}
+
+
 def train_rollout(
     env: Environment,
     policy: Policy,
@@ -185,10 +192,9 @@ def train_rollout(
     progress: bool = True,
 ) -> tuple[ValueNet, dict]:
     """The ``rollout`` solver: exact trajectory labels, then regression."""
-    cfg = cfg.resolved()
-    rc = {"starts": 50000, "steps": 6000, "start_fraction": 0.5, "min_lr": 1e-5, **cfg.rollout}
-    rc.pop("network", None)
-    rc.pop("sign_weight", None)
+    cfg, rc = _settings(
+        cfg, {"starts": 50000, "steps": 6000, "start_fraction": 0.5, "min_lr": 1e-5}
+    )
     tr = _Trainer(env, cfg, val)
     tr.warmup(cfg.warmup_steps, progress)
     t_data = time.perf_counter()
@@ -257,19 +263,18 @@ def train_rarl(
     progress: bool = True,
 ) -> tuple[ValueNet, dict]:
     """The ``rarl`` solver: discounted reach-avoid policy evaluation with a target network."""
-    rc = {
-        "iterations": 44000,
-        "gamma_period": 4000,
-        "gamma_max": 0.9999,
-        "lr_decay": 0.8,
-        "tau": 0.01,
-        "buffer_size": 500000,
-        "buffer_rollout_len": 50,
-        **cfg.rarl,
-    }
-    cfg = cfg.resolved()
-    rc.pop("network", None)
-    rc.pop("sign_weight", None)
+    cfg, rc = _settings(
+        cfg,
+        {
+            "iterations": 44000,
+            "gamma_period": 4000,
+            "gamma_max": 0.9999,
+            "lr_decay": 0.8,
+            "tau": 0.01,
+            "buffer_size": 500000,
+            "buffer_rollout_len": 50,
+        },
+    )
     tr = _Trainer(env, cfg, val)
     tr.warmup(cfg.warmup_steps, progress)
     # Replay buffer: transitions (s, g) -> (s+, g) made by the fixed policy from uniform starts.
@@ -347,16 +352,13 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: train a value network with the configured solver and export it."""
     import json
 
-    from salt_ros.config import load_config
+    from salt_ros.config import load_stage_config, stage_parser
     from salt_ros.envs import make_env
     from salt_ros.model_store import load_model, save_model
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="params/nav_offline.yaml")
-    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
+    ap = stage_parser(__doc__)
     args = ap.parse_args(argv)
-    cfg = load_config(args.config, args.set)
-    torch.set_num_threads(int(cfg.get("threads", torch.get_num_threads())))
+    cfg = load_stage_config(args)
     env = make_env(cfg["env"])
     models = Path(cfg["paths"]["models"])
     policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
