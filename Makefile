@@ -16,10 +16,13 @@ test: $(STAMP)
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt setup.py
+MSG_DEFS := $(wildcard msg_defs/*.txt msg_defs/*.xml msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/action/*.action)
+
+$(STAMP): requirements.txt setup.py tools/build_msgs.sh $(MSG_DEFS)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	tools/build_msgs.sh $(VENV)
 	@touch $(STAMP)
 
 lint: $(STAMP)
