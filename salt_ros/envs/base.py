@@ -132,6 +132,18 @@ class Environment(ABC):
             )
         return goals
 
+    def goal_from_position(self, position: tuple[float, float, float]) -> torch.Tensor:
+        """The goal [goal_dim] for a requested world position (m); InvalidInputError if none."""
+        raise InvalidInputError(f"environment {self.name!r} takes no position goals")
+
+    def position_of_goal(self, goal: torch.Tensor) -> tuple[float, float, float]:
+        """World position (m) of a goal [goal_dim], for messages and displays."""
+        raise InvalidInputError(f"environment {self.name!r} has no position goals")
+
+    def goal_from_object(self, object_id: str) -> torch.Tensor:
+        """The goal [goal_dim] for a discrete object id; InvalidInputError if unknown."""
+        raise InvalidInputError(f"environment {self.name!r} takes no object goals")
+
     def augment(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """Concatenate states and goals into the augmented state the value network sees."""
         return torch.cat([states, goals], dim=1)

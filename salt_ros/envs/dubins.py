@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-from salt_ros.envs.base import Box, Environment
+from salt_ros.envs.base import Box, Environment, InvalidInputError
 
 TWO_PI = 2.0 * math.pi
 
@@ -187,6 +187,23 @@ class DubinsCorridor(Environment):
         if have < n:
             raise ValueError(f"could not sample {n} states with {clearance} m wall clearance")
         return torch.cat(out)[:n]
+
+    def goal_from_position(self, position: tuple[float, float, float]) -> torch.Tensor:
+        """Goal g_y [1] of a requested position, which must be (3, y) with y in [-3, 3]."""
+        x, y, _ = (float(v) for v in position)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise InvalidInputError(f"goal position ({x}, {y}) is not finite")
+        if abs(x - self.params.goal_x) > 1e-6:
+            raise InvalidInputError(
+                f"goal x must be {self.params.goal_x} m in this task (goals are (3, y)), got {x}"
+            )
+        goal = torch.tensor([y], dtype=torch.float32)
+        self.check_goals(goal.reshape(1, 1))
+        return goal
+
+    def position_of_goal(self, goal: torch.Tensor) -> tuple[float, float, float]:
+        """(3, g_y, 0) in metres."""
+        return (self.params.goal_x, float(goal.reshape(-1)[0]), 0.0)
 
     def margin_module(self) -> DubinsMargins:
         """The scriptable (l, h) module of this task."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
-from salt_ros.envs.base import InvalidInputError
+from salt_ros.envs.base import Environment, InvalidInputError
 from salt_ros.safety.monitor import Monitor
 
 #: The requested goal is safe and live: execute it.
@@ -106,14 +106,37 @@ def continuous_goal_search(
     ``state`` is one state [state_dim] and ``requested`` one goal [goal_dim]; both are checked
     (InvalidInputError on NaN, wrong size or a goal outside the goal space).
     """
-    cfg = config or ContinuousSearchConfig()
     env = monitor.env
     for name, x in (("state", state), ("requested goal", requested)):
         if not isinstance(x, torch.Tensor):
             raise InvalidInputError(f"{name} must be a torch.Tensor, got {type(x).__name__}")
     state = env.check_states(state.reshape(1, -1)).to(torch.float32)
+    return search_goals(
+        env,
+        lambda goals: monitor.values_at(state[0], goals),
+        requested,
+        config,
+        generator,
+        distance,
+    )
+
+
+def search_goals(
+    env: Environment,
+    evaluate: Callable[[torch.Tensor], torch.Tensor],
+    requested: torch.Tensor,
+    config: ContinuousSearchConfig | None = None,
+    generator: torch.Generator | None = None,
+    distance: Distance = euclidean,
+) -> SearchResult:
+    """The continuous search over any evaluator of goals [M, goal_dim] -> values [M].
+
+    The evaluator is bound to one state (a local monitor, or a remote one answering for its
+    current state); each round is one call.
+    """
+    cfg = config or ContinuousSearchConfig()
     requested = env.check_goals(requested.reshape(1, -1)).to(torch.float32)
-    v_req = float(monitor.values(state, requested)[0])
+    v_req = float(evaluate(requested)[0])
     if v_req <= cfg.threshold:
         return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
     low = env.goal_space.low_tensor()
@@ -123,7 +146,7 @@ def continuous_goal_search(
     best_seen = v_req
     for r in range(1, cfg.max_rounds + 1):
         cand = truncated_normal(requested[0], sigma2**0.5, low, high, cfg.samples, generator)
-        v = monitor.values_at(state[0], cand)
+        v = evaluate(cand)
         evaluated += cand.shape[0]
         best_seen = min(best_seen, float(v.min()))
         ok = v <= cfg.threshold

@@ -1,0 +1,276 @@
+"""The goal filter's decision logic, free of ROS: what to do with each goal request.
+
+The ROS node (`salt_ros.nodes.goal_filter`) only converts messages to these types and back.
+Fail-safe rules, all enforced here:
+
+- a request is approved only with a value computed for a state younger than ``state_timeout``;
+- a goal that was not checked is never handed on, and an accepted suggestion is checked again
+  against the current state before it is executed;
+- NaN, inf, out-of-range goals, unknown kinds and unknown objects are INVALID with a reason;
+- a duplicate request id is INVALID; an unknown, expired or already answered one gets a clear
+  answer; suggestions expire after ``suggestion_ttl`` seconds;
+- no evaluator (monitor down), or one that fails, gives UNAVAILABLE: nothing is executed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import torch
+
+from salt_ros.envs.base import Environment, InvalidInputError
+from salt_ros.safety.goal_search import (
+    ALTERNATIVE,
+    REQUESTED,
+    ContinuousSearchConfig,
+    search_goals,
+)
+
+
+class Status(IntEnum):
+    """Decision codes; the same numbers as salt_msgs/GoalSuggestion."""
+
+    APPROVED = 0
+    ALTERNATIVE = 1
+    NO_SAFE_GOAL = 2
+    INVALID = 3
+    UNAVAILABLE = 4
+
+
+CONTINUOUS, DISCRETE = 0, 1
+
+
+class EvaluatorUnavailableError(RuntimeError):
+    """The monitor could not evaluate goals (down, no state, stale state, bad answer)."""
+
+
+@dataclass
+class Request:
+    """A goal request as the filter sees it (a GoalRequest without the ROS types)."""
+
+    request_id: str
+    kind: int
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    object_id: str = ""
+    intent: str = ""
+
+
+@dataclass
+class Decision:
+    """The filter's answer to one request (a GoalSuggestion without the ROS types)."""
+
+    request_id: str
+    status: Status
+    requested: Request
+    proposed: Request | None = None
+    proposed_goal: torch.Tensor | None = None
+    requested_value: float = math.nan
+    proposed_value: float = math.nan
+    distance: float = math.nan
+    candidates_evaluated: int = 0
+    reason: str = ""
+
+
+@dataclass
+class Evaluation:
+    """Values of candidate goals for one state, and how old that state was."""
+
+    values: torch.Tensor
+    state_age: float
+
+
+#: evaluate(goals [M, goal_dim]) -> Evaluation, for the robot's current state.
+Evaluator = Callable[[torch.Tensor], Evaluation]
+
+
+@dataclass
+class _Pending:
+    decision: Decision
+    expires: float
+    answered: bool = False
+
+
+@dataclass
+class FilterConfig:
+    """Parameters of the goal filter (declared as ROS parameters by the node)."""
+
+    state_timeout: float = 0.5  # s: a value for an older state never approves anything
+    suggestion_ttl: float = 30.0  # s: an unanswered suggestion expires
+    search: ContinuousSearchConfig = field(default_factory=ContinuousSearchConfig)
+    seed: int = 0
+    history: int = 10000  # request ids remembered for duplicate detection
+
+    def __post_init__(self):
+        if not (self.state_timeout > 0 and self.suggestion_ttl > 0 and self.history > 0):
+            raise ValueError(
+                "state_timeout and suggestion_ttl must be > 0 s and history > 0, got "
+                f"{self.state_timeout}, {self.suggestion_ttl}, {self.history}"
+            )
+
+
+class GoalFilter:
+    """Decides on requests and answers, given an evaluator of goals at the current state."""
+
+    def __init__(
+        self,
+        env: Environment,
+        config: FilterConfig | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        self.env = env
+        self.config = config or FilterConfig()
+        self.clock = clock
+        self.generator = torch.Generator().manual_seed(self.config.seed)
+        self._seen: OrderedDict[str, None] = OrderedDict()
+        self._pending: dict[str, _Pending] = {}
+        self._ids = itertools.count(1)
+
+    # ---------------------------------------------------------------- requests
+    def goal_of(self, request: Request) -> torch.Tensor:
+        """The goal tensor a request names; InvalidInputError with the reason if it is bad."""
+        if request.kind == CONTINUOUS:
+            return self.env.goal_from_position(request.position)
+        if request.kind == DISCRETE:
+            if not request.object_id:
+                raise InvalidInputError("discrete goal without an object_id")
+            return self.env.goal_from_object(request.object_id)
+        raise InvalidInputError(f"unknown goal kind {request.kind} (0 continuous, 1 discrete)")
+
+    def request_of(self, goal: torch.Tensor, like: Request, request_id: str) -> Request:
+        """A request message body for a goal found by the search."""
+        return Request(
+            request_id=request_id,
+            kind=like.kind,
+            position=self.env.position_of_goal(goal),
+            object_id=like.object_id,
+            intent=like.intent,
+        )
+
+    def _register_id(self, request: Request) -> str | None:
+        """Assign an id if empty; return None if the id was seen before."""
+        rid = request.request_id or f"salt-{next(self._ids)}"
+        if rid in self._seen:
+            return None
+        self._seen[rid] = None
+        while len(self._seen) > self.config.history:
+            self._seen.popitem(last=False)
+        return rid
+
+    def _evaluate(self, evaluate: Evaluator | None, goals: torch.Tensor) -> torch.Tensor:
+        if evaluate is None:
+            raise EvaluatorUnavailableError("no reach-avoid monitor is available")
+        ev = evaluate(goals)
+        if not (ev.state_age <= self.config.state_timeout):
+            raise EvaluatorUnavailableError(
+                f"state is {ev.state_age:.3f} s old (timeout {self.config.state_timeout} s)"
+            )
+        v = ev.values.reshape(-1)
+        if v.shape[0] != goals.shape[0] or not bool(torch.isfinite(v).all()):
+            raise EvaluatorUnavailableError(
+                f"monitor returned {v.shape[0]} values for {goals.shape[0]} goals, or non-finite"
+            )
+        return v
+
+    def decide(self, request: Request, evaluate: Evaluator | None) -> Decision:
+        """Answer one request. Never raises on bad input: it becomes INVALID or UNAVAILABLE."""
+        rid = self._register_id(request)
+        if rid is None:
+            return Decision(
+                request.request_id,
+                Status.INVALID,
+                request,
+                reason=f"duplicate request_id {request.request_id!r}: choose a new id",
+            )
+        request = Request(rid, request.kind, request.position, request.object_id, request.intent)
+        try:
+            goal = self.goal_of(request)
+        except InvalidInputError as exc:
+            return Decision(rid, Status.INVALID, request, reason=str(exc))
+        try:
+            res = search_goals(
+                self.env,
+                lambda g: self._evaluate(evaluate, g),
+                goal,
+                self.config.search,
+                self.generator,
+            )
+        except EvaluatorUnavailableError as exc:
+            return Decision(rid, Status.UNAVAILABLE, request, reason=str(exc))
+        except InvalidInputError as exc:
+            return Decision(rid, Status.INVALID, request, reason=str(exc))
+        d = Decision(
+            rid,
+            Status.NO_SAFE_GOAL,
+            request,
+            requested_value=res.requested_value,
+            candidates_evaluated=res.candidates_evaluated,
+            reason=res.reason,
+        )
+        if res.status == REQUESTED:
+            d.status, d.proposed, d.proposed_goal = Status.APPROVED, request, res.goal
+            d.proposed_value, d.distance = res.value, 0.0
+            d.reason = f"V = {res.value:.4f} <= {self.config.search.threshold}: executing"
+        elif res.status == ALTERNATIVE:
+            d.status = Status.ALTERNATIVE
+            d.proposed = self.request_of(res.goal, request, rid)
+            d.proposed_goal, d.proposed_value, d.distance = res.goal, res.value, res.distance
+            d.reason = (
+                f"requested goal has V = {res.requested_value:.4f} > "
+                f"{self.config.search.threshold}; proposing the closest safe goal"
+            )
+            self._expire()
+            self._pending[rid] = _Pending(d, self.clock() + self.config.suggestion_ttl)
+        return d
+
+    # ---------------------------------------------------------------- answers
+    def _expire(self) -> None:
+        now = self.clock()
+        for rid in [r for r, p in self._pending.items() if p.expires < now - 3600]:
+            del self._pending[rid]  # forget long-expired suggestions entirely
+
+    def respond(
+        self, request_id: str, accept: bool, evaluate: Evaluator | None
+    ) -> tuple[bool, str, Decision | None]:
+        """The person's answer. Returns (ok, message, decision to execute or None).
+
+        Accepting re-checks the proposed goal against the current state; only a goal that
+        passes is returned for execution.
+        """
+        p = self._pending.get(request_id)
+        if p is None:
+            return False, f"unknown request_id {request_id!r}: no suggestion awaits it", None
+        if p.answered:
+            return False, f"suggestion {request_id!r} was already answered", None
+        if self.clock() > p.expires:
+            p.answered = True
+            return False, f"suggestion {request_id!r} expired; request the goal again", None
+        p.answered = True
+        if not accept:
+            return True, "suggestion rejected; the robot stays idle", None
+        goal = p.decision.proposed_goal
+        try:
+            v = float(self._evaluate(evaluate, goal.reshape(1, -1))[0])
+        except EvaluatorUnavailableError as exc:
+            return False, f"cannot re-check the proposed goal: {exc}; nothing executed", None
+        if not v <= self.config.search.threshold:
+            return False, f"proposed goal is no longer safe (V = {v:.4f}); nothing executed", None
+        d = p.decision
+        checked = Decision(
+            d.request_id,
+            Status.APPROVED,
+            d.requested,
+            d.proposed,
+            goal,
+            d.requested_value,
+            v,
+            d.distance,
+            d.candidates_evaluated + 1,
+            f"accepted; re-checked V = {v:.4f}: executing",
+        )
+        return True, checked.reason, checked

@@ -1,0 +1,155 @@
+"""The goal filter's decision rules, with a real evaluator function (no ROS needed)."""
+
+import math
+
+import pytest
+import torch
+
+from salt_ros.envs import make_env
+from salt_ros.safety.goal_filter import (
+    CONTINUOUS,
+    DISCRETE,
+    Evaluation,
+    EvaluatorUnavailableError,
+    FilterConfig,
+    GoalFilter,
+    Request,
+    Status,
+)
+from salt_ros.safety.goal_search import ContinuousSearchConfig
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def band(centre, half, age=0.01):
+    """Safe exactly for g_y within `half` of `centre`: V = |g_y - centre| - half."""
+
+    def evaluate(goals):
+        return Evaluation(values=(goals[:, 0] - centre).abs() - half, state_age=age)
+
+    return evaluate
+
+
+@pytest.fixture
+def filt():
+    cfg = FilterConfig(state_timeout=0.5, suggestion_ttl=10.0, search=ContinuousSearchConfig())
+    return GoalFilter(make_env("dubins"), cfg, clock=Clock())
+
+
+def req(y, rid="", x=3.0, kind=CONTINUOUS, obj=""):
+    return Request(rid, kind, (x, y, 0.0), obj, "")
+
+
+def test_safe_goal_is_approved_with_its_value(filt):
+    d = filt.decide(req(1.0, "a"), band(1.0, 0.3))
+    assert d.status == Status.APPROVED and d.request_id == "a"
+    assert d.requested_value == pytest.approx(-0.3) and d.distance == 0.0
+    assert d.candidates_evaluated == 1
+
+
+def test_unsafe_goal_gets_the_closest_safe_alternative(filt):
+    d = filt.decide(req(2.0, "b"), band(1.0, 0.3))
+    assert d.status == Status.ALTERNATIVE
+    assert d.requested_value == pytest.approx(0.7)
+    y = d.proposed.position[1]
+    assert 0.7 <= y <= 1.3 and d.proposed_value <= 0
+    assert d.distance == pytest.approx(2.0 - y, abs=1e-5)
+    assert d.proposed.position[0] == 3.0
+
+
+def test_no_safe_goal_when_nothing_is_feasible(filt):
+    d = filt.decide(req(2.0, "c"), band(1.0, -1.0))  # V > 0 everywhere
+    assert d.status == Status.NO_SAFE_GOAL and "no feasible goal" in d.reason
+
+
+@pytest.mark.parametrize(
+    "request_, word",
+    [
+        (req(math.nan), "not finite"),
+        (req(math.inf), "not finite"),
+        (req(3.5), "outside the goal space"),
+        (req(1.0, x=2.0), "goal x must be"),
+        (req(1.0, kind=7), "unknown goal kind"),
+        (req(1.0, kind=DISCRETE, obj="red_bowl"), "takes no object goals"),
+        (req(1.0, kind=DISCRETE), "without an object_id"),
+    ],
+)
+def test_bad_requests_are_invalid_with_a_reason(filt, request_, word):
+    d = filt.decide(request_, band(1.0, 0.3))
+    assert d.status == Status.INVALID and word in d.reason
+
+
+def test_empty_id_is_assigned_and_duplicates_are_refused(filt):
+    d1 = filt.decide(req(1.0), band(1.0, 0.3))
+    d2 = filt.decide(req(1.0), band(1.0, 0.3))
+    assert d1.request_id and d2.request_id and d1.request_id != d2.request_id
+    assert filt.decide(req(1.0, "x"), band(1.0, 0.3)).status == Status.APPROVED
+    dup = filt.decide(req(1.0, "x"), band(1.0, 0.3))
+    assert dup.status == Status.INVALID and "duplicate" in dup.reason
+
+
+def test_stale_state_missing_monitor_or_failing_monitor_is_unavailable(filt):
+    assert filt.decide(req(1.0, "s"), band(1.0, 0.3, age=0.6)).status == Status.UNAVAILABLE
+    assert filt.decide(req(1.0, "m"), None).status == Status.UNAVAILABLE
+
+    def broken(goals):
+        raise EvaluatorUnavailableError("service timed out")
+
+    d = filt.decide(req(1.0, "f"), broken)
+    assert d.status == Status.UNAVAILABLE and "timed out" in d.reason
+
+    def nan(goals):
+        return Evaluation(torch.full((goals.shape[0],), math.nan), 0.0)
+
+    assert filt.decide(req(1.0, "n"), nan).status == Status.UNAVAILABLE
+
+
+def test_accepting_rechecks_and_returns_a_checked_goal(filt):
+    d = filt.decide(req(2.0, "r"), band(1.0, 0.3))
+    ok, msg, run = filt.respond("r", True, band(1.0, 0.3))
+    assert ok and run.status == Status.APPROVED and torch.equal(run.proposed_goal, d.proposed_goal)
+    again = filt.respond("r", True, band(1.0, 0.3))
+    assert again[0] is False and "already answered" in again[1]
+
+
+def test_accepting_a_goal_that_became_unsafe_executes_nothing(filt):
+    filt.decide(req(2.0, "u"), band(1.0, 0.3))
+    ok, msg, run = filt.respond("u", True, band(-2.0, 0.3))
+    assert not ok and run is None and "no longer safe" in msg
+    filt.decide(req(2.0, "v"), band(1.0, 0.3))
+    ok, msg, run = filt.respond("v", True, band(1.0, 0.3, age=5.0))
+    assert not ok and run is None and "cannot re-check" in msg
+
+
+def test_rejecting_unknown_and_expired_answers(filt):
+    filt.decide(req(2.0, "j"), band(1.0, 0.3))
+    assert filt.respond("j", False, band(1.0, 0.3)) == (
+        True,
+        "suggestion rejected; the robot stays idle",
+        None,
+    )
+    ok, msg, _ = filt.respond("nope", True, band(1.0, 0.3))
+    assert not ok and "unknown request_id" in msg
+    filt.decide(req(2.0, "e"), band(1.0, 0.3))
+    filt.clock.t += 11.0
+    ok, msg, run = filt.respond("e", True, band(1.0, 0.3))
+    assert not ok and "expired" in msg and run is None
+
+
+def test_approved_requests_cannot_be_answered(filt):
+    filt.decide(req(1.0, "ap"), band(1.0, 0.3))
+    ok, msg, _ = filt.respond("ap", True, band(1.0, 0.3))
+    assert not ok and "unknown request_id" in msg
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError):
+        FilterConfig(state_timeout=0.0)
+    with pytest.raises(ValueError):
+        FilterConfig(suggestion_ttl=-1.0)
