@@ -14,8 +14,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StateStamped.msg"
   "msg/ActionStamped.msg"
   "msg/MonitorStatus.msg"
+  "msg/ExecutionOutcome.msg"
   "srv/RespondToSuggestion.srv"
   "srv/EvaluateGoals.srv"
+  "srv/ResetState.srv"
   "action/ExecuteGoal.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs action_msgs
 )

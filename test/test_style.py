@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TREES = ["salt_ros", "test", "bench", "tools"]
+TREES = ["salt_ros", "test", "bench", "tools", "launch"]
 
 
 def _ruff(*args):

@@ -8,6 +8,7 @@ set -euo pipefail
 venv="$(cd "${1:-.venv}" && pwd)"
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="$here/build/salt_msgs"
+mkdir -p "$build"
 export CMAKE_PREFIX_PATH="$venv" AMENT_PREFIX_PATH="$venv"
 cmake -S "$here/msg_defs" -B "$build" -DCMAKE_INSTALL_PREFIX="$venv" \
   -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release \

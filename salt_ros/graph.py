@@ -1,0 +1,105 @@
+"""Start the salt_ros node graph as separate processes (for machines without ``ros2 launch``).
+
+    python -m salt_ros.graph --params params/nav_graph.yaml [--rtf 5] [--human accept]
+
+Each node runs in its own process with the params file; Ctrl-C or SIGTERM stops them all
+(SIGINT first, then SIGTERM, then SIGKILL). On a ROS 2 install, ``launch/salt_nav.launch.py``
+starts the same graph.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
+
+
+class Graph:
+    """The running processes of one graph."""
+
+    def __init__(
+        self,
+        params: str | Path,
+        nodes: tuple[str, ...] = NODES,
+        overrides: dict[str, list[str]] | None = None,
+        env: dict | None = None,
+        stdout=None,
+    ):
+        self.procs: dict[str, subprocess.Popen] = {}
+        for name in nodes:
+            args = [
+                sys.executable,
+                "-m",
+                f"salt_ros.nodes.{name}",
+                "--ros-args",
+                "--params-file",
+                str(params),
+            ]
+            for item in (overrides or {}).get(name, []):
+                args += ["-p", item]
+            self.procs[name] = subprocess.Popen(
+                args,
+                env=env or os.environ.copy(),
+                stdout=stdout,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL if name != "human_interface" else None,
+                text=True,
+            )
+
+    def alive(self) -> dict[str, bool]:
+        """Which processes are still running."""
+        return {n: p.poll() is None for n, p in self.procs.items()}
+
+    def kill(self, name: str) -> None:
+        """Kill one node hard (for fail-safe tests)."""
+        self.procs[name].kill()
+        self.procs[name].wait(5)
+
+    def stop(self, timeout: float = 5.0) -> dict[str, int]:
+        """Stop every node: SIGINT, then SIGTERM, then SIGKILL; returns the exit codes."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            for p in self.procs.values():
+                if p.poll() is None:
+                    p.send_signal(sig)
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline and any(
+                p.poll() is None for p in self.procs.values()
+            ):
+                time.sleep(0.05)
+        return {n: p.wait() for n, p in self.procs.items()}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: run the graph until Ctrl-C."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--params", default="params/nav_graph.yaml")
+    ap.add_argument("--rtf", type=float, default=None, help="sim_bridge real_time_factor")
+    ap.add_argument("--human", default=None, help="human_interface mode")
+    args = ap.parse_args(argv)
+    over: dict[str, list[str]] = {}
+    if args.rtf:
+        over["sim_bridge"] = [f"real_time_factor:={args.rtf}"]
+    if args.human:
+        over["human_interface"] = [f"mode:={args.human}"]
+    graph = Graph(args.params, overrides=over)
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    try:
+        while not stop["now"] and all(graph.alive().values()):
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    dead = [n for n, a in graph.alive().items() if not a]
+    codes = graph.stop()
+    if dead:
+        print(f"stopped because {dead} exited: {codes}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""ROS 2 nodes: thin plumbing (parameters, topics, services, actions) over the core library."""

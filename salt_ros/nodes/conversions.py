@@ -1,0 +1,63 @@
+"""The one place where salt_msgs messages meet core types (no math here)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from rclpy.time import Time
+from salt_msgs.msg import GoalRequest, GoalSuggestion
+
+from salt_ros.safety.goal_filter import Decision, Request
+
+
+def request_from_msg(msg: GoalRequest) -> Request:
+    """Core request from a GoalRequest message."""
+    p = msg.position
+    return Request(msg.request_id, int(msg.kind), (p.x, p.y, p.z), msg.object_id, msg.intent)
+
+
+def request_to_msg(req: Request | None, stamp=None, frame_id: str = "world") -> GoalRequest:
+    """GoalRequest message from a core request (an empty message for None)."""
+    msg = GoalRequest()
+    if req is None:
+        return msg
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.request_id = req.request_id
+    msg.kind = int(req.kind)
+    msg.position.x, msg.position.y, msg.position.z = (float(v) for v in req.position)
+    msg.object_id = req.object_id
+    msg.intent = req.intent
+    return msg
+
+
+def decision_to_msg(d: Decision, stamp, frame_id: str = "world") -> GoalSuggestion:
+    """GoalSuggestion message from a core decision."""
+    msg = GoalSuggestion()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.request_id = d.request_id
+    msg.status = int(d.status)
+    msg.requested = request_to_msg(d.requested, stamp, frame_id)
+    msg.proposed = request_to_msg(d.proposed, stamp, frame_id)
+    msg.requested_value = float(d.requested_value)
+    msg.proposed_value = float(d.proposed_value)
+    msg.distance = float(d.distance)
+    msg.candidates_evaluated = int(d.candidates_evaluated)
+    msg.reason = d.reason
+    return msg
+
+
+def state_tensor(values) -> torch.Tensor:
+    """A state message's float64[] as a float32 tensor [state_dim]."""
+    return torch.tensor(list(values), dtype=torch.float32)
+
+
+def age_seconds(now: Time, stamp) -> float:
+    """Seconds from a header stamp to now (inf for a zero stamp)."""
+    t = Time.from_msg(stamp)
+    if t.nanoseconds == 0:
+        return math.inf
+    return (now - t).nanoseconds * 1e-9

@@ -1,0 +1,174 @@
+"""goal_filter: answers every goal request with a checked decision; executes only checked goals.
+
+Subscribes /salt/goal_request, decides with the core GoalFilter (continuous Gaussian search
+over the reach_avoid_monitor's /salt/evaluate_goals), publishes /salt/suggestion, serves
+/salt/respond for the person's answer, and hands approved goals to the policy_executor's
+/salt/execute_goal action. The decision rules live in salt_ros.safety.goal_filter.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import torch
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.action import ActionClient
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from salt_msgs.action import ExecuteGoal
+from salt_msgs.msg import GoalRequest, GoalSuggestion
+from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
+
+from salt_ros.envs import make_env
+from salt_ros.nodes.common import ParameterError, declare, diagnostics, positive, run
+from salt_ros.nodes.conversions import decision_to_msg, request_from_msg, request_to_msg
+from salt_ros.safety.goal_filter import (
+    Decision,
+    Evaluation,
+    EvaluatorUnavailableError,
+    FilterConfig,
+    GoalFilter,
+    Status,
+)
+from salt_ros.safety.goal_search import ContinuousSearchConfig
+
+
+class GoalFilterNode(Node):
+    """The goal filter node."""
+
+    def __init__(self):
+        super().__init__("goal_filter")
+        env_name = declare(self, "env", "dubins", "environment of the goals")
+        try:
+            env = make_env(env_name)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'env': {exc}") from exc
+        try:
+            search = ContinuousSearchConfig(
+                samples=declare(self, "search.samples", 100, "candidates per round", positive),
+                sigma2=declare(self, "search.sigma2", 0.1, "initial variance, m^2", positive),
+                max_rounds=declare(self, "search.max_rounds", 6, "variance doublings", positive),
+                threshold=declare(self, "search.threshold", -0.1, "V <= threshold is safe"),
+            )
+            cfg = FilterConfig(
+                state_timeout=declare(self, "state_timeout", 0.5, "max state age, s", positive),
+                suggestion_ttl=declare(
+                    self, "suggestion_ttl", 30.0, "s a suggestion awaits an answer", positive
+                ),
+                search=search,
+                seed=declare(self, "seed", 0, "seed of the goal sampler"),
+            )
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        self.service_timeout = declare(
+            self, "service_timeout", 1.0, "s to wait for the monitor", positive
+        )
+        self.core = GoalFilter(env, cfg)
+        self.goal_dim = env.goal_space.dim
+        self.serial = MutuallyExclusiveCallbackGroup()  # one decision at a time
+        io = ReentrantCallbackGroup()
+        self.eval_client = self.create_client(
+            EvaluateGoals, "/salt/evaluate_goals", callback_group=io
+        )
+        self.exec_client = ActionClient(self, ExecuteGoal, "/salt/execute_goal", callback_group=io)
+        self.pub = self.create_publisher(GoalSuggestion, "/salt/suggestion", 10)
+        self.diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(
+            GoalRequest, "/salt/goal_request", self.on_request, 10, callback_group=self.serial
+        )
+        self.create_service(
+            RespondToSuggestion, "/salt/respond", self.on_respond, callback_group=self.serial
+        )
+        self.create_timer(1.0, self.publish_diagnostics, callback_group=io)
+        self.decisions = 0
+        self.last_ms = float("nan")
+        self.last_age = float("nan")
+
+    def evaluate(self, goals: torch.Tensor) -> Evaluation:
+        """Ask the monitor for the values of candidate goals at its latest state."""
+        if not self.eval_client.service_is_ready():
+            raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
+        req = EvaluateGoals.Request(
+            goals=[float(v) for v in goals.reshape(-1)],
+            goal_dim=self.goal_dim,
+            max_state_age=self.core.config.state_timeout,
+        )
+        done = threading.Event()
+        future = self.eval_client.call_async(req)
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(self.service_timeout):
+            self.eval_client.remove_pending_request(future)
+            raise EvaluatorUnavailableError(
+                f"reach_avoid_monitor did not answer within {self.service_timeout} s"
+            )
+        resp = future.result()
+        if resp is None or not resp.ok:
+            raise EvaluatorUnavailableError(
+                f"reach_avoid_monitor: {resp.message if resp else 'no response'}"
+            )
+        self.last_age = resp.state_age
+        return Evaluation(torch.tensor(list(resp.values)), resp.state_age)
+
+    def on_request(self, msg: GoalRequest) -> None:
+        """Decide on one request; never raises on its content."""
+        t0 = time.perf_counter()
+        decision = self.core.decide(request_from_msg(msg), self.evaluate)
+        self.publish(decision)
+        if decision.status == Status.APPROVED:
+            self.execute(decision)
+        self.last_ms = 1e3 * (time.perf_counter() - t0)
+
+    def on_respond(self, req, resp):
+        """The person's answer: re-check, then execute or stay idle."""
+        ok, message, run_ = self.core.respond(req.request_id, bool(req.accept), self.evaluate)
+        if run_ is not None:
+            self.publish(run_)
+            self.execute(run_)
+        resp.ok, resp.message = ok, message
+        return resp
+
+    def publish(self, d: Decision) -> None:
+        """Publish a decision on /salt/suggestion."""
+        self.decisions += 1
+        self.pub.publish(decision_to_msg(d, self.get_clock().now().to_msg()))
+        self.get_logger().info(f"{d.request_id}: {Status(d.status).name} ({d.reason})")
+
+    def execute(self, d: Decision) -> None:
+        """Hand a checked goal to the executor (never anything unchecked)."""
+        if not self.exec_client.server_is_ready():
+            self.get_logger().error(f"{d.request_id}: policy_executor unavailable; not executed")
+            return
+        goal = ExecuteGoal.Goal(
+            goal=request_to_msg(d.proposed, self.get_clock().now().to_msg()),
+            approved_value=float(d.proposed_value),
+        )
+        self.exec_client.send_goal_async(goal)
+
+    def publish_diagnostics(self) -> None:
+        """Decision count, last decision time and state age, once a second."""
+        ready = self.eval_client.service_is_ready()
+        level = DiagnosticStatus.OK[0] if ready else DiagnosticStatus.ERROR[0]
+        self.diag.publish(
+            diagnostics(
+                self,
+                "salt_ros/goal_filter",
+                level,
+                "ok" if ready else "reach_avoid_monitor unavailable",
+                {
+                    "decisions": self.decisions,
+                    "last_decision_ms": f"{self.last_ms:.3f}",
+                    "state_age_s": f"{self.last_age:.3f}",
+                    "monitor_ready": ready,
+                },
+            )
+        )
+
+
+def main() -> None:
+    """Entry point: ``ros2 run salt_ros goal_filter``."""
+    run(GoalFilterNode)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,163 @@
+"""reach_avoid_monitor: V(s; g) for the active goal, and batch evaluation of candidate goals.
+
+Loads a monitor implementation (``monitor:=salt`` loads the TorchScript value network from
+``model_dir``/``model_file``, verified against its manifest), publishes /salt/monitor for the
+goal the executor is running, and serves /salt/evaluate_goals for the goal filter, always for
+the latest state and with that state's stamp and age.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import torch
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
+from salt_msgs.srv import EvaluateGoals
+
+from salt_ros.envs import InvalidInputError, make_env
+from salt_ros.model_store import ModelError
+from salt_ros.nodes.common import ParameterError, declare, diagnostics, positive, run
+from salt_ros.nodes.conversions import age_seconds, state_tensor
+from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class ReachAvoidMonitor(Node):
+    """The monitor node."""
+
+    def __init__(self):
+        super().__init__("reach_avoid_monitor")
+        env_name = declare(self, "env", "dubins", "environment of the state and goals")
+        kind = declare(self, "monitor", "salt", "monitor implementation (salt)")
+        model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
+        model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
+        self.threshold = declare(self, "threshold", -0.1, "V <= threshold is predicted safe")
+        self.state_timeout = declare(
+            self, "state_timeout", 0.5, "s after which the state counts as stale", positive
+        )
+        try:
+            self.env = make_env(env_name)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'env': {exc}") from exc
+        if kind != "salt":
+            raise ParameterError(f"parameter 'monitor': unknown monitor {kind!r}; known: salt")
+        try:
+            self.monitor = LearnedValueMonitor.from_folder(self.env, model_dir or None, model_file)
+        except (ModelError, InvalidInputError) as exc:
+            raise ParameterError(f"cannot load the value model: {exc}") from exc
+        self.model = f"{kind} {model_file} sha256:{self.monitor.info.get('sha256', '?')[:12]}"
+        self.lock = threading.Lock()
+        self.state: torch.Tensor | None = None
+        self.state_stamp = None
+        self.goal_msg: GoalRequest | None = None
+        self.goal: torch.Tensor | None = None
+        self.loop_ms = math.nan
+        self.pub = self.create_publisher(MonitorStatus, "/salt/monitor", 10)
+        self.diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(StateStamped, "/salt/state", self.on_state, 10)
+        self.create_subscription(GoalRequest, "/salt/active_goal", self.on_goal, LATCHED)
+        self.create_service(EvaluateGoals, "/salt/evaluate_goals", self.on_evaluate)
+        self.create_timer(1.0, self.publish_diagnostics)
+
+    def on_goal(self, msg: GoalRequest) -> None:
+        """Track the goal being executed (an empty request_id means none)."""
+        goal = None
+        if msg.request_id:
+            try:
+                goal = self.env.goal_from_position(
+                    (msg.position.x, msg.position.y, msg.position.z)
+                )
+            except InvalidInputError as exc:
+                self.get_logger().warn(f"ignoring active goal: {exc}")
+        with self.lock:
+            self.goal_msg, self.goal = (msg, goal) if goal is not None else (None, None)
+
+    def on_state(self, msg: StateStamped) -> None:
+        """Keep the latest state; publish V for the active goal."""
+        s = state_tensor(msg.state)
+        with self.lock:
+            self.state, self.state_stamp = s, msg.header.stamp
+            goal, goal_msg = self.goal, self.goal_msg
+        if goal is None:
+            return
+        t0 = time.perf_counter()
+        out = MonitorStatus()
+        out.header.stamp = self.get_clock().now().to_msg()
+        out.state_stamp = msg.header.stamp
+        out.goal = goal_msg
+        out.threshold = self.threshold
+        out.model = self.model
+        try:
+            out.value = float(self.monitor.values_at(s, goal.reshape(1, -1))[0])
+        except (InvalidInputError, MonitorError) as exc:
+            self.get_logger().warn(f"cannot evaluate the active goal: {exc}")
+            out.value = math.nan
+        out.safe = bool(out.value <= self.threshold)
+        self.pub.publish(out)
+        self.loop_ms = 1e3 * (time.perf_counter() - t0)
+
+    def on_evaluate(self, req: EvaluateGoals.Request, resp: EvaluateGoals.Response):
+        """Values of candidate goals for the latest state; ok=False with a reason otherwise."""
+        with self.lock:
+            state, stamp = self.state, self.state_stamp
+        resp.ok, resp.values = False, []
+        if state is None:
+            resp.message = "no state received yet"
+            return resp
+        age = age_seconds(self.get_clock().now(), stamp)
+        resp.state_stamp, resp.state_age = stamp, age
+        limit = req.max_state_age if req.max_state_age > 0 else self.state_timeout
+        if not age <= limit:
+            resp.message = f"state is {age:.3f} s old (limit {limit} s)"
+            return resp
+        dim = int(req.goal_dim)
+        n = len(req.goals)
+        if dim != self.env.goal_space.dim or n == 0 or n % dim:
+            resp.message = f"need a non-empty multiple of goal_dim {self.env.goal_space.dim}"
+            return resp
+        goals = torch.tensor(list(req.goals), dtype=torch.float32).reshape(-1, dim)
+        try:
+            resp.values = [float(v) for v in self.monitor.values_at(state, goals)]
+        except (InvalidInputError, MonitorError) as exc:
+            resp.message = str(exc)
+            return resp
+        resp.ok, resp.message = True, ""
+        return resp
+
+    def publish_diagnostics(self) -> None:
+        """Data age, loop time and model, once a second."""
+        with self.lock:
+            stamp = self.state_stamp
+        age = age_seconds(self.get_clock().now(), stamp) if stamp is not None else math.inf
+        stale = not age <= self.state_timeout
+        level = DiagnosticStatus.WARN[0] if stale else DiagnosticStatus.OK[0]
+        msg = "no fresh state" if stale else "ok"
+        self.diag.publish(
+            diagnostics(
+                self,
+                "salt_ros/reach_avoid_monitor",
+                level,
+                msg,
+                {
+                    "state_age_s": f"{age:.3f}",
+                    "loop_ms": f"{self.loop_ms:.3f}",
+                    "model_loaded": True,
+                    "model": self.model,
+                },
+            )
+        )
+
+
+def main() -> None:
+    """Entry point: ``ros2 run salt_ros reach_avoid_monitor``."""
+    run(ReachAvoidMonitor)
+
+
+if __name__ == "__main__":
+    main()

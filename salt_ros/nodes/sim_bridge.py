@@ -1,0 +1,110 @@
+"""sim_bridge: steps the simulated environment at the control rate and publishes its state.
+
+Applies the latest command from /salt/action with a zero-order hold; a command older than
+``action_timeout`` is dropped and the robot is held still (the safe stop: for the Dubins car,
+which has no brake in the model, the bridge stops stepping). ``real_time_factor`` runs the
+control loop faster than real time for demos and tests. /salt/reset restarts an episode.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import torch
+from rclpy.node import Node
+from salt_msgs.msg import ActionStamped, StateStamped
+from salt_msgs.srv import ResetState
+
+from salt_ros.envs import InvalidInputError, make_env
+from salt_ros.nodes.common import ParameterError, declare, positive, run
+
+
+class SimBridge(Node):
+    """The simulator bridge node."""
+
+    def __init__(self):
+        super().__init__("sim_bridge")
+        self.env_name = declare(self, "env", "dubins", "environment to simulate (dubins)")
+        try:
+            self.env = make_env(self.env_name)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'env': {exc}") from exc
+        rate = declare(
+            self, "rate_hz", 1.0 / self.env.dt, "control rate in simulated Hz", positive
+        )
+        self.rtf = declare(self, "real_time_factor", 1.0, "simulated s per wall s", positive)
+        self.action_timeout = declare(
+            self,
+            "action_timeout",
+            0.35,
+            "simulated s a command is held before it is dropped",
+            positive,
+        )
+        init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
+        self.initial = self._checked_state(init)
+        self.state = self.initial.clone()
+        self.step_count = 0
+        self.done = False
+        self.action: torch.Tensor | None = None
+        self.action_wall = -math.inf
+        self.pub = self.create_publisher(StateStamped, "/salt/state", 10)
+        self.create_subscription(ActionStamped, "/salt/action", self.on_action, 10)
+        self.create_service(ResetState, "/salt/reset", self.on_reset)
+        self.period = 1.0 / (rate * self.rtf)
+        self.create_timer(self.period, self.tick)
+
+    def _checked_state(self, values) -> torch.Tensor:
+        s = torch.tensor(list(values), dtype=torch.float32).reshape(1, -1)
+        try:
+            self.env.check_states(s)
+        except InvalidInputError as exc:
+            raise ParameterError(f"parameter 'initial_state': {exc}") from exc
+        return s
+
+    def on_action(self, msg: ActionStamped) -> None:
+        """Hold the latest command; refuse malformed ones (and say so)."""
+        a = torch.tensor(list(msg.action), dtype=torch.float32).reshape(1, -1)
+        if a.shape[1] != self.env.action_space.dim or not bool(torch.isfinite(a).all()):
+            self.get_logger().warn(f"dropping malformed action {list(msg.action)}")
+            return
+        self.action = a
+        self.action_wall = time.monotonic()
+
+    def on_reset(self, req: ResetState.Request, resp: ResetState.Response):
+        """Restart the episode from the given state (or the initial state)."""
+        try:
+            self.state = self._checked_state(req.state) if len(req.state) else self.initial.clone()
+        except ParameterError as exc:
+            resp.ok, resp.message = False, str(exc).replace("parameter 'initial_state': ", "")
+            return resp
+        self.step_count, self.done, self.action = 0, False, None
+        resp.ok, resp.message = True, f"reset to {self.state[0].tolist()}"
+        return resp
+
+    def tick(self) -> None:
+        """Step with a fresh command (if any), then publish the state."""
+        fresh = (time.monotonic() - self.action_wall) * self.rtf <= self.action_timeout
+        if fresh and self.action is not None and not self.done:
+            self.state = self.env.step(self.state, self.action)
+            self.step_count += 1
+            failed = bool(self.env.failure_margin(self.state)[0] > 0)
+            self.done = failed or self.step_count >= self.env.horizon
+        msg = StateStamped()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = "world"
+        msg.env = self.env_name
+        msg.state = [float(v) for v in self.state[0]]
+        msg.names = list(self.env.state_space.names)
+        msg.step = self.step_count
+        msg.done = self.done
+        self.pub.publish(msg)
+
+
+def main() -> None:
+    """Entry point: ``ros2 run salt_ros sim_bridge``."""
+    run(SimBridge, threads=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,132 @@
+"""The node graph end to end: real processes, real DDS, the shipped navigation models."""
+
+import os
+import time
+
+import pytest
+import rclpy
+from rclpy.node import Node
+from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
+from salt_msgs.srv import ResetState, RespondToSuggestion
+
+from salt_ros.graph import Graph
+
+NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter")
+SAFE_START = [-3.0, 0.0, 1.5707963]  # heading east; (3, 0) is safe from here
+OOD_START = [-1.604, 0.639, 5.718]  # the Fig. 3 start: asked for (3, 2) the policy collides
+
+
+class Client:
+    """The test's own node: publishes requests, reads decisions and outcomes."""
+
+    def __init__(self):
+        self.node = Node("salt_e2e_client")
+        self.pub = self.node.create_publisher(GoalRequest, "/salt/goal_request", 10)
+        self.suggestions, self.outcomes, self.states = [], [], []
+        self.node.create_subscription(
+            GoalSuggestion, "/salt/suggestion", self.suggestions.append, 10
+        )
+        self.node.create_subscription(ExecutionOutcome, "/salt/outcome", self.outcomes.append, 10)
+        self.node.create_subscription(StateStamped, "/salt/state", self.states.append, 10)
+        self.reset_cli = self.node.create_client(ResetState, "/salt/reset")
+        self.respond_cli = self.node.create_client(RespondToSuggestion, "/salt/respond")
+
+    def spin_until(self, cond, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.02)
+            if cond():
+                return True
+        return False
+
+    def call(self, client, req, timeout=10.0):
+        assert client.wait_for_service(timeout_sec=timeout)
+        fut = client.call_async(req)
+        assert self.spin_until(fut.done, timeout)
+        return fut.result()
+
+    def reset(self, state):
+        assert self.call(self.reset_cli, ResetState.Request(state=state)).ok
+        n = len(self.states)
+        assert self.spin_until(lambda: len(self.states) > n + 2)
+
+    def request(self, rid, y, x=3.0):
+        msg = GoalRequest(request_id=rid, kind=GoalRequest.CONTINUOUS)
+        msg.position.x, msg.position.y = x, y
+        self.pub.publish(msg)
+        assert self.spin_until(lambda: any(s.request_id == rid for s in self.suggestions))
+        return next(s for s in self.suggestions if s.request_id == rid)
+
+    def outcome(self, rid, timeout=30.0):
+        assert self.spin_until(lambda: any(o.request_id == rid for o in self.outcomes), timeout)
+        return next(o for o in self.outcomes if o.request_id == rid)
+
+
+@pytest.fixture(scope="module")
+def graph():
+    domain = str(10 + os.getpid() % 50)  # a domain of our own: no leftover process hears us
+    env = {**os.environ, "ROS_DOMAIN_ID": domain}
+    os.environ["ROS_DOMAIN_ID"] = domain
+    g = Graph(
+        "params/nav_graph.yaml",
+        nodes=NODES,
+        overrides={"sim_bridge": ["real_time_factor:=4.0"]},
+        env=env,
+    )
+    rclpy.init()
+    client = Client()
+    # The graph is up when the monitor answers and states flow.
+    assert client.spin_until(lambda: len(client.states) > 3, 60), g.alive()
+    assert client.respond_cli.wait_for_service(timeout_sec=30)
+    yield g, client
+    client.node.destroy_node()
+    rclpy.shutdown()
+    codes = g.stop()
+    assert all(c in (0, -2, 130) for c in codes.values()), codes  # clean exit on SIGINT
+
+
+def test_safe_goal_is_approved_and_reached(graph):
+    g, c = graph
+    c.reset(SAFE_START)
+    s = c.request("safe-1", 0.0)
+    assert s.status == GoalSuggestion.APPROVED, s.reason
+    assert s.requested_value <= -0.1
+    out = c.outcome("safe-1")
+    assert out.outcome == 0, out.reason  # REACHED
+
+
+def test_ood_goal_gets_an_alternative_and_accepting_reaches_it(graph):
+    g, c = graph
+    c.reset(OOD_START)
+    s = c.request("ood-1", 2.0)
+    assert s.status == GoalSuggestion.ALTERNATIVE, s.reason
+    assert s.requested_value > 0 and s.proposed_value <= 0
+    assert s.proposed.position.x == 3.0 and s.proposed.position.y != 2.0
+    resp = c.call(c.respond_cli, RespondToSuggestion.Request(request_id="ood-1", accept=True))
+    assert resp.ok, resp.message
+    out = c.outcome("ood-1")
+    assert out.outcome == 0, out.reason
+
+
+def test_rejecting_leaves_the_robot_idle(graph):
+    g, c = graph
+    c.reset(OOD_START)
+    s = c.request("ood-2", 2.0)
+    assert s.status == GoalSuggestion.ALTERNATIVE
+    resp = c.call(c.respond_cli, RespondToSuggestion.Request(request_id="ood-2", accept=False))
+    assert resp.ok and "idle" in resp.message
+    n = len(c.states)
+    c.spin_until(lambda: len(c.states) > n + 10, 5)
+    assert {tuple(m.state) for m in c.states[n:]} == {tuple(c.states[n].state)}  # not moving
+    assert not any(o.request_id == "ood-2" for o in c.outcomes)
+
+
+@pytest.mark.parametrize(
+    "y, x, word",
+    [(float("nan"), 3.0, "not finite"), (4.0, 3.0, "outside"), (1.0, 0.0, "goal x")],
+)
+def test_bad_requests_are_invalid_and_nodes_stay_alive(graph, y, x, word):
+    g, c = graph
+    s = c.request(f"bad-{y}-{x}", y, x)
+    assert s.status == GoalSuggestion.INVALID and word in s.reason
+    assert all(g.alive().values())
