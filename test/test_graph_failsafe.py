@@ -1,0 +1,74 @@
+"""Fail-safe behaviour of the graph, and parameter validation, with real processes."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+import rclpy
+from salt_msgs.msg import GoalSuggestion
+from test_graph_e2e import NODES, SAFE_START, Client
+
+from salt_ros.graph import Graph
+
+
+@pytest.fixture
+def graph():
+    domain = str(60 + os.getpid() % 30)
+    env = {**os.environ, "ROS_DOMAIN_ID": domain}
+    os.environ["ROS_DOMAIN_ID"] = domain
+    g = Graph("params/nav_graph.yaml", nodes=NODES, env=env)  # real time: 10 Hz
+    rclpy.init()
+    client = Client()
+    assert client.spin_until(lambda: len(client.states) > 3, 60), g.alive()
+    assert client.respond_cli.wait_for_service(timeout_sec=30)
+    yield g, client
+    client.node.destroy_node()
+    rclpy.shutdown()
+    g.stop()
+
+
+def test_lost_state_stops_the_executor_and_blocks_new_approvals(graph):
+    g, c = graph
+    c.reset(SAFE_START)
+    s = c.request("fs-1", 0.0)
+    assert s.status == GoalSuggestion.APPROVED
+    c.spin_until(lambda: False, 0.5)  # let it drive a few steps
+    g.kill("sim_bridge")
+    out = c.outcome("fs-1", timeout=10)
+    assert out.outcome == 4 and "no state" in out.reason  # STOPPED
+    s = c.request("fs-2", 0.0)
+    assert s.status == GoalSuggestion.UNAVAILABLE and "old" in s.reason
+    assert g.alive()["goal_filter"] and g.alive()["policy_executor"]
+
+
+def test_killed_monitor_gives_unavailable(graph):
+    g, c = graph
+    g.kill("reach_avoid_monitor")
+    s = c.request("fs-3", 0.0)
+    assert s.status == GoalSuggestion.UNAVAILABLE, s.reason
+    assert "reach_avoid_monitor" in s.reason
+    assert g.alive()["goal_filter"]
+
+
+@pytest.mark.parametrize(
+    "node, param, word",
+    [
+        ("goal_filter", "state_timeout:=-1.0", "state_timeout"),
+        ("goal_filter", "search.samples:=0", "search.samples"),
+        ("sim_bridge", "env:=moon", "unknown environment"),
+        ("sim_bridge", "initial_state:=[0.0]", "initial_state"),
+        ("reach_avoid_monitor", "model_file:=missing.pt", "cannot load the value model"),
+        ("policy_executor", "state_timeout:=0.0", "must be > 0"),
+        ("human_interface", "mode:=telepathy", "must be one of"),
+    ],
+)
+def test_bad_parameters_are_refused_with_a_message(node, param, word):
+    out = subprocess.run(
+        [sys.executable, "-m", f"salt_ros.nodes.{node}", "--ros-args", "-p", param],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2, out.stderr
+    assert "refusing to start" in out.stderr and word in out.stderr, out.stderr
