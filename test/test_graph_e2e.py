@@ -1,65 +1,38 @@
 """The node graph end to end: real processes, real DDS, the shipped navigation models."""
 
 import os
-import time
 
 import pytest
 import rclpy
-from rclpy.node import Node
-from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
-from salt_msgs.srv import ResetState, RespondToSuggestion
+from salt_msgs.msg import GoalSuggestion
+from salt_msgs.srv import RespondToSuggestion
 
 from salt_ros.graph import Graph
+from salt_ros.nodes.client import GraphClient
 
 NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter")
 SAFE_START = [-3.0, 0.0, 1.5707963]  # heading east; (3, 0) is safe from here
 OOD_START = [-1.604, 0.639, 5.718]  # the Fig. 3 start: asked for (3, 2) the policy collides
 
 
-class Client:
-    """The test's own node: publishes requests, reads decisions and outcomes."""
+class Client(GraphClient):
+    """The test's own node, with asserting helpers."""
 
     def __init__(self):
-        self.node = Node("salt_e2e_client")
-        self.pub = self.node.create_publisher(GoalRequest, "/salt/goal_request", 10)
-        self.suggestions, self.outcomes, self.states = [], [], []
-        self.node.create_subscription(
-            GoalSuggestion, "/salt/suggestion", self.suggestions.append, 10
-        )
-        self.node.create_subscription(ExecutionOutcome, "/salt/outcome", self.outcomes.append, 10)
-        self.node.create_subscription(StateStamped, "/salt/state", self.states.append, 10)
-        self.reset_cli = self.node.create_client(ResetState, "/salt/reset")
-        self.respond_cli = self.node.create_client(RespondToSuggestion, "/salt/respond")
-
-    def spin_until(self, cond, timeout=20.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            rclpy.spin_once(self.node, timeout_sec=0.02)
-            if cond():
-                return True
-        return False
-
-    def call(self, client, req, timeout=10.0):
-        assert client.wait_for_service(timeout_sec=timeout)
-        fut = client.call_async(req)
-        assert self.spin_until(fut.done, timeout)
-        return fut.result()
+        super().__init__("salt_e2e_client")
 
     def reset(self, state):
-        assert self.call(self.reset_cli, ResetState.Request(state=state)).ok
-        n = len(self.states)
-        assert self.spin_until(lambda: len(self.states) > n + 2)
+        assert super().reset(state)
 
     def request(self, rid, y, x=3.0):
-        msg = GoalRequest(request_id=rid, kind=GoalRequest.CONTINUOUS)
-        msg.position.x, msg.position.y = x, y
-        self.pub.publish(msg)
-        assert self.spin_until(lambda: any(s.request_id == rid for s in self.suggestions))
-        return next(s for s in self.suggestions if s.request_id == rid)
+        s = super().request(rid, (x, y))
+        assert s is not None, f"no suggestion for {rid}"
+        return s
 
     def outcome(self, rid, timeout=30.0):
-        assert self.spin_until(lambda: any(o.request_id == rid for o in self.outcomes), timeout)
-        return next(o for o in self.outcomes if o.request_id == rid)
+        out = super().outcome(rid, timeout)
+        assert out is not None, f"no outcome for {rid}"
+        return out
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +49,7 @@ def graph():
     rclpy.init()
     client = Client()
     # The graph is up when the monitor answers and states flow.
-    assert client.spin_until(lambda: len(client.states) > 3, 60), g.alive()
-    assert client.respond_cli.wait_for_service(timeout_sec=30)
+    assert client.wait_ready(60), g.alive()
     yield g, client
     client.node.destroy_node()
     rclpy.shutdown()

@@ -20,8 +20,7 @@ def graph():
     g = Graph("params/nav_graph.yaml", nodes=NODES, env=env)  # real time: 10 Hz
     rclpy.init()
     client = Client()
-    assert client.spin_until(lambda: len(client.states) > 3, 60), g.alive()
-    assert client.respond_cli.wait_for_service(timeout_sec=30)
+    assert client.wait_ready(60), g.alive()
     yield g, client
     client.node.destroy_node()
     rclpy.shutdown()

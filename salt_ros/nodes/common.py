@@ -8,7 +8,11 @@ from collections.abc import Callable
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 from rclpy.node import Node
 
 _TYPES = {
@@ -67,11 +71,22 @@ def diagnostics(node: Node, name: str, level: int, message: str, values: dict) -
 
 def run(node_factory: Callable[[], Node], threads: int = 4) -> None:
     """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM."""
+    import torch
+
+    # Nodes evaluate small batches: one intra-op thread each. More makes several node
+    # processes on a small machine fight over cores (OpenMP workers spin-wait between ops).
+    torch.set_num_threads(1)
     rclpy.init(args=sys.argv)
     node = None
     try:
         node = node_factory()
-        executor = MultiThreadedExecutor(num_threads=threads)
+        # Nodes that never block in a callback spin single-threaded: rclpy's multi-threaded
+        # executor costs CPU and latency that the control loop cannot spare.
+        executor = (
+            SingleThreadedExecutor()
+            if threads == 1
+            else MultiThreadedExecutor(num_threads=threads)
+        )
         executor.add_node(node)
         executor.spin()
     except ParameterError as exc:

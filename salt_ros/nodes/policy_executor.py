@@ -14,9 +14,9 @@ import time
 
 import torch
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.task import Future
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
 
@@ -35,6 +35,7 @@ class _Run:
     def __init__(self, handle, goal: torch.Tensor, msg: GoalRequest):
         self.handle, self.goal, self.msg = handle, goal, msg
         self.done = threading.Event()
+        self.future = Future()
         self.outcome, self.reason, self.steps = R.STOPPED, "", 0
         self.last_state: list[float] = []
         self.last_state_wall = time.monotonic()
@@ -43,6 +44,7 @@ class _Run:
         if not self.done.is_set():
             self.outcome, self.reason = outcome, reason
             self.done.set()
+            self.future.set_result(outcome)
 
 
 class PolicyExecutor(Node):
@@ -67,9 +69,14 @@ class PolicyExecutor(Node):
             )
         except ModelError as exc:
             raise ParameterError(f"cannot load the policy: {exc}") from exc
+        # TorchScript optimises a module on its first calls (hundreds of ms): do it now, not
+        # in the control loop.
+        with torch.inference_mode():
+            for _ in range(3):
+                self.policy(torch.zeros(1, self.env.aug_dim))
         self.lock = threading.Lock()
         self.run: _Run | None = None
-        group = ReentrantCallbackGroup()
+        group = None  # one thread: execute() is a coroutine that awaits the run's outcome
         self.action_pub = self.create_publisher(ActionStamped, "/salt/action", 10)
         self.active_pub = self.create_publisher(GoalRequest, "/salt/active_goal", LATCHED)
         self.outcome_pub = self.create_publisher(ExecutionOutcome, "/salt/outcome", 10)
@@ -82,7 +89,7 @@ class PolicyExecutor(Node):
             "/salt/execute_goal",
             execute_callback=self.execute,
             goal_callback=lambda _: GoalResponse.ACCEPT,
-            cancel_callback=lambda _: CancelResponse.ACCEPT,
+            cancel_callback=self.on_cancel,
             callback_group=group,
         )
         self.create_timer(0.05, self.watchdog, callback_group=group)
@@ -95,7 +102,15 @@ class PolicyExecutor(Node):
         msg.action = [0.0] * self.env.action_space.dim
         self.action_pub.publish(msg)
 
-    def execute(self, handle):
+    def on_cancel(self, handle):
+        """A cancel stops the run at once (the safe zero command follows)."""
+        with self.lock:
+            run_ = self.run
+        if run_ is not None and run_.handle is handle:
+            run_.finish(R.PREEMPTED, "cancelled")
+        return CancelResponse.ACCEPT
+
+    async def execute(self, handle):
         """Run one checked goal to its outcome (preempting any goal still running)."""
         req = handle.request
         p = req.goal.position
@@ -110,9 +125,7 @@ class PolicyExecutor(Node):
         if old is not None:
             old.finish(R.PREEMPTED, f"preempted by {req.goal.request_id!r}")
         self.active_pub.publish(req.goal)
-        while not run_.done.wait(0.05):
-            if handle.is_cancel_requested:
-                run_.finish(R.PREEMPTED, "cancelled")
+        await run_.future
         with self.lock:
             if self.run is run_:
                 self.run = None
@@ -188,7 +201,7 @@ class PolicyExecutor(Node):
 
 def main() -> None:
     """Entry point: ``ros2 run salt_ros policy_executor``."""
-    run(PolicyExecutor)
+    run(PolicyExecutor, threads=1)
 
 
 if __name__ == "__main__":

@@ -51,6 +51,8 @@ class ReachAvoidMonitor(Node):
             self.monitor = LearnedValueMonitor.from_folder(self.env, model_dir or None, model_file)
         except (ModelError, InvalidInputError) as exc:
             raise ParameterError(f"cannot load the value model: {exc}") from exc
+        for n in (1, 100, 1, 100):  # TorchScript optimises on first calls: not on a request
+            self.monitor.values(self.env.sample_states(n), self.env.sample_goals(n))
         self.model = f"{kind} {model_file} sha256:{self.monitor.info.get('sha256', '?')[:12]}"
         self.lock = threading.Lock()
         self.state: torch.Tensor | None = None
@@ -156,7 +158,7 @@ class ReachAvoidMonitor(Node):
 
 def main() -> None:
     """Entry point: ``ros2 run salt_ros reach_avoid_monitor``."""
-    run(ReachAvoidMonitor)
+    run(ReachAvoidMonitor, threads=1)
 
 
 if __name__ == "__main__":

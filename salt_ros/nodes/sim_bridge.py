@@ -103,7 +103,7 @@ class SimBridge(Node):
 
 def main() -> None:
     """Entry point: ``ros2 run salt_ros sim_bridge``."""
-    run(SimBridge, threads=2)
+    run(SimBridge, threads=1)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,89 @@
+"""bag_recorder: records every /salt/* topic and /diagnostics to an MCAP bag (rosbag2 layout).
+
+Topics are discovered as they appear (every ``discovery_period`` s) and recorded as the CDR
+bytes DDS delivered, so the file is what ``ros2 bag record -s mcap`` would write.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import importlib
+import threading
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from salt_ros.bags import BagWriter
+from salt_ros.nodes.common import declare, positive, run
+
+#: Latched topics are recorded with a transient-local subscription so their last value is kept.
+LATCHED_TOPICS = ("/salt/active_goal",)
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type``."""
+    pkg, _, name = type_name.partition("/msg/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class BagRecorder(Node):
+    """The recorder node."""
+
+    def __init__(self):
+        super().__init__("bag_recorder")
+        stamp = dt.datetime.now().strftime("%Y%m%d_%H%M%S")
+        self.path = declare(self, "output", f"bags/session_{stamp}.mcap", "MCAP file to write")
+        self.prefixes = declare(
+            self, "topic_prefixes", ["/salt/", "/diagnostics"], "record topics starting so"
+        )
+        period = declare(self, "discovery_period", 0.2, "s between topic scans", positive)
+        self.writer = BagWriter(self.path)
+        self.lock = threading.Lock()
+        self.subs = {}
+        self.create_timer(period, self.discover)
+        self.discover()
+        self.get_logger().info(f"recording to {self.path}")
+
+    def discover(self) -> None:
+        """Subscribe (raw) to every matching topic not yet recorded."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or not any(topic.startswith(p) for p in self.prefixes):
+                continue
+            type_name = types[0]
+            try:
+                cls = message_class(type_name)
+            except (ImportError, AttributeError):
+                self.get_logger().warn(f"cannot record {topic}: unknown type {type_name}")
+                self.subs[topic] = None
+                continue
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+            if topic in LATCHED_TOPICS:
+                qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+            self.subs[topic] = self.create_subscription(
+                cls,
+                topic,
+                lambda data, t=topic, n=type_name: self.write(t, n, data),
+                qos,
+                raw=True,
+            )
+
+    def write(self, topic: str, type_name: str, data: bytes) -> None:
+        """Append one message with the receive time as log time."""
+        with self.lock:
+            self.writer.add(topic, type_name, data, self.get_clock().now().nanoseconds)
+
+    def destroy_node(self) -> None:
+        """Finish the bag (summary, statistics) before the node goes."""
+        with self.lock:
+            self.writer.close()
+        self.get_logger().info(f"wrote {self.writer.count} messages to {self.path}")
+        super().destroy_node()
+
+
+def main() -> None:
+    """Entry point: ``ros2 run salt_ros bag_recorder``."""
+    run(BagRecorder, threads=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,114 @@
+"""A client of the graph (requests, answers, resets; decisions and outcomes), for scripts.
+
+Used by the session command, the replayer, the benchmark and the tests; it spins its own node
+in the caller's thread.
+"""
+
+from __future__ import annotations
+
+import time
+
+import rclpy
+from rclpy.node import Node
+from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
+from salt_msgs.srv import EvaluateGoals, ResetState, RespondToSuggestion
+
+
+class GraphClient:
+    """Publishes goal requests and collects what the graph answers."""
+
+    def __init__(self, name: str = "salt_client"):
+        self.node = Node(name)
+        self.pub = self.node.create_publisher(GoalRequest, "/salt/goal_request", 10)
+        self.suggestions: list[GoalSuggestion] = []
+        self.outcomes: list[ExecutionOutcome] = []
+        self.states: list[StateStamped] = []
+        self.node.create_subscription(
+            GoalSuggestion, "/salt/suggestion", self.suggestions.append, 100
+        )
+        self.node.create_subscription(ExecutionOutcome, "/salt/outcome", self.outcomes.append, 10)
+        self.node.create_subscription(StateStamped, "/salt/state", self.states.append, 10)
+        self.reset_cli = self.node.create_client(ResetState, "/salt/reset")
+        self.respond_cli = self.node.create_client(RespondToSuggestion, "/salt/respond")
+        self.eval_cli = self.node.create_client(EvaluateGoals, "/salt/evaluate_goals")
+
+    def spin_until(self, cond, timeout: float = 20.0) -> bool:
+        """Spin until ``cond()`` holds or the timeout passes; returns whether it held."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.02)
+            if cond():
+                return True
+        return False
+
+    def wait_ready(self, timeout: float = 60.0) -> bool:
+        """States flowing, the filter's answer service and the monitor's evaluation up."""
+        return (
+            self.spin_until(lambda: len(self.states) > 3, timeout)
+            and bool(self.respond_cli.wait_for_service(timeout_sec=timeout))
+            and bool(self.eval_cli.wait_for_service(timeout_sec=timeout))
+        )
+
+    def call(self, client, req, timeout: float = 10.0):
+        """Call a service and wait for its response (None on timeout)."""
+        if not client.wait_for_service(timeout_sec=timeout):
+            return None
+        fut = client.call_async(req)
+        return fut.result() if self.spin_until(fut.done, timeout) else None
+
+    def reset(self, state: list[float]) -> bool:
+        """Reset the simulator to ``state`` and wait for a few states from it."""
+        resp = self.call(self.reset_cli, ResetState.Request(state=[float(v) for v in state]))
+        if resp is None or not resp.ok:
+            return False
+        target = [float(v) for v in state]
+
+        def at_reset_state(m) -> bool:
+            return m.step == 0 and all(
+                abs(a - b) < 1e-4 for a, b in zip(m.state, target, strict=False)
+            )
+
+        # States published before the reset may still arrive: wait for ones from the reset
+        # state, then a few more so that every subscriber has it.
+        n = len(self.states)
+        if not self.spin_until(lambda: any(at_reset_state(m) for m in self.states[n:]), 10):
+            return False
+        k = len(self.states)
+        return self.spin_until(lambda: len(self.states) > k + 2, 10)
+
+    def request(self, rid: str, position, intent: str = "", timeout: float = 10.0):
+        """Publish a continuous goal request and wait for its suggestion (None on timeout)."""
+        msg = GoalRequest(request_id=rid, kind=GoalRequest.CONTINUOUS, intent=intent)
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.position.x, msg.position.y = float(position[0]), float(position[1])
+        return self.publish_and_wait(msg, timeout)
+
+    def publish_and_wait(self, msg: GoalRequest, timeout: float = 10.0):
+        """Publish a request message and wait for the suggestion with its id."""
+        self.pub.publish(msg)
+        if not self.spin_until(lambda: self.suggestion(msg.request_id) is not None, timeout):
+            return None
+        return self.suggestion(msg.request_id)
+
+    def suggestion(self, rid: str):
+        """The latest suggestion received for a request id."""
+        return next((s for s in reversed(self.suggestions) if s.request_id == rid), None)
+
+    def respond(self, rid: str, accept: bool):
+        """Answer a suggestion on /salt/respond."""
+        return self.call(
+            self.respond_cli, RespondToSuggestion.Request(request_id=rid, accept=accept)
+        )
+
+    def outcome(self, rid: str, timeout: float = 30.0):
+        """Wait for the execution outcome of a request id (None on timeout)."""
+
+        def find():
+            return next((o for o in self.outcomes if o.request_id == rid), None)
+
+        self.spin_until(lambda: find() is not None, timeout)
+        return find()
+
+    def close(self) -> None:
+        """Destroy the node."""
+        self.node.destroy_node()
