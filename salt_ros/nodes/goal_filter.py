@@ -87,7 +87,8 @@ class GoalFilterNode(Node):
 
     def evaluate(self, goals: torch.Tensor) -> Evaluation:
         """Ask the monitor for the values of candidate goals at its latest state."""
-        if not self.eval_client.service_is_ready():
+        # Discovery of a service can lag its server's start by a moment: wait that long.
+        if not self.eval_client.wait_for_service(timeout_sec=self.service_timeout):
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
         req = EvaluateGoals.Request(
             goals=[float(v) for v in goals.reshape(-1)],
@@ -136,7 +137,7 @@ class GoalFilterNode(Node):
 
     def execute(self, d: Decision) -> None:
         """Hand a checked goal to the executor (never anything unchecked)."""
-        if not self.exec_client.server_is_ready():
+        if not self.exec_client.wait_for_server(timeout_sec=self.service_timeout):
             self.get_logger().error(f"{d.request_id}: policy_executor unavailable; not executed")
             return
         goal = ExecuteGoal.Goal(
