@@ -4,11 +4,20 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test venv lint models report bench lock clean
+.PHONY: demo demo-offline graph test venv lint models report bench lock clean
 
-# Main job on the shipped models (no training).
+# Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
+# records it to bags/nav_session.mcap.
 demo: $(STAMP)
+	$(PY) -m salt_ros.session --bag bags/nav_session.mcap
+
+# The offline decisions and the Fig. 3 picture, without ROS.
+demo-offline: $(STAMP)
 	$(PY) -m salt_ros.demo --out docs/demo
+
+# The graph for a person at the terminal (type `goal 2.0`, answer y / n).
+graph: $(STAMP)
+	$(PY) -m salt_ros.graph --params params/nav_graph.yaml
 
 # The test suite.
 test: $(STAMP)

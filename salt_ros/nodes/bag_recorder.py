@@ -49,6 +49,8 @@ class BagRecorder(Node):
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subs or not any(topic.startswith(p) for p in self.prefixes):
                 continue
+            if "/_action/" in topic or "/_service/" in topic:
+                continue  # hidden topics, as rosbag2 leaves them out by default
             type_name = types[0]
             try:
                 cls = message_class(type_name)
