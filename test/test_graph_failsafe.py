@@ -32,7 +32,7 @@ def test_lost_state_stops_the_executor_and_blocks_new_approvals(graph):
     c.reset(SAFE_START)
     s = c.request("fs-1", 0.0)
     assert s.status == GoalSuggestion.APPROVED
-    c.spin_until(lambda: False, 0.5)  # let it drive a few steps
+    assert c.spin_until(lambda: c.states and c.states[-1].step >= 3, 10)  # it is driving
     g.kill("sim_bridge")
     out = c.outcome("fs-1", timeout=10)
     assert out.outcome == 4 and "no state" in out.reason  # STOPPED
@@ -71,3 +71,11 @@ def test_bad_parameters_are_refused_with_a_message(node, param, word):
     )
     assert out.returncode == 2, out.stderr
     assert "refusing to start" in out.stderr and word in out.stderr, out.stderr
+
+
+def test_no_approval_without_an_executor(graph):
+    g, c = graph
+    g.kill("policy_executor")
+    c.spin_until(lambda: False, 1.0)
+    s = c.request("fs-4", 0.0)
+    assert s.status == GoalSuggestion.UNAVAILABLE and "policy_executor" in s.reason

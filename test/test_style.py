@@ -25,12 +25,13 @@ def test_ruff_format():
 
 
 def test_core_library_never_imports_rclpy():
+    # The ROS side is salt_ros/nodes/ and the session script; everything else is core.
     import re
 
     imports = re.compile(r"^\s*(import|from)\s+(rclpy|salt_msgs|std_msgs|diagnostic_msgs)\b", re.M)
     offenders = [
         str(p.relative_to(ROOT))
         for p in (ROOT / "salt_ros").rglob("*.py")
-        if "nodes" not in p.parts and imports.search(p.read_text())
+        if "nodes" not in p.parts and p.name != "session.py" and imports.search(p.read_text())
     ]
     assert offenders == []

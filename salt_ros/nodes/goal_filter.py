@@ -114,18 +114,28 @@ class GoalFilterNode(Node):
     def on_request(self, msg: GoalRequest) -> None:
         """Decide on one request; never raises on its content."""
         t0 = time.perf_counter()
+        if not self.exec_client.wait_for_server(timeout_sec=self.service_timeout):
+            # Never approve what nobody can execute: the suggestion would promise motion.
+            decision = self.core.decide(request_from_msg(msg), None)  # INVALID or UNAVAILABLE
+            if decision.status == Status.UNAVAILABLE:
+                decision.reason = "policy_executor is not available; nothing executed"
+            self.publish(decision)
+            return
         decision = self.core.decide(request_from_msg(msg), self.evaluate)
-        self.publish(decision)
         if decision.status == Status.APPROVED:
-            self.execute(decision)
+            # APPROVED promises execution: publish it only once the executor took the goal.
+            self.hand_over(decision)
+        self.publish(decision)
         self.last_ms = 1e3 * (time.perf_counter() - t0)
 
     def on_respond(self, req, resp):
         """The person's answer: re-check, then execute or stay idle."""
         ok, message, run_ = self.core.respond(req.request_id, bool(req.accept), self.evaluate)
         if run_ is not None:
+            self.hand_over(run_)
             self.publish(run_)
-            self.execute(run_)
+            if run_.status != Status.APPROVED:
+                ok, message = False, run_.reason
         resp.ok, resp.message = ok, message
         return resp
 
@@ -135,16 +145,22 @@ class GoalFilterNode(Node):
         self.pub.publish(decision_to_msg(d, self.get_clock().now().to_msg()))
         self.get_logger().info(f"{d.request_id}: {Status(d.status).name} ({d.reason})")
 
-    def execute(self, d: Decision) -> None:
-        """Hand a checked goal to the executor (never anything unchecked)."""
-        if not self.exec_client.wait_for_server(timeout_sec=self.service_timeout):
-            self.get_logger().error(f"{d.request_id}: policy_executor unavailable; not executed")
-            return
+    def hand_over(self, d: Decision) -> None:
+        """Hand a checked goal to the executor; turn the decision UNAVAILABLE if not taken."""
         goal = ExecuteGoal.Goal(
             goal=request_to_msg(d.proposed, self.get_clock().now().to_msg()),
             approved_value=float(d.proposed_value),
         )
-        self.exec_client.send_goal_async(goal)
+        done = threading.Event()
+        future = self.exec_client.send_goal_async(goal)
+        future.add_done_callback(lambda _: done.set())
+        handle = future.result() if done.wait(self.service_timeout) else None
+        if handle is None or not handle.accepted:
+            d.status = Status.UNAVAILABLE
+            d.reason = (
+                f"policy_executor did not take the goal within {self.service_timeout} s; "
+                "nothing executed"
+            )
 
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time and state age, once a second."""
