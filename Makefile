@@ -48,6 +48,7 @@ report: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/nav_grid_eval.py
 	$(PY) bench/nav_value_training.py
+	$(PY) bench/graph_latency.py
 
 lock: $(STAMP)
 	$(PY) tools/freeze_requirements.py > requirements.lock && mv requirements.lock requirements.txt

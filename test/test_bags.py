@@ -106,3 +106,22 @@ def test_session_command_runs_the_graph_and_records(tmp_path):
     )
     assert "session-2-malformed" in out.stdout and "INVALID" in out.stdout
     assert bag_summary(bag)["topics"]["/salt/suggestion"] == 4
+
+
+def test_replaying_the_session_gives_the_same_decisions(tmp_path):
+    out_json = tmp_path / "replay.json"
+    out = subprocess.run(
+        [sys.executable, "-m", "salt_ros.replay", str(BAG), "--out", str(out_json)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    import json
+
+    result = json.loads(out_json.read_text())
+    assert result["requests"] == 3
+    assert result["status_agreement"] == 1.0
+    assert result["outcome_agreement"] == 1.0 and result["executed"] == 2
+    shifts = [r["proposal_shift_m"] for r in result["rows"] if "proposal_shift_m" in r]
+    assert shifts and max(shifts) < 1e-6  # the seeded search proposes the same goal

@@ -32,6 +32,8 @@ def test_core_library_never_imports_rclpy():
     offenders = [
         str(p.relative_to(ROOT))
         for p in (ROOT / "salt_ros").rglob("*.py")
-        if "nodes" not in p.parts and p.name != "session.py" and imports.search(p.read_text())
+        if "nodes" not in p.parts
+        and p.name not in ("session.py", "replay.py")
+        and imports.search(p.read_text())
     ]
     assert offenders == []

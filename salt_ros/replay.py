@@ -1,0 +1,164 @@
+"""Replay a recorded session's goal requests into the graph and compare the decisions.
+
+For each GoalRequest in the bag, the simulator is reset to the last state recorded before it,
+the request is sent again (as ``replay-<id>``), an ALTERNATIVE is answered as the recorded
+person did (accepted if the recording has an outcome for it, else rejected), and the new
+decision and outcome are compared with the recorded ones. Writes a JSON evaluation: agreement
+of statuses and proposals, status and outcome rates, and request-to-decision latency.
+
+    python -m salt_ros.replay bags/nav_session.mcap [--timing fast|recorded] [--out eval.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+STATUS = {0: "APPROVED", 1: "ALTERNATIVE", 2: "NO_SAFE_GOAL", 3: "INVALID", 4: "UNAVAILABLE"}
+OUTCOME = {0: "REACHED", 1: "FAILED", 2: "TIMED_OUT", 3: "PREEMPTED", 4: "STOPPED"}
+
+
+def load_session(path: str | Path) -> dict:
+    """Requests (with the state before each), first decisions and outcomes of a bag."""
+    from rclpy.serialization import deserialize_message
+    from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
+
+    from salt_ros.bags import read_bag
+
+    types = {
+        "/salt/goal_request": GoalRequest,
+        "/salt/suggestion": GoalSuggestion,
+        "/salt/outcome": ExecutionOutcome,
+        "/salt/state": StateStamped,
+    }
+    requests, decisions, outcomes = [], {}, {}
+    last_state = None
+    for m in read_bag(path, topics=list(types)):
+        msg = deserialize_message(m.cdr, types[m.topic])
+        if m.topic == "/salt/state":
+            last_state = list(msg.state)
+        elif m.topic == "/salt/goal_request":
+            requests.append((m.log_time_ns, msg, last_state))
+        elif m.topic == "/salt/suggestion":
+            decisions.setdefault(msg.request_id, msg)  # the first answer to each request
+        else:
+            outcomes[msg.request_id] = msg
+    return {"requests": requests, "decisions": decisions, "outcomes": outcomes}
+
+
+def replay(session: dict, client, timing: str = "fast") -> dict:
+    """Send the recorded requests again through ``client``; returns the evaluation."""
+    rows, latencies = [], []
+    t_prev = None
+    for log_ns, req, state in session["requests"]:
+        if timing == "recorded" and t_prev is not None:
+            time.sleep(max(0.0, (log_ns - t_prev) * 1e-9))
+        t_prev = log_ns
+        if state is not None:
+            client.reset(state)
+        rid = f"replay-{req.request_id}"
+        req.request_id = rid
+        t0 = time.perf_counter()
+        new = client.publish_and_wait(req)
+        latencies.append(1e3 * (time.perf_counter() - t0))
+        old = session["decisions"].get(rid[len("replay-") :])
+        old_out = session["outcomes"].get(rid[len("replay-") :])
+        row = {
+            "request_id": rid,
+            "recorded": STATUS.get(old.status) if old else None,
+            "replayed": STATUS.get(new.status) if new else None,
+        }
+        if new is not None and new.status == 1:
+            client.respond(rid, accept=old_out is not None)
+        if new is not None and old is not None and new.status == old.status == 1:
+            row["proposal_shift_m"] = abs(new.proposed.position.y - old.proposed.position.y)
+        if new is not None and (new.status == 0 or (new.status == 1 and old_out is not None)):
+            out = client.outcome(rid, timeout=60)
+            row["outcome"] = OUTCOME.get(out.outcome) if out else None
+            row["recorded_outcome"] = OUTCOME.get(old_out.outcome) if old_out else None
+        rows.append(row)
+    n = len(rows)
+    agree = sum(r["recorded"] == r["replayed"] for r in rows)
+    executed = [r for r in rows if "outcome" in r]
+    counts = {s: sum(r["replayed"] == s for r in rows) for s in STATUS.values()}
+    return {
+        "requests": n,
+        "status_agreement": agree / n if n else float("nan"),
+        "status_rates": {k: v / n for k, v in counts.items() if v} if n else {},
+        "executed": len(executed),
+        "reached_rate": (
+            sum(r["outcome"] == "REACHED" for r in executed) / len(executed)
+            if executed
+            else float("nan")
+        ),
+        "outcome_agreement": (
+            sum(r["outcome"] == r["recorded_outcome"] for r in executed) / len(executed)
+            if executed
+            else float("nan")
+        ),
+        "latency_ms": {
+            "p50": float(np.percentile(latencies, 50)) if latencies else float("nan"),
+            "max": float(max(latencies)) if latencies else float("nan"),
+        },
+        "rows": rows,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: replay into a graph started here (or a running one with --running)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("bag")
+    ap.add_argument("--params", default="params/nav_graph.yaml")
+    ap.add_argument("--timing", choices=("fast", "recorded"), default="fast")
+    ap.add_argument("--rtf", type=float, default=4.0)
+    ap.add_argument("--running", action="store_true", help="use a graph already running")
+    ap.add_argument("--out", default=None, help="evaluation JSON (default: <bag>.replay.json)")
+    args = ap.parse_args(argv)
+    if not args.running:
+        os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 80 + 100)
+    import rclpy
+
+    from salt_ros.graph import Graph
+    from salt_ros.nodes.client import GraphClient
+
+    session = load_session(args.bag)
+    graph = None
+    if not args.running:
+        graph = Graph(
+            args.params,
+            nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
+            overrides={"sim_bridge": [f"real_time_factor:={args.rtf}"]},
+        )
+    rclpy.init()
+    client = GraphClient("salt_replay")
+    try:
+        if not client.wait_ready(60):
+            print("graph is not up", file=sys.stderr)
+            return 1
+        result = replay(session, client, args.timing)
+    finally:
+        client.close()
+        rclpy.shutdown()
+        if graph is not None:
+            graph.stop()
+    out = Path(args.out or f"{args.bag}.replay.json")
+    out.write_text(json.dumps(result, indent=2))
+    print(
+        f"replayed {result['requests']} requests: status agreement "
+        f"{result['status_agreement']:.3f}, reached {result['reached_rate']:.3f} of "
+        f"{result['executed']} executed, outcome agreement {result['outcome_agreement']:.3f}, "
+        f"latency p50 {result['latency_ms']['p50']:.1f} ms -> {out}"
+    )
+    for r in result["rows"]:
+        print(f"  {r}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
