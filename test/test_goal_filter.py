@@ -153,3 +153,41 @@ def test_config_rejects_bad_values():
         FilterConfig(state_timeout=0.0)
     with pytest.raises(ValueError):
         FilterConfig(suggestion_ttl=-1.0)
+
+
+class Tabletop(type(make_env("dubins"))):
+    """Dubins dynamics with three object goals (index goals 0, 1, 2): only the goal path."""
+
+    def object_ids(self):
+        return ["red_mug", "brown_bowl", "red_bowl"]
+
+
+def similarity(ids, requested, intent):
+    table = {"red_mug": 0.0, "red_bowl": 0.4, "brown_bowl": 2.0}  # a colour axis
+    return torch.tensor([abs(table[i] - table[requested]) for i in ids])
+
+
+def test_discrete_requests_enumerate_objects_by_similarity():
+    filt = GoalFilter(
+        Tabletop(),
+        FilterConfig(search=ContinuousSearchConfig(threshold=0.0)),
+        similarity=similarity,
+    )
+    # Safe: the mug (index 0) and the brown bowl (1); the red bowl (2) is not.
+    safe01 = band(0.5, 0.6)
+    d = filt.decide(req(0, "m", kind=DISCRETE, obj="red_mug"), safe01)
+    assert d.status == Status.APPROVED and d.proposed.object_id == "red_mug"
+    d = filt.decide(req(0, "rb", kind=DISCRETE, obj="red_bowl"), safe01)
+    # The red mug is more similar to the red bowl than the brown bowl is.
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "red_mug"
+    assert d.distance == pytest.approx(0.4) and d.candidates_evaluated == 3
+    d = filt.decide(req(0, "u", kind=DISCRETE, obj="teapot"), safe01)
+    assert d.status == Status.INVALID and "unknown object" in d.reason
+    d = filt.decide(req(0, "n", kind=DISCRETE, obj="red_bowl"), band(0.5, -1.0))
+    assert d.status == Status.NO_SAFE_GOAL
+
+
+def test_discrete_request_without_a_similarity_measure_is_refused_clearly():
+    filt = GoalFilter(Tabletop(), FilterConfig())
+    d = filt.decide(req(0, "x", kind=DISCRETE, obj="red_bowl"), band(0.5, 0.6))
+    assert d.status == Status.INVALID and "no similarity measure" in d.reason

@@ -140,9 +140,18 @@ class Environment(ABC):
         """World position (m) of a goal [goal_dim], for messages and displays."""
         raise InvalidInputError(f"environment {self.name!r} has no position goals")
 
+    def object_ids(self) -> list[str]:
+        """Ids of the discrete goals (objects) of this environment; empty if it has none."""
+        return []
+
     def goal_from_object(self, object_id: str) -> torch.Tensor:
         """The goal [goal_dim] for a discrete object id; InvalidInputError if unknown."""
-        raise InvalidInputError(f"environment {self.name!r} takes no object goals")
+        ids = self.object_ids()
+        if not ids:
+            raise InvalidInputError(f"environment {self.name!r} takes no object goals")
+        if object_id not in ids:
+            raise InvalidInputError(f"unknown object {object_id!r}; known: {ids}")
+        return torch.tensor([float(ids.index(object_id))])
 
     def augment(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """Concatenate states and goals into the augmented state the value network sees."""

@@ -29,6 +29,7 @@ from salt_ros.safety.goal_search import (
     ALTERNATIVE,
     REQUESTED,
     ContinuousSearchConfig,
+    enumerate_goals,
     search_goals,
 )
 
@@ -88,6 +89,9 @@ class Evaluation:
 #: evaluate(goals [M, goal_dim]) -> Evaluation, for the robot's current state.
 Evaluator = Callable[[torch.Tensor], Evaluation]
 
+#: similarity(candidate ids, requested id, intent) -> distances [M] (lower is more similar).
+Similarity = Callable[[list[str], str, str], torch.Tensor]
+
 
 @dataclass
 class _Pending:
@@ -122,10 +126,12 @@ class GoalFilter:
         env: Environment,
         config: FilterConfig | None = None,
         clock: Callable[[], float] = time.monotonic,
+        similarity: Similarity | None = None,
     ):
         self.env = env
         self.config = config or FilterConfig()
         self.clock = clock
+        self.similarity = similarity
         self.generator = torch.Generator().manual_seed(self.config.seed)
         self._seen: OrderedDict[str, None] = OrderedDict()
         self._pending: dict[str, _Pending] = {}
@@ -144,12 +150,30 @@ class GoalFilter:
 
     def request_of(self, goal: torch.Tensor, like: Request, request_id: str) -> Request:
         """A request message body for a goal found by the search."""
+        if like.kind == DISCRETE:
+            obj = self.env.object_ids()[int(goal.reshape(-1)[0])]
+            return Request(request_id, like.kind, like.position, obj, like.intent)
         return Request(
             request_id=request_id,
             kind=like.kind,
             position=self.env.position_of_goal(goal),
             object_id=like.object_id,
             intent=like.intent,
+        )
+
+    def _enumerate(self, request: Request, evaluate: Evaluator | None):
+        """Discrete goals: every object, ranked by the configured similarity to the request."""
+        if self.similarity is None:
+            raise InvalidInputError("no similarity measure is configured for discrete goals")
+        ids = self.env.object_ids()
+        cands = torch.stack([self.env.goal_from_object(i) for i in ids])
+        dist = self.similarity(ids, request.object_id, request.intent)
+        return enumerate_goals(
+            lambda g: self._evaluate(evaluate, g),
+            cands,
+            ids.index(request.object_id),
+            torch.as_tensor(dist, dtype=torch.float32),
+            self.config.search.threshold,
         )
 
     def _register_id(self, request: Request) -> str | None:
@@ -193,13 +217,16 @@ class GoalFilter:
         except InvalidInputError as exc:
             return Decision(rid, Status.INVALID, request, reason=str(exc))
         try:
-            res = search_goals(
-                self.env,
-                lambda g: self._evaluate(evaluate, g),
-                goal,
-                self.config.search,
-                self.generator,
-            )
+            if request.kind == DISCRETE:
+                res = self._enumerate(request, evaluate)
+            else:
+                res = search_goals(
+                    self.env,
+                    lambda g: self._evaluate(evaluate, g),
+                    goal,
+                    self.config.search,
+                    self.generator,
+                )
         except EvaluatorUnavailableError as exc:
             return Decision(rid, Status.UNAVAILABLE, request, reason=str(exc))
         except InvalidInputError as exc:

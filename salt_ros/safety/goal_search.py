@@ -190,12 +190,29 @@ def discrete_goal_search(
     requested candidate is approved when feasible; otherwise the feasible candidate with the
     smallest distance wins, ties broken by lower value.
     """
+    return enumerate_goals(
+        lambda goals: monitor.values_at(state, goals),
+        candidates,
+        requested_index,
+        distances,
+        threshold,
+    )
+
+
+def enumerate_goals(
+    evaluate: Callable[[torch.Tensor], torch.Tensor],
+    candidates: torch.Tensor,
+    requested_index: int,
+    distances: torch.Tensor,
+    threshold: float = 0.0,
+) -> SearchResult:
+    """The discrete search over any evaluator bound to one state (one call for all)."""
     m = candidates.shape[0]
     if not 0 <= requested_index < m:
         raise InvalidInputError(f"requested index {requested_index} not among {m} candidates")
     if distances.shape != (m,) or not bool(torch.isfinite(distances).all()):
         raise InvalidInputError(f"need {m} finite distances, got {list(distances.shape)}")
-    v = monitor.values_at(state, candidates)
+    v = evaluate(candidates)
     v_req = float(v[requested_index])
     if v_req <= threshold:
         return SearchResult(REQUESTED, candidates[requested_index], v_req, v_req, 0.0, m, 1)
