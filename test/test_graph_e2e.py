@@ -53,7 +53,7 @@ def graph():
     yield g, client
     client.node.destroy_node()
     rclpy.shutdown()
-    codes = g.stop()
+    codes = g.stop(timeout=15.0)  # a loaded 2-core machine can take seconds to shut down
     assert all(c in (0, -2, 130) for c in codes.values()), codes  # clean exit on SIGINT
 
 
@@ -102,3 +102,22 @@ def test_bad_requests_are_invalid_and_nodes_stay_alive(graph, y, x, word):
     s = c.request(f"bad-{y}-{x}", y, x)
     assert s.status == GoalSuggestion.INVALID and word in s.reason
     assert all(g.alive().values())
+
+
+def test_monitor_and_filter_publish_diagnostics(graph):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    g, c = graph
+    seen = {}
+
+    def on_diag(msg):
+        for st in msg.status:
+            seen[st.name] = {kv.key: kv.value for kv in st.values}
+
+    c.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    assert c.spin_until(lambda: len(seen) >= 2, 10), seen
+    mon = seen["salt_ros/reach_avoid_monitor"]
+    assert mon["model_loaded"] == "True" and float(mon["state_age_s"]) < 0.5
+    assert "sha256:" in mon["model"] and "loop_ms" in mon
+    filt = seen["salt_ros/goal_filter"]
+    assert filt["monitor_ready"] == "True" and int(filt["decisions"]) >= 1
