@@ -1,5 +1,6 @@
 """The node graph end to end: real processes, real DDS, the shipped navigation models."""
 
+import contextlib
 import os
 
 import pytest
@@ -35,26 +36,31 @@ class Client(GraphClient):
         return out
 
 
-@pytest.fixture(scope="module")
-def graph():
-    domain = str(10 + os.getpid() % 50)  # a domain of our own: no leftover process hears us
+@contextlib.contextmanager
+def running_graph(domain_base, overrides=None, check_exit=True):
+    """The graph in a ROS domain of its own, with a ready test client."""
+    domain = str(domain_base + os.getpid() % 30)  # no leftover process hears us
     env = {**os.environ, "ROS_DOMAIN_ID": domain}
     os.environ["ROS_DOMAIN_ID"] = domain
-    g = Graph(
-        "params/nav_graph.yaml",
-        nodes=NODES,
-        overrides={"sim_bridge": ["real_time_factor:=4.0"]},
-        env=env,
-    )
+    g = Graph("params/nav_graph.yaml", nodes=NODES, overrides=overrides or {}, env=env)
     rclpy.init()
     client = Client()
-    # The graph is up when the monitor answers and states flow.
-    assert client.wait_ready(60), g.alive()
-    yield g, client
-    client.node.destroy_node()
-    rclpy.shutdown()
-    codes = g.stop(timeout=15.0)  # a loaded 2-core machine can take seconds to shut down
-    assert all(c in (0, -2, 130) for c in codes.values()), codes  # clean exit on SIGINT
+    try:
+        # The graph is up when the monitor answers and states flow.
+        assert client.wait_ready(60), g.alive()
+        yield g, client
+    finally:
+        client.node.destroy_node()
+        rclpy.shutdown()
+        codes = g.stop(timeout=15.0)  # a loaded 2-core machine can take seconds to stop
+    if check_exit:
+        assert all(c in (0, -2, 130) for c in codes.values()), codes  # clean exit on SIGINT
+
+
+@pytest.fixture(scope="module")
+def graph():
+    with running_graph(10, {"sim_bridge": ["real_time_factor:=4.0"]}) as gc:
+        yield gc
 
 
 def test_safe_goal_is_approved_and_reached(graph):

@@ -1,30 +1,17 @@
 """Fail-safe behaviour of the graph, and parameter validation, with real processes."""
 
-import os
 import subprocess
 import sys
 
 import pytest
-import rclpy
 from salt_msgs.msg import GoalSuggestion
-from test_graph_e2e import NODES, SAFE_START, Client
-
-from salt_ros.graph import Graph
+from test_graph_e2e import SAFE_START, running_graph
 
 
 @pytest.fixture
 def graph():
-    domain = str(60 + os.getpid() % 30)
-    env = {**os.environ, "ROS_DOMAIN_ID": domain}
-    os.environ["ROS_DOMAIN_ID"] = domain
-    g = Graph("params/nav_graph.yaml", nodes=NODES, env=env)  # real time: 10 Hz
-    rclpy.init()
-    client = Client()
-    assert client.wait_ready(60), g.alive()
-    yield g, client
-    client.node.destroy_node()
-    rclpy.shutdown()
-    g.stop()
+    with running_graph(60, check_exit=False) as gc:  # real time, 10 Hz; nodes get killed
+        yield gc
 
 
 def test_lost_state_stops_the_executor_and_blocks_new_approvals(graph):

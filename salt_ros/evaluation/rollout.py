@@ -20,6 +20,19 @@ REACHED, FAILED, TIMEOUT = 1, -1, 0
 Policy = Callable[[torch.Tensor], torch.Tensor]
 
 
+def step_outcome(env: Environment, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+    """Outcome decided at these states, int8 [N]: the one definition of the ground-truth rule.
+
+    FAILED where h > 0, REACHED where l <= 0 with h <= 0, and 0 where neither (still running).
+    """
+    h = env.failure_margin(states, goals)
+    lm = env.target_margin(states, goals)
+    out = torch.zeros(states.shape[0], dtype=torch.int8)
+    out[h > 0] = FAILED
+    out[(h <= 0) & (lm <= 0)] = REACHED
+    return out
+
+
 def batched_forward(fn: Policy, x: torch.Tensor, chunk: int = 65536) -> torch.Tensor:
     """Apply ``fn`` to ``x`` in chunks of at most ``chunk`` rows (cache-friendly, same result)."""
     with torch.inference_mode():
@@ -75,10 +88,9 @@ def rollout_outcomes(
             sizes.append(s.shape[0])
             s = env.step(s, a)
             bar.update(1)
-        h = env.failure_margin(s, g)
-        lm = env.target_margin(s, g)
-        fail = live & (h > 0)
-        reach = live & (h <= 0) & (lm <= 0)
+        now = step_outcome(env, s, g)
+        fail = live & (now == FAILED)
+        reach = live & (now == REACHED)
         ended = fail | reach
         if bool(ended.any()):
             outcome[idx[fail]] = FAILED

@@ -53,6 +53,17 @@ def declare(node: Node, name: str, default, description: str, check: Callable | 
     return value
 
 
+def declare_env(node: Node):
+    """The ``env`` parameter, and the environment it names (ParameterError if unknown)."""
+    from salt_ros.envs import make_env
+
+    name = declare(node, "env", "dubins", "environment (dubins)")
+    try:
+        return make_env(name)
+    except ValueError as exc:
+        raise ParameterError(f"parameter 'env': {exc}") from exc
+
+
 def positive(value) -> str | None:
     """Check for a strictly positive number."""
     return None if value > 0 else "must be > 0"

@@ -20,8 +20,7 @@ from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
 
-from salt_ros.envs import make_env
-from salt_ros.nodes.common import ParameterError, declare, diagnostics, positive, run
+from salt_ros.nodes.common import ParameterError, declare, declare_env, diagnostics, positive, run
 from salt_ros.nodes.conversions import decision_to_msg, request_from_msg, request_to_msg
 from salt_ros.safety.goal_filter import (
     Decision,
@@ -39,11 +38,7 @@ class GoalFilterNode(Node):
 
     def __init__(self):
         super().__init__("goal_filter")
-        env_name = declare(self, "env", "dubins", "environment of the goals")
-        try:
-            env = make_env(env_name)
-        except ValueError as exc:
-            raise ParameterError(f"parameter 'env': {exc}") from exc
+        env = declare_env(self)
         try:
             search = ContinuousSearchConfig(
                 samples=declare(self, "search.samples", 100, "candidates per round", positive),

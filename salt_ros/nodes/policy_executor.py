@@ -20,9 +20,10 @@ from rclpy.task import Future
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
 
-from salt_ros.envs import InvalidInputError, make_env
+from salt_ros.envs import InvalidInputError
+from salt_ros.evaluation.rollout import FAILED, REACHED, step_outcome
 from salt_ros.model_store import ModelError, load_model, shipped_model_dir
-from salt_ros.nodes.common import ParameterError, declare, positive, run
+from salt_ros.nodes.common import ParameterError, declare, declare_env, positive, run
 from salt_ros.nodes.conversions import state_tensor
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -52,16 +53,12 @@ class PolicyExecutor(Node):
 
     def __init__(self):
         super().__init__("policy_executor")
-        env_name = declare(self, "env", "dubins", "environment the policy drives")
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "policy.pt", "policy file in model_dir")
         self.state_timeout = declare(
             self, "state_timeout", 0.5, "wall s without state before a safe stop", positive
         )
-        try:
-            self.env = make_env(env_name)
-        except ValueError as exc:
-            raise ParameterError(f"parameter 'env': {exc}") from exc
+        self.env = declare_env(self)
         folder = model_dir or shipped_model_dir(self.env.name)
         try:
             self.policy, _ = load_model(
@@ -170,10 +167,11 @@ class PolicyExecutor(Node):
             run_.finish(R.STOPPED, f"bad state: {exc}")
             return
         g = run_.goal.reshape(1, -1)
-        if float(self.env.failure_margin(s, g)[0]) > 0:
+        now = int(step_outcome(self.env, s, g)[0])
+        if now == FAILED:
             run_.finish(R.FAILED, f"entered the failure set at step {msg.step}")
             return
-        if float(self.env.target_margin(s, g)[0]) <= 0:
+        if now == REACHED:
             run_.finish(R.REACHED, f"reached the goal at step {msg.step}")
             return
         if msg.done or msg.step >= self.env.horizon:

@@ -19,9 +19,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
 from salt_msgs.srv import EvaluateGoals
 
-from salt_ros.envs import InvalidInputError, make_env
+from salt_ros.envs import InvalidInputError
 from salt_ros.model_store import ModelError
-from salt_ros.nodes.common import ParameterError, declare, diagnostics, positive, run
+from salt_ros.nodes.common import ParameterError, declare, declare_env, diagnostics, positive, run
 from salt_ros.nodes.conversions import age_seconds, state_tensor
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
 
@@ -33,7 +33,6 @@ class ReachAvoidMonitor(Node):
 
     def __init__(self):
         super().__init__("reach_avoid_monitor")
-        env_name = declare(self, "env", "dubins", "environment of the state and goals")
         kind = declare(self, "monitor", "salt", "monitor implementation (salt)")
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
@@ -41,10 +40,7 @@ class ReachAvoidMonitor(Node):
         self.state_timeout = declare(
             self, "state_timeout", 0.5, "s after which the state counts as stale", positive
         )
-        try:
-            self.env = make_env(env_name)
-        except ValueError as exc:
-            raise ParameterError(f"parameter 'env': {exc}") from exc
+        self.env = declare_env(self)
         if kind != "salt":
             raise ParameterError(f"parameter 'monitor': unknown monitor {kind!r}; known: salt")
         try:

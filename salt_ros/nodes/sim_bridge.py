@@ -16,8 +16,8 @@ from rclpy.node import Node
 from salt_msgs.msg import ActionStamped, StateStamped
 from salt_msgs.srv import ResetState
 
-from salt_ros.envs import InvalidInputError, make_env
-from salt_ros.nodes.common import ParameterError, declare, positive, run
+from salt_ros.envs import InvalidInputError
+from salt_ros.nodes.common import ParameterError, declare, declare_env, positive, run
 
 
 class SimBridge(Node):
@@ -25,11 +25,8 @@ class SimBridge(Node):
 
     def __init__(self):
         super().__init__("sim_bridge")
-        self.env_name = declare(self, "env", "dubins", "environment to simulate (dubins)")
-        try:
-            self.env = make_env(self.env_name)
-        except ValueError as exc:
-            raise ParameterError(f"parameter 'env': {exc}") from exc
+        self.env = declare_env(self)
+        self.env_name = self.env.name
         rate = declare(
             self, "rate_hz", 1.0 / self.env.dt, "control rate in simulated Hz", positive
         )
