@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import datetime as dt
 import importlib
+import sys
 import threading
 
 from rclpy.node import Node
@@ -78,7 +79,8 @@ class BagRecorder(Node):
         """Finish the bag (summary, statistics) before the node goes."""
         with self.lock:
             self.writer.close()
-        self.get_logger().info(f"wrote {self.writer.count} messages to {self.path}")
+        # The ROS context may already be shut down here (Ctrl-C): report on stderr, not rosout.
+        print(f"[bag_recorder] wrote {self.writer.count} messages to {self.path}", file=sys.stderr)
         super().destroy_node()
 
 
