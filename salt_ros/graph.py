@@ -18,8 +18,6 @@ import time
 from pathlib import Path
 
 NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
-#: Also startable by name.
-OPTIONAL_NODES = ("bag_recorder",)
 
 
 class Graph:

@@ -20,8 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-STATUS = {0: "APPROVED", 1: "ALTERNATIVE", 2: "NO_SAFE_GOAL", 3: "INVALID", 4: "UNAVAILABLE"}
-OUTCOME = {0: "REACHED", 1: "FAILED", 2: "TIMED_OUT", 3: "PREEMPTED", 4: "STOPPED"}
+from salt_ros.safety.goal_filter import Status, outcome_name, status_name
 
 
 def load_session(path: str | Path) -> dict:
@@ -71,8 +70,8 @@ def replay(session: dict, client, timing: str = "fast") -> dict:
         old_out = session["outcomes"].get(rid[len("replay-") :])
         row = {
             "request_id": rid,
-            "recorded": STATUS.get(old.status) if old else None,
-            "replayed": STATUS.get(new.status) if new else None,
+            "recorded": status_name(old.status) if old else None,
+            "replayed": status_name(new.status) if new else None,
         }
         if new is not None and new.status == 1:
             client.respond(rid, accept=old_out is not None)
@@ -80,13 +79,13 @@ def replay(session: dict, client, timing: str = "fast") -> dict:
             row["proposal_shift_m"] = abs(new.proposed.position.y - old.proposed.position.y)
         if new is not None and (new.status == 0 or (new.status == 1 and old_out is not None)):
             out = client.outcome(rid, timeout=60)
-            row["outcome"] = OUTCOME.get(out.outcome) if out else None
-            row["recorded_outcome"] = OUTCOME.get(old_out.outcome) if old_out else None
+            row["outcome"] = outcome_name(out.outcome) if out else None
+            row["recorded_outcome"] = outcome_name(old_out.outcome) if old_out else None
         rows.append(row)
     n = len(rows)
     agree = sum(r["recorded"] == r["replayed"] for r in rows)
     executed = [r for r in rows if "outcome" in r]
-    counts = {s: sum(r["replayed"] == s for r in rows) for s in STATUS.values()}
+    counts = {s: sum(r["replayed"] == s for r in rows) for s in (st.name for st in Status)}
     return {
         "requests": n,
         "status_agreement": agree / n if n else float("nan"),

@@ -16,8 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-STATUS = {0: "APPROVED", 1: "ALTERNATIVE", 2: "NO_SAFE_GOAL", 3: "INVALID", 4: "UNAVAILABLE"}
-OUTCOME = {0: "REACHED", 1: "FAILED", 2: "TIMED_OUT", 3: "PREEMPTED", 4: "STOPPED"}
+from salt_ros.safety.goal_filter import outcome_name, status_name
 
 #: (label, start state, requested goal position): the Fig. 3 start for the unsafe request.
 REQUESTS = [
@@ -75,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             print(
                 f"{rid}: request ({goal[0]:.2f}, {goal[1]:.2f}) from {start} -> "
-                f"{STATUS[s.status]}, V(g_h) = {s.requested_value:+.4f}"
+                f"{status_name(s.status)}, V(g_h) = {s.requested_value:+.4f}"
                 + (
                     f", proposed ({s.proposed.position.x:.2f}, {s.proposed.position.y:.2f}) "
                     f"V = {s.proposed_value:+.4f}"
@@ -87,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             if s.status in (0, 1):
                 out = client.outcome(rid, timeout=60)
-                name = OUTCOME[out.outcome] if out else "no outcome"
+                name = outcome_name(out.outcome) if out else "no outcome"
                 print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
                 ok &= out is not None and out.outcome == 0
             else:

@@ -16,20 +16,12 @@ from pathlib import Path
 
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion
 from salt_msgs.srv import RespondToSuggestion
 
 from salt_ros.nodes.common import ParameterError, declare, run
+from salt_ros.safety.goal_filter import outcome_name, status_name
 
-STATUS = {0: "APPROVED", 1: "ALTERNATIVE", 2: "NO_SAFE_GOAL", 3: "INVALID", 4: "UNAVAILABLE"}
-OUTCOME = {
-    ExecuteGoal.Result.REACHED: "REACHED",
-    ExecuteGoal.Result.FAILED: "FAILED",
-    ExecuteGoal.Result.TIMED_OUT: "TIMED_OUT",
-    ExecuteGoal.Result.PREEMPTED: "PREEMPTED",
-    ExecuteGoal.Result.STOPPED: "STOPPED",
-}
 MODES = ("interactive", "accept", "reject", "file")
 
 
@@ -70,7 +62,7 @@ class HumanInterface(Node):
 
     def on_suggestion(self, m: GoalSuggestion) -> None:
         """Show a decision; answer it in scripted modes."""
-        name = STATUS.get(m.status, str(m.status))
+        name = status_name(m.status)
         line = f"[{m.request_id}] {name}: V(g_h)={m.requested_value:+.4f}"
         if m.status == GoalSuggestion.ALTERNATIVE:
             p = m.proposed.position
@@ -94,7 +86,7 @@ class HumanInterface(Node):
 
     def on_outcome(self, m: ExecutionOutcome) -> None:
         """Show how an execution ended."""
-        self.say(f"[{m.request_id}] outcome {OUTCOME.get(m.outcome, m.outcome)}: {m.reason}")
+        self.say(f"[{m.request_id}] outcome {outcome_name(m.outcome)}: {m.reason}")
 
     def answer(self, request_id: str, accept: bool) -> None:
         """Send the answer to /salt/respond and show the filter's reply."""

@@ -44,6 +44,26 @@ class Status(IntEnum):
     UNAVAILABLE = 4
 
 
+class Outcome(IntEnum):
+    """How an execution ended; the same numbers as salt_msgs/ExecuteGoal result codes."""
+
+    REACHED = 0
+    FAILED = 1
+    TIMED_OUT = 2
+    PREEMPTED = 3
+    STOPPED = 4
+
+
+def status_name(code: int) -> str:
+    """Name of a decision code (the number itself if unknown)."""
+    return Status(code).name if code in Status._value2member_map_ else str(code)
+
+
+def outcome_name(code: int) -> str:
+    """Name of an outcome code (the number itself if unknown)."""
+    return Outcome(code).name if code in Outcome._value2member_map_ else str(code)
+
+
 CONTINUOUS, DISCRETE = 0, 1
 
 
