@@ -126,4 +126,5 @@ def test_monitor_and_filter_publish_diagnostics(graph):
     assert mon["model_loaded"] == "True" and float(mon["state_age_s"]) < 0.5
     assert "sha256:" in mon["model"] and "loop_ms" in mon
     filt = seen["salt_ros/goal_filter"]
-    assert filt["monitor_ready"] == "True" and int(filt["decisions"]) >= 1
+    assert filt["monitor_ready"] == "True" and filt["executor_ready"] == "True"
+    assert int(filt["decisions"]) >= 1

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
 from salt_msgs.srv import EvaluateGoals, ResetState, RespondToSuggestion
@@ -31,6 +32,12 @@ class GraphClient:
         self.reset_cli = self.node.create_client(ResetState, "/salt/reset")
         self.respond_cli = self.node.create_client(RespondToSuggestion, "/salt/respond")
         self.eval_cli = self.node.create_client(EvaluateGoals, "/salt/evaluate_goals")
+        self.diagnostics: dict[str, dict[str, str]] = {}  # latest key/values per status name
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            self.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
 
     def spin_until(self, cond, timeout: float = 20.0) -> bool:
         """Spin until ``cond()`` holds or the timeout passes; returns whether it held."""
@@ -42,11 +49,25 @@ class GraphClient:
         return False
 
     def wait_ready(self, timeout: float = 60.0) -> bool:
-        """States flowing, the filter's answer service and the monitor's evaluation up."""
+        """States flowing, the services up, and the filter reporting both of its peers ready.
+
+        The last condition matters: the filter discovers the executor's action server on its
+        own, and a request sent before that is answered UNAVAILABLE.
+        """
+        deadline = time.monotonic() + timeout
+
+        def left() -> float:
+            return max(0.0, deadline - time.monotonic())
+
+        def filter_ready() -> bool:
+            d = self.diagnostics.get("salt_ros/goal_filter", {})
+            return d.get("monitor_ready") == "True" and d.get("executor_ready") == "True"
+
         return (
-            self.spin_until(lambda: len(self.states) > 3, timeout)
-            and bool(self.respond_cli.wait_for_service(timeout_sec=timeout))
-            and bool(self.eval_cli.wait_for_service(timeout_sec=timeout))
+            self.spin_until(lambda: len(self.states) > 3, left())
+            and bool(self.respond_cli.wait_for_service(timeout_sec=left()))
+            and bool(self.eval_cli.wait_for_service(timeout_sec=left()))
+            and self.spin_until(filter_ready, left())
         )
 
     def call(self, client, req, timeout: float = 10.0):

@@ -113,7 +113,11 @@ class GoalFilterNode(Node):
             # Never approve what nobody can execute: the suggestion would promise motion.
             decision = self.core.decide(request_from_msg(msg), None)  # INVALID or UNAVAILABLE
             if decision.status == Status.UNAVAILABLE:
-                decision.reason = "policy_executor is not available; nothing executed"
+                missing = ["policy_executor"]
+                if not self.eval_client.service_is_ready():
+                    missing.insert(0, "reach_avoid_monitor")
+                verb = "is" if len(missing) == 1 else "are"
+                decision.reason = f"{' and '.join(missing)} {verb} not available; nothing executed"
             self.publish(decision)
             return
         decision = self.core.decide(request_from_msg(msg), self.evaluate)
@@ -158,20 +162,27 @@ class GoalFilterNode(Node):
             )
 
     def publish_diagnostics(self) -> None:
-        """Decision count, last decision time and state age, once a second."""
-        ready = self.eval_client.service_is_ready()
-        level = DiagnosticStatus.OK[0] if ready else DiagnosticStatus.ERROR[0]
+        """Decision count, last decision time, state age and peer readiness, once a second."""
+        monitor = self.eval_client.service_is_ready()
+        executor = self.exec_client.server_is_ready()
+        missing = [
+            n
+            for n, ok in (("reach_avoid_monitor", monitor), ("policy_executor", executor))
+            if not ok
+        ]
+        level = DiagnosticStatus.ERROR[0] if missing else DiagnosticStatus.OK[0]
         self.diag.publish(
             diagnostics(
                 self,
                 "salt_ros/goal_filter",
                 level,
-                "ok" if ready else "reach_avoid_monitor unavailable",
+                f"{' and '.join(missing)} unavailable" if missing else "ok",
                 {
                     "decisions": self.decisions,
                     "last_decision_ms": f"{self.last_ms:.3f}",
                     "state_age_s": f"{self.last_age:.3f}",
-                    "monitor_ready": ready,
+                    "monitor_ready": monitor,
+                    "executor_ready": executor,
                 },
             )
         )
