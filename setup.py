@@ -10,7 +10,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={PACKAGE: ["models/*/*.pt", "models/*/*.json", "models/*/*.npz"]},
+    package_data={PACKAGE: ["models/*/*.pt", "models/*/*.json", "models/*/*.npz", "data/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -33,6 +33,8 @@ setup(
             "salt_train_value = salt_ros.learning.value:main",
             "salt_eval_nav = salt_ros.evaluation.table1:main",
             "salt_report = salt_ros.evaluation.report:main",
+            "salt_train_sirl = salt_ros.learning.sirl:main",
+            "salt_similarity_report = salt_ros.evaluation.similarity:main",
             "salt_graph = salt_ros.graph:main",
             "sim_bridge = salt_ros.nodes.sim_bridge:main",
             "reach_avoid_monitor = salt_ros.nodes.reach_avoid_monitor:main",
