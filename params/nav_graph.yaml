@@ -32,6 +32,8 @@ goal_filter:
       sigma2: 0.1
       max_rounds: 6
       threshold: -0.1           # see docs/nav/report.md, "Suggestions"
+    similarity:
+      measure: euclidean        # continuous goals: euclidean; object goals: also cosine, llm, sirl
 human_interface:
   ros__parameters:
     mode: interactive           # interactive | accept | reject | file

@@ -42,8 +42,8 @@ def filt():
     return GoalFilter(make_env("dubins"), cfg, clock=Clock())
 
 
-def req(y, rid="", x=3.0, kind=CONTINUOUS, obj=""):
-    return Request(rid, kind, (x, y, 0.0), obj, "")
+def req(y, rid="", x=3.0, kind=CONTINUOUS, obj="", intent=""):
+    return Request(rid, kind, (x, y, 0.0), obj, intent)
 
 
 def test_safe_goal_is_approved_with_its_value(filt):
@@ -191,3 +191,49 @@ def test_discrete_request_without_a_similarity_measure_is_refused_clearly():
     filt = GoalFilter(Tabletop(), FilterConfig())
     d = filt.decide(req(0, "x", kind=DISCRETE, obj="red_bowl"), band(0.5, 0.6))
     assert d.status == Status.INVALID and "no similarity measure" in d.reason
+
+
+def test_the_intent_decides_the_alternative_with_sirl():
+    """The paper's tabletop case: the mug is unsafe; soup -> brown bowl, colour -> red bowl."""
+    from salt_ros.similarity import measure_for_env
+
+    filt = GoalFilter(
+        Tabletop(),
+        FilterConfig(search=ContinuousSearchConfig(threshold=0.0)),
+        similarity=measure_for_env(Tabletop(), "sirl"),
+    )
+    bowls_safe = band(1.5, 0.6)  # index goals 1 (brown bowl) and 2 (red bowl) are safe
+    d = filt.decide(req(0, "s", kind=DISCRETE, obj="red_mug", intent="drinking soup"), bowls_safe)
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "brown_bowl", d.reason
+    assert d.proposed.intent == "drinking soup"
+    d = filt.decide(
+        req(0, "c", kind=DISCRETE, obj="red_mug", intent="sorting kitchen by the same color"),
+        bowls_safe,
+    )
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "red_bowl", d.reason
+    d = filt.decide(req(0, "j", kind=DISCRETE, obj="red_mug", intent="juggling"), bowls_safe)
+    assert d.status == Status.INVALID and "unknown intent" in d.reason
+
+
+def test_an_llm_that_does_not_answer_makes_the_decision_unavailable(monkeypatch):
+    import socket
+
+    from salt_ros.similarity import measure_for_env
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    measure = measure_for_env(
+        Tabletop(),
+        "llm",
+        llm={"url": f"http://127.0.0.1:{port}/v1", "timeout": 0.2, "retries": 1, "backoff": 0.0},
+    )
+    filt = GoalFilter(Tabletop(), FilterConfig(), similarity=measure)
+    d = filt.decide(
+        req(0, "l", kind=DISCRETE, obj="red_mug", intent="drinking soup"), band(2, 0.6)
+    )
+    assert d.status == Status.UNAVAILABLE and "127.0.0.1" in d.reason
+    assert d.proposed is None
+    # A safe request needs no similarity: the dead endpoint does not block it.
+    d = filt.decide(req(0, "ok", kind=DISCRETE, obj="red_mug", intent="x"), band(0, 0.6))
+    assert d.status == Status.APPROVED and measure.calls == 2  # only the two failed tries

@@ -42,6 +42,8 @@ def test_killed_monitor_gives_unavailable(graph):
     [
         ("goal_filter", "state_timeout:=-1.0", "state_timeout"),
         ("goal_filter", "search.samples:=0", "search.samples"),
+        ("goal_filter", "similarity.measure:=magic", "must be one of"),
+        ("goal_filter", "similarity.measure:=sirl", "continuous goals only"),
         ("sim_bridge", "env:=moon", "unknown environment"),
         ("sim_bridge", "initial_state:=[0.0]", "initial_state"),
         ("reach_avoid_monitor", "model_file:=missing.pt", "cannot load the value model"),

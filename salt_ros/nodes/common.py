@@ -69,6 +69,11 @@ def positive(value) -> str | None:
     return None if value > 0 else "must be > 0"
 
 
+def non_negative(value) -> str | None:
+    """Check for a number >= 0."""
+    return None if value >= 0 else "must be >= 0"
+
+
 def diagnostics(node: Node, name: str, level: int, message: str, values: dict) -> DiagnosticArray:
     """A DiagnosticArray with one status for this node."""
     arr = DiagnosticArray()

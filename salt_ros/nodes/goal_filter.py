@@ -20,7 +20,15 @@ from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
 
-from salt_ros.nodes.common import ParameterError, declare, declare_env, diagnostics, positive, run
+from salt_ros.nodes.common import (
+    ParameterError,
+    declare,
+    declare_env,
+    diagnostics,
+    non_negative,
+    positive,
+    run,
+)
 from salt_ros.nodes.conversions import decision_to_msg, request_from_msg, request_to_msg
 from salt_ros.safety.goal_filter import (
     Decision,
@@ -31,6 +39,37 @@ from salt_ros.safety.goal_filter import (
     Status,
 )
 from salt_ros.safety.goal_search import ContinuousSearchConfig
+from salt_ros.similarity import MEASURES, SimilarityConfigError, measure_for_env
+
+
+def declare_similarity(node: Node, env):
+    """The ``similarity.*`` parameters and the measure they select (ParameterError if unusable)."""
+
+    def one_of(value):
+        return None if value in MEASURES else f"must be one of {', '.join(MEASURES)}"
+
+    name = declare(node, "similarity.measure", "euclidean", "measure of goal similarity", one_of)
+    catalog = declare(node, "similarity.catalog", "", "object catalog YAML ('' = shipped)")
+    sirl = declare(node, "similarity.sirl_model", "", "SIRL encoder .pt ('' = shipped)")
+    cosine = declare(
+        node, "similarity.cosine_model_path", "", "sentence model folder ('' = packaged)"
+    )
+    llm = {
+        "url": declare(node, "similarity.llm.url", "", "chat-completions base URL"),
+        "model": declare(node, "similarity.llm.model", "gpt-4o", "LLM model name"),
+        "api_key_env": declare(
+            node, "similarity.llm.api_key_env", "OPENAI_API_KEY", "env var holding the key"
+        ),
+        "timeout": declare(node, "similarity.llm.timeout", 10.0, "s per LLM attempt", positive),
+        "retries": declare(node, "similarity.llm.retries", 2, "LLM retries", non_negative),
+    }
+    options = {"cosine_model_path": cosine or None, "sirl_model": sirl or None}
+    if name == "llm":
+        options["llm"] = llm
+    try:
+        return measure_for_env(env, name, catalog or None, **options)
+    except SimilarityConfigError as exc:
+        raise ParameterError(f"similarity.measure {name!r}: {exc}") from exc
 
 
 class GoalFilterNode(Node):
@@ -59,7 +98,8 @@ class GoalFilterNode(Node):
         self.service_timeout = declare(
             self, "service_timeout", 1.0, "s to wait for the monitor", positive
         )
-        self.core = GoalFilter(env, cfg)
+        self.measure = declare_similarity(self, env)
+        self.core = GoalFilter(env, cfg, similarity=self.measure)
         self.goal_dim = env.goal_space.dim
         self.serial = MutuallyExclusiveCallbackGroup()  # one decision at a time
         io = ReentrantCallbackGroup()

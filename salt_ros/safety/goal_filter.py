@@ -32,6 +32,7 @@ from salt_ros.safety.goal_search import (
     enumerate_goals,
     search_goals,
 )
+from salt_ros.similarity.base import SimilarityUnavailableError
 
 
 class Status(IntEnum):
@@ -187,12 +188,12 @@ class GoalFilter:
             raise InvalidInputError("no similarity measure is configured for discrete goals")
         ids = self.env.object_ids()
         cands = torch.stack([self.env.goal_from_object(i) for i in ids])
-        dist = self.similarity(ids, request.object_id, request.intent)
+        similarity = self.similarity
         return enumerate_goals(
             lambda g: self._evaluate(evaluate, g),
             cands,
             ids.index(request.object_id),
-            torch.as_tensor(dist, dtype=torch.float32),
+            lambda: similarity(ids, request.object_id, request.intent),
             self.config.search.threshold,
         )
 
@@ -247,7 +248,7 @@ class GoalFilter:
                     self.config.search,
                     self.generator,
                 )
-        except EvaluatorUnavailableError as exc:
+        except (EvaluatorUnavailableError, SimilarityUnavailableError) as exc:
             return Decision(rid, Status.UNAVAILABLE, request, reason=str(exc))
         except InvalidInputError as exc:
             return Decision(rid, Status.INVALID, request, reason=str(exc))

@@ -203,15 +203,18 @@ def enumerate_goals(
     evaluate: Callable[[torch.Tensor], torch.Tensor],
     candidates: torch.Tensor,
     requested_index: int,
-    distances: torch.Tensor,
+    distances: torch.Tensor | Callable[[], torch.Tensor],
     threshold: float = 0.0,
 ) -> SearchResult:
-    """The discrete search over any evaluator bound to one state (one call for all)."""
+    """The discrete search over any evaluator bound to one state (one call for all).
+
+    ``distances`` may be a callable: it is then asked only when the requested goal is unsafe,
+    so a slow or unreachable similarity measure never delays or blocks a safe request
+    (or one with no safe alternative).
+    """
     m = candidates.shape[0]
     if not 0 <= requested_index < m:
         raise InvalidInputError(f"requested index {requested_index} not among {m} candidates")
-    if distances.shape != (m,) or not bool(torch.isfinite(distances).all()):
-        raise InvalidInputError(f"need {m} finite distances, got {list(distances.shape)}")
     v = evaluate(candidates)
     v_req = float(v[requested_index])
     if v_req <= threshold:
@@ -230,6 +233,11 @@ def enumerate_goals(
             reason=f"none of the {m} candidates is predicted safe "
             f"(lowest value {float(v.min()):.3g})",
         )
+    if callable(distances):
+        distances = distances()
+    distances = torch.as_tensor(distances, dtype=torch.float32)
+    if distances.shape != (m,) or not bool(torch.isfinite(distances).all()):
+        raise InvalidInputError(f"need {m} finite distances, got {list(distances.shape)}")
     idx = torch.nonzero(ok)[:, 0]
     best = int(idx[closest(distances[idx], v[idx])])
     return SearchResult(
