@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-offline graph test venv lint models report bench lock clean
+.PHONY: demo demo-offline graph test venv lint models report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to bags/nav_session.mcap.
@@ -45,10 +45,16 @@ models: $(STAMP)
 report: $(STAMP)
 	$(PY) -m salt_ros.evaluation.report --config params/nav_offline.yaml
 
+# Similarity (issue 4): train the SIRL seeds, then the Fig. 5 experiment and its report.
+similarity: $(STAMP)
+	$(PY) -m salt_ros.learning.sirl --config params/kitchen_similarity.yaml
+	$(PY) -m salt_ros.evaluation.similarity --config params/kitchen_similarity.yaml
+
 bench: $(STAMP)
 	$(PY) bench/nav_grid_eval.py
 	$(PY) bench/nav_value_training.py
 	$(PY) bench/graph_latency.py
+	$(PY) bench/similarity.py
 
 lock: $(STAMP)
 	$(PY) tools/freeze_requirements.py > requirements.lock && mv requirements.lock requirements.txt
