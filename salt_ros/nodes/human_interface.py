@@ -1,9 +1,10 @@
 """human_interface: a person's terminal to the goal filter, or a scripted stand-in for one.
 
 Shows every suggestion and execution outcome. ``mode:=interactive`` reads commands from the
-terminal: ``goal Y [intent...]`` requests the goal (3, Y); ``y``/``n`` answers the pending
-suggestion. ``mode:=accept`` / ``mode:=reject`` answer every suggestion so; ``mode:=file``
-takes the answers (``accept`` / ``reject``, one per line, in order) from ``answers_file``.
+terminal: ``goal Y [intent...]`` requests the goal (3, Y), ``object ID [intent...]`` the object
+ID (for example ``object red_mug drinking soup``); ``y``/``n`` answers the pending suggestion.
+``mode:=accept`` / ``mode:=reject`` answer every suggestion so; ``mode:=file`` takes the answers
+(``accept`` / ``reject``, one per line, in order) from ``answers_file``.
 """
 
 from __future__ import annotations
@@ -54,7 +55,10 @@ class HumanInterface(Node):
         self.pending: str | None = None
         if self.mode == "interactive":
             threading.Thread(target=self.read_terminal, daemon=True).start()
-            self.say("type `goal Y [intent]` to request (3, Y); answer suggestions with y / n")
+            self.say(
+                "type `goal Y [intent]` to request (3, Y) or `object ID [intent]` an object; "
+                "answer suggestions with y / n"
+            )
 
     def say(self, text: str) -> None:
         """Print for the person (stdout, flushed)."""
@@ -124,8 +128,17 @@ class HumanInterface(Node):
                 msg.header.stamp = self.get_clock().now().to_msg()
                 msg.position.x, msg.position.y = 3.0, y
                 self.pub.publish(msg)
+            elif words[0] == "object" and len(words) >= 2:
+                msg = GoalRequest(
+                    request_id=f"hi-{uuid.uuid4().hex[:8]}",
+                    kind=GoalRequest.DISCRETE,
+                    object_id=words[1],
+                    intent=" ".join(words[2:]),
+                )
+                msg.header.stamp = self.get_clock().now().to_msg()
+                self.pub.publish(msg)
             else:
-                self.say("commands: `goal Y [intent]`, `y`, `n`")
+                self.say("commands: `goal Y [intent]`, `object ID [intent]`, `y`, `n`")
 
 
 def main() -> None:
