@@ -45,8 +45,9 @@ models: $(STAMP)
 report: $(STAMP)
 	$(PY) -m salt_ros.evaluation.report --config params/nav_offline.yaml
 
-# Similarity (issue 4): train the SIRL seeds, then the Fig. 5 experiment and its report.
+# Similarity (issue 4): the SIRL settings study, the shipped seeds, the Fig. 5 report.
 similarity: $(STAMP)
+	$(PY) tools/sirl_selection.py --config params/kitchen_similarity.yaml
 	$(PY) -m salt_ros.learning.sirl --config params/kitchen_similarity.yaml
 	$(PY) -m salt_ros.evaluation.similarity --config params/kitchen_similarity.yaml
 

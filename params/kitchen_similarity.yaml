@@ -8,7 +8,8 @@ sirl:
   embedding_dim: 6         # n < m = 22 features
   hidden: 64
   layers: 2
-  margin: 1.0              # chosen with weight_decay on held-out triplet accuracy (README)
+  gate: true               # intent-dependent feature weights before the MLP
+  margin: 1.0              # gate, margin and weight_decay: see docs/similarity/sirl_selection.md
   lr: 0.003
   weight_decay: 0.001
   epochs: 1500
@@ -22,8 +23,9 @@ llm:
   url: null                # null: $SALT_LLM_URL; unset means the LLM measure is reported as not run
   model: gpt-4o
   api_key_env: OPENAI_API_KEY
-  timeout: 30.0
+  timeout: 10.0            # s per attempt
   retries: 2
+  backoff: 0.5             # s, doubled per retry
 
 report:
   out: docs/similarity

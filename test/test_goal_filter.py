@@ -237,3 +237,49 @@ def test_an_llm_that_does_not_answer_makes_the_decision_unavailable(monkeypatch)
     # A safe request needs no similarity: the dead endpoint does not block it.
     d = filt.decide(req(0, "ok", kind=DISCRETE, obj="red_mug", intent="x"), band(0, 0.6))
     assert d.status == Status.APPROVED and measure.calls == 2  # only the two failed tries
+
+
+def test_a_bad_intent_is_invalid_even_when_the_requested_object_is_safe():
+    from salt_ros.similarity import measure_for_env
+
+    filt = GoalFilter(Tabletop(), FilterConfig(), similarity=measure_for_env(Tabletop(), "sirl"))
+    for intent in ("juggling", ""):
+        d = filt.decide(
+            req(0, f"i{intent}", kind=DISCRETE, obj="red_mug", intent=intent), band(0, 0.6)
+        )
+        assert d.status == Status.INVALID and "intent" in d.reason, d.reason
+
+
+class Misbehaving:
+    """A measure with a bug, or one whose answer had to be guessed."""
+
+    def __init__(self, result=None, error=None, notes=()):
+        self.result, self.error, self.notes = result, error, notes
+
+    def __call__(self, ids, requested, intent):
+        if self.error:
+            raise self.error
+        return self.result
+
+
+@pytest.mark.parametrize(
+    "measure, word",
+    [
+        (Misbehaving(error=TypeError("boom")), "TypeError: boom"),
+        (Misbehaving(result=torch.tensor([0.0, float("nan"), 1.0])), "non-finite"),
+        (Misbehaving(result=torch.tensor([0.0, 1.0])), "distances for 3 candidates"),
+    ],
+)
+def test_a_misbehaving_measure_makes_the_decision_unavailable(measure, word):
+    filt = GoalFilter(Tabletop(), FilterConfig(), similarity=measure)
+    d = filt.decide(req(0, "m", kind=DISCRETE, obj="red_mug"), band(1.5, 0.6))
+    assert d.status == Status.UNAVAILABLE and word in d.reason and d.proposed is None
+
+
+def test_what_the_measure_guessed_is_in_the_reason():
+    measure = Misbehaving(
+        result=torch.tensor([0.0, 3.0, 3.0]), notes=("not ranked, tied last: brown_bowl",)
+    )
+    filt = GoalFilter(Tabletop(), FilterConfig(), similarity=measure)
+    d = filt.decide(req(0, "g", kind=DISCRETE, obj="red_mug"), band(1.5, 0.6))
+    assert d.status == Status.ALTERNATIVE and "tied last: brown_bowl" in d.reason

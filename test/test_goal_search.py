@@ -19,6 +19,7 @@ from salt_ros.safety.goal_search import (
     euclidean,
     truncated_normal,
 )
+from salt_ros.similarity.base import SimilarityUnavailableError
 
 STATE = torch.tensor([-3.0, 0.0, 1.0])
 LOW, HIGH = torch.tensor([-3.0]), torch.tensor([3.0])
@@ -260,9 +261,10 @@ def test_discrete_invalid_inputs(analytic_monitor):
         discrete_goal_search(mon, STATE, CANDS, 5, d)
     with pytest.raises(InvalidInputError):
         discrete_goal_search(mon, STATE, CANDS, -1, d)
-    with pytest.raises(InvalidInputError):
+    # Bad distances are the measure's fault, not the request's: no decision can be checked.
+    with pytest.raises(SimilarityUnavailableError, match="distances for 5 candidates"):
         discrete_goal_search(mon, STATE, CANDS, 1, d[:4])
-    with pytest.raises(InvalidInputError):
+    with pytest.raises(SimilarityUnavailableError, match="non-finite"):
         discrete_goal_search(mon, STATE, CANDS, 1, torch.tensor([0.0, float("nan"), 1, 1, 1]))
     with pytest.raises(InvalidInputError):
         discrete_goal_search(mon, torch.tensor([float("nan"), 0.0, 0.0]), CANDS, 1, d)

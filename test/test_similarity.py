@@ -305,7 +305,7 @@ def test_llm_without_an_endpoint_cannot_be_built(catalog, monkeypatch):
 
 def test_measures_for_an_environment(catalog):
     nav = make_env("dubins")
-    assert measure_for_env(nav, "euclidean").name == "euclidean"
+    assert measure_for_env(nav, "euclidean") is None  # the continuous search measures itself
     with pytest.raises(SimilarityConfigError, match="continuous goals only"):
         measure_for_env(nav, "cosine")
     with pytest.raises(SimilarityConfigError, match="unknown similarity measure"):
@@ -335,15 +335,21 @@ def test_measure_for_env_checks_objects_against_the_catalog():
     )
 
 
-def test_results_json_of_the_shipped_report_matches_its_checks():
+def test_shipped_report_matches_a_fresh_scoring_of_the_shipped_encoders(catalog):
+    """docs/similarity/results.json is what the shipped seeds score now, and it passes."""
+    from salt_ros.evaluation.similarity import experiment_queries, score
+    from salt_ros.learning.sirl import sirl_filename
+    from salt_ros.model_store import shipped_model_dir
+
     data = json.loads(open("docs/similarity/results.json").read())
-    s = data["summary"]["sirl"]
-    assert data["checks"]["required_met"] == (
-        s["top_min"] >= 12
-        and all(
-            s["rel_by_intent_min"][i] > data["summary"]["cosine"]["rel_by_intent"][i]
-            for i in s["rel_by_intent"]
-        )
-    )
-    assert len(data["queries"]) == 15
+    queries = experiment_queries(catalog)
+    assert [q.human for q in queries] == [q["human"] for q in data["queries"]]
+    recorded = {m["method"]: m for m in data["methods"]}
+    seeds = data["config"]["sirl"]["seeds"]
+    for seed in seeds:
+        m = SirlSimilarity.from_file(catalog, shipped_model_dir("kitchen") / sirl_filename(seed))
+        r = score(m, queries, f"sirl/seed{seed}")
+        assert r.rankings == recorded[f"sirl/seed{seed}"]["rankings"]
+        assert sum(r.top) >= 12  # the issue's requirement, for every seed
+    assert data["checks"]["required_met"] is True
     assert all(len(set(itertools.chain(q["human"]))) == 9 for q in data["queries"])

@@ -346,3 +346,36 @@ def test_unknown_object_is_invalid_input(server, catalog):
     with pytest.raises(InvalidInputError, match="frying_pan"):
         m.distances(["frying_pan"], "frying_pan", INTENT)  # nothing to ask, still checked
     assert m.calls == 0
+
+
+def test_content_parts_with_non_string_text_are_retried_not_raised(server, catalog):
+    reply = {"choices": [{"message": {"content": [{"type": "text", "text": None}]}}]}
+    server.behaviour.raw = json.dumps(reply).encode()
+    m = make(catalog, server.url, retries=1)
+    with pytest.raises(SimilarityUnavailableError, match="no message content"):
+        m.distances(CANDIDATES, REQUESTED, INTENT)
+    assert m.calls == 2
+
+
+def test_deeply_nested_answer_is_an_unavailable_measure_not_a_crash(server, catalog):
+    server.behaviour.answer = "[" * 100000 + "]" * 100000
+    m = make(catalog, server.url, retries=0)
+    with pytest.raises(SimilarityUnavailableError):
+        m.distances(CANDIDATES, REQUESTED, INTENT)
+
+
+def test_incomplete_answers_are_not_cached_and_notes_reach_the_measure(server, catalog):
+    server.behaviour.answer = '["white_teacup"]'
+    m = make(catalog, server.url)
+    d = m.distances(CANDIDATES, REQUESTED, INTENT)
+    assert d.tolist() == [0.0, 2.0, 2.0, 1.0]
+    assert any("tied last" in n for n in m.notes)
+    m.distances(CANDIDATES, REQUESTED, INTENT)
+    assert m.calls == 2  # asked again: an incomplete ranking is not kept
+
+
+def test_empty_intent_asks_without_the_intent_sentence(server, catalog):
+    m = make(catalog, server.url)
+    m.distances(CANDIDATES, REQUESTED, "   ")
+    prompt = server.behaviour.requests[0]["body"]["messages"][-1]["content"]
+    assert "intends" not in prompt and prompt.startswith("Given ")

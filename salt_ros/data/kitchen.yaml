@@ -7,7 +7,7 @@
 # A simulated human for an intent weighs the features that matter for it; its distance between
 # two objects is the weighted Euclidean distance sqrt(sum_k w_k (x_k - y_k)^2). Features an
 # intent does not name get the small `other_weight`, which orders objects that the named features
-# cannot tell apart, so every ranking is strict (test/test_similarity_data.py checks it).
+# cannot tell apart, so every ranking is strict (test/test_similarity.py checks it).
 
 features:
   - {name: red, doc: "red channel of the dominant colour, sRGB in [0, 1]"}

@@ -130,13 +130,16 @@ class TabletopMargins(torch.nn.Module):
     def __init__(self):
         super().__init__()
         self.register_buffer("rest_z", torch.tensor([o.rest_z for o in OBJECTS]))
+        self.lift_height = LIFT_HEIGHT  # attributes, not globals: TorchScript keeps them
+        self.failure_distance = FAILURE_DISTANCE
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(l, h), each [N]."""
         idx = x[:, 19].round().long().clamp(0, self.rest_z.shape[0] - 1)
         lift = x[:, 11] - self.rest_z[idx]
-        l = LIFT_HEIGHT - lift
+        l = self.lift_height - lift
         closed = torch.minimum(x[:, 7], x[:, 8])
-        dist = x[:, 16:19].norm(dim=1)
-        h = closed * (dist - FAILURE_DISTANCE) + (1.0 - closed) * (-FAILURE_DISTANCE)
+        dist = torch.linalg.vector_norm(x[:, 16:19], dim=1)
+        d0 = self.failure_distance
+        h = closed * (dist - d0) + (1.0 - closed) * (-d0)
         return l, h

@@ -12,7 +12,6 @@ every method beside the human's, per query), ``results.json`` and PNGs to ``repo
 from __future__ import annotations
 
 import json
-import os
 import statistics
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -24,10 +23,11 @@ from salt_ros.evaluation.ranking import rel_rank, top_rank
 from salt_ros.learning.sirl import SirlConfig, sirl_filename, train_sirl
 from salt_ros.model_store import shipped_model_dir
 from salt_ros.similarity import SimilarityMeasure, make_measure
-from salt_ros.similarity.base import SimilarityConfigError, SimilarityUnavailableError
+from salt_ros.similarity.base import SimilarityConfigError, SimilarityUnavailableError, rank_by
 from salt_ros.similarity.catalog import ObjectCatalog
 from salt_ros.similarity.sirl import SirlSimilarity
 
+METHODS = ("sirl", "cosine", "cosine_no_intent", "llm", "euclidean")
 REQUIRED_TOP = 12  # SIRL TopRank of 15 that the issue requires
 GOAL_TOP, GOAL_REL = 14, 0.9  # and what it aims for
 
@@ -52,6 +52,7 @@ class MethodResult:
     top: list[int] = field(default_factory=list)
     rel: list[float] = field(default_factory=list)
     error: str = ""  # why the method did not run
+    held_out_triplet_accuracy: float = float("nan")  # SIRL seeds: from their manifest
 
     def rel_by_intent(self, queries: list[Query]) -> dict[str, float]:
         """Mean RelRank per intent."""
@@ -69,8 +70,7 @@ def experiment_queries(catalog: ObjectCatalog) -> list[Query]:
         for goal in catalog.intent(text).initial_goals:
             cands = [i for i in catalog.ids if i != goal]
             d = human.distances(cands, goal)
-            order = [cands[i] for i in torch.argsort(d).tolist()]
-            out.append(Query(text, goal, cands, order, d))
+            out.append(Query(text, goal, cands, rank_by(d, cands), d))
     return out
 
 
@@ -82,27 +82,25 @@ def score(measure: SimilarityMeasure, queries: list[Query], label: str) -> Metho
             d = measure.distances(q.candidates, q.requested, q.intent)
         except SimilarityUnavailableError as exc:
             return MethodResult(label, error=str(exc))
-        res.rankings.append([q.candidates[i] for i in torch.argsort(d, stable=True).tolist()])
+        res.rankings.append(rank_by(d, q.candidates))
         res.top.append(top_rank(d, q.human_distances))
         res.rel.append(rel_rank(d, q.human_distances))
     return res
 
 
 def llm_options(cfg: dict) -> dict:
-    """The llm section as LLMSimilarity keywords, with the URL from $SALT_LLM_URL if unset."""
-    opts = {k: v for k, v in (cfg.get("llm") or {}).items() if v is not None}
-    if not opts.get("url"):
-        opts["url"] = os.environ.get("SALT_LLM_URL", "")
-    return opts
+    """The llm section as LLMSimilarity keywords (an unset url falls back to $SALT_LLM_URL)."""
+    return {k: v for k, v in (cfg.get("llm") or {}).items() if v is not None}
 
 
 def run_methods(cfg: dict, catalog: ObjectCatalog, queries: list[Query], sirl_dir: Path):
     """Baselines and every shipped SIRL seed: a list of MethodResult."""
     results = [score(make_measure("euclidean", catalog), queries, "euclidean")]
     cos_path = (cfg.get("cosine") or {}).get("model_path")
-    results.append(
-        score(make_measure("cosine", catalog, cosine_model_path=cos_path), queries, "cosine")
-    )
+    cosine = make_measure("cosine", catalog, cosine_model_path=cos_path)
+    results.append(score(cosine, queries, "cosine"))
+    # The same embedding of the descriptions alone: does the intent sentence help CosineSim?
+    results.append(score(_WithoutIntent(cosine), queries, "cosine_no_intent"))
     try:
         llm = make_measure("llm", catalog, llm=llm_options(cfg))
         results.append(score(llm, queries, "llm"))
@@ -111,8 +109,23 @@ def run_methods(cfg: dict, catalog: ObjectCatalog, queries: list[Query], sirl_di
     sirl_cfg = SirlConfig.from_dict(cfg["sirl"])
     for seed in sirl_cfg.seeds:
         m = SirlSimilarity.from_file(catalog, sirl_dir / sirl_filename(seed))
-        results.append(score(m, queries, f"sirl/seed{seed}"))
+        r = score(m, queries, f"sirl/seed{seed}")
+        r.held_out_triplet_accuracy = m.entry.get("metrics", {}).get(
+            "held_out_triplet_accuracy", float("nan")
+        )
+        results.append(r)
     return results
+
+
+class _WithoutIntent(SimilarityMeasure):
+    """A measure asked with an empty intent, for the report's ablation."""
+
+    def __init__(self, inner: SimilarityMeasure):
+        self.inner = inner
+
+    def distances(self, candidates, requested, intent):
+        """The inner measure's distances with no intent."""
+        return self.inner.distances(candidates, requested, "")
 
 
 def budget_sweep(
@@ -188,7 +201,7 @@ def plot_fig5(summary: dict, intents: list[str], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = [m for m in ("sirl", "cosine", "llm", "euclidean") if summary[m]["ran"]]
+    methods = [m for m in METHODS if summary[m]["ran"]]
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [3, 1]})
     w = 0.8 / len(methods)
     for k, m in enumerate(methods):
@@ -265,7 +278,8 @@ def write_report(out: Path, cfg: dict, catalog, queries, results, summary, sweep
     lines = [
         "# Goal similarity on kitchen objects (the paper's Fig. 5)",
         "",
-        "Regenerate with `make similarity` (trains the SIRL seeds, then this report).",
+        "Regenerate with `make similarity` (the settings study, the SIRL seeds, then this "
+        "report).",
         f"Catalog: `{catalog.path.name}`, {len(catalog.ids)} objects, {len(catalog.features)} "
         f"features; {len(queries)} queries (5 initial goals x {len(intents)} intents, 9 "
         "candidates each). The simulated human ranks by a weighted Euclidean distance over "
@@ -282,7 +296,7 @@ def write_report(out: Path, cfg: dict, catalog, queries, results, summary, sweep
         + " |",
         "|---" * (3 + len(intents)) + "|",
     ]
-    for m in ("sirl", "cosine", "llm", "euclidean"):
+    for m in METHODS:
         s = summary[m]
         cells = [_fmt(s, "top"), _fmt(s, "rel")]
         for i in intents:
@@ -294,9 +308,15 @@ def write_report(out: Path, cfg: dict, catalog, queries, results, summary, sweep
                 cells.append(f"{s['rel_by_intent'][i]:.3f}")
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     s = summary["sirl"]
+    acc = [r.held_out_triplet_accuracy for r in results if r.method.startswith("sirl/")]
     lines += [
         "",
-        f"SIRL TopRank per seed: {s['top_min']} to {s['top_max']} of 15.",
+        f"SIRL TopRank per seed: {s['top_min']} to {s['top_max']} of 15. Accuracy on the "
+        f"triplets it was not shown: {statistics.fmean(acc):.3f} ({min(acc):.3f} to "
+        f"{max(acc):.3f}). The Fig. 5 queries rank the same ten objects whose triplets "
+        "SIRL learned from (as in the paper); the held-out triplets are the generalisation check.",
+        "`cosine_no_intent` embeds the descriptions alone: the difference to `cosine` is what "
+        "the intent sentence adds.",
         "The paper: SIRL TopRank 12 of 15, CosineSim and LLM 9 of 15.",
         f"- Required (every seed TopRank >= {REQUIRED_TOP}, RelRank above CosineSim on every "
         f"intent): {'met' if chk['required_met'] else 'NOT met'}.",

@@ -36,18 +36,28 @@ class SirlEncoder(nn.Module):
     properties matter for it), then an MLP sees the weighted features and the intent.
     """
 
-    def __init__(self, n_features: int, n_intents: int, out_dim: int, hidden: int, layers: int):
+    def __init__(
+        self,
+        n_features: int,
+        n_intents: int,
+        out_dim: int,
+        hidden: int,
+        layers: int,
+        gate: bool = True,
+    ):
         super().__init__()
         self.n_features = n_features
         self.n_intents = n_intents
         self.out_dim = out_dim
+        self.use_gate = gate  # False: the plain MLP on (features, intent)
         self.gate = nn.Linear(n_intents, n_features)
         self.net = mlp(n_features + n_intents, hidden, layers, out_dim, "tanh")
 
     def forward(self, features: torch.Tensor, intent: torch.Tensor) -> torch.Tensor:
         """Embeddings of the objects under the intents."""
-        weighted = features * nn.functional.softplus(self.gate(intent))
-        return self.net(torch.cat([weighted, intent], dim=-1))
+        if self.use_gate:
+            features = features * nn.functional.softplus(self.gate(intent))
+        return self.net(torch.cat([features, intent], dim=-1))
 
 
 @dataclass
@@ -57,6 +67,7 @@ class SirlConfig:
     embedding_dim: int = 6
     hidden: int = 64
     layers: int = 2
+    gate: bool = True  # weigh features by the intent before the MLP
     margin: float = 1.0
     lr: float = 3e-3
     weight_decay: float = 1e-3
@@ -78,7 +89,6 @@ class SirlConfig:
 def catalog_description(catalog: ObjectCatalog) -> dict:
     """What an encoder was trained for: a loaded one must see the same features and intents."""
     return {
-        "catalog": catalog.path.name,
         "features": catalog.feature_names,
         "intents": catalog.intent_texts,
     }
@@ -151,7 +161,12 @@ def train_sirl(
     shown, held = labelled_triplets(catalog, cfg.triplets_per_intent, gen)
     train, test = _tensors(catalog, shown), _tensors(catalog, held)
     enc = SirlEncoder(
-        len(catalog.features), len(catalog.intents), cfg.embedding_dim, cfg.hidden, cfg.layers
+        len(catalog.features),
+        len(catalog.intents),
+        cfg.embedding_dim,
+        cfg.hidden,
+        cfg.layers,
+        cfg.gate,
     )
     opt = torch.optim.AdamW(enc.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     g, gp, gn, it = train

@@ -49,10 +49,11 @@ class GraphClient:
         return False
 
     def wait_ready(self, timeout: float = 60.0) -> bool:
-        """States flowing, the services up, and the filter reporting both of its peers ready.
+        """States flowing, the services up, the filter seeing both peers, the monitor a state.
 
-        The last condition matters: the filter discovers the executor's action server on its
-        own, and a request sent before that is answered UNAVAILABLE.
+        The last conditions matter: the filter discovers the executor's action server and the
+        monitor the bridge's states on their own, and a request sent before that is answered
+        UNAVAILABLE.
         """
         deadline = time.monotonic() + timeout
 
@@ -61,7 +62,9 @@ class GraphClient:
 
         def filter_ready() -> bool:
             d = self.diagnostics.get("salt_ros/goal_filter", {})
-            return d.get("monitor_ready") == "True" and d.get("executor_ready") == "True"
+            m = self.diagnostics.get("salt_ros/reach_avoid_monitor", {})
+            peers = d.get("monitor_ready") == "True" and d.get("executor_ready") == "True"
+            return peers and float(m.get("state_age_s", "inf")) < 1.0  # the monitor has state
 
         return (
             self.spin_until(lambda: len(self.states) > 3, left())

@@ -62,6 +62,9 @@ def declare_similarity(node: Node, env):
         ),
         "timeout": declare(node, "similarity.llm.timeout", 10.0, "s per LLM attempt", positive),
         "retries": declare(node, "similarity.llm.retries", 2, "LLM retries", non_negative),
+        "backoff": declare(
+            node, "similarity.llm.backoff", 0.5, "s before the first retry, doubled", non_negative
+        ),
     }
     options = {"cosine_model_path": cosine or None, "sirl_model": sirl or None}
     if name == "llm":

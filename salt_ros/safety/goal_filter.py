@@ -186,6 +186,9 @@ class GoalFilter:
         """Discrete goals: every object, ranked by the configured similarity to the request."""
         if self.similarity is None:
             raise InvalidInputError("no similarity measure is configured for discrete goals")
+        check = getattr(self.similarity, "check", None)
+        if check is not None:
+            check(request.object_id, request.intent)  # a bad intent is INVALID even when safe
         ids = self.env.object_ids()
         cands = torch.stack([self.env.goal_from_object(i) for i in ids])
         similarity = self.similarity
@@ -252,6 +255,13 @@ class GoalFilter:
             return Decision(rid, Status.UNAVAILABLE, request, reason=str(exc))
         except InvalidInputError as exc:
             return Decision(rid, Status.INVALID, request, reason=str(exc))
+        except Exception as exc:  # noqa: BLE001 - a bug below must not approve or crash
+            return Decision(
+                rid,
+                Status.UNAVAILABLE,
+                request,
+                reason=f"the request could not be checked ({type(exc).__name__}: {exc})",
+            )
         d = Decision(
             rid,
             Status.NO_SAFE_GOAL,
@@ -272,6 +282,9 @@ class GoalFilter:
                 f"requested goal has V = {res.requested_value:.4f} > "
                 f"{self.config.search.threshold}; proposing the closest safe goal"
             )
+            notes = getattr(self.similarity, "notes", ()) if request.kind == DISCRETE else ()
+            if notes:  # what the measure had to guess, for the person to see
+                d.reason += f" (similarity: {'; '.join(notes)})"
             self._expire()
             self._pending[rid] = _Pending(d, self.clock() + self.config.suggestion_ttl)
         return d

@@ -16,6 +16,8 @@ import torch
 
 from salt_ros.envs.base import Environment, InvalidInputError
 from salt_ros.safety.monitor import Monitor
+from salt_ros.similarity.base import SimilarityUnavailableError
+from salt_ros.similarity.euclidean import euclidean
 
 #: The requested goal is safe and live: execute it.
 REQUESTED = "requested"
@@ -25,11 +27,6 @@ ALTERNATIVE = "alternative"
 NO_SAFE_GOAL = "no_safe_goal"
 
 Distance = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-
-
-def euclidean(candidates: torch.Tensor, requested: torch.Tensor) -> torch.Tensor:
-    """L2 distance of each candidate goal [M, d] to the requested goal [d]."""
-    return (candidates - requested.reshape(1, -1)).norm(dim=1)
 
 
 @dataclass(frozen=True)
@@ -237,7 +234,11 @@ def enumerate_goals(
         distances = distances()
     distances = torch.as_tensor(distances, dtype=torch.float32)
     if distances.shape != (m,) or not bool(torch.isfinite(distances).all()):
-        raise InvalidInputError(f"need {m} finite distances, got {list(distances.shape)}")
+        # The measure misbehaved, not the request: no decision can be checked.
+        raise SimilarityUnavailableError(
+            f"the similarity measure gave {list(distances.shape)} distances for {m} candidates, "
+            "or non-finite ones"
+        )
     idx = torch.nonzero(ok)[:, 0]
     best = int(idx[closest(distances[idx], v[idx])])
     return SearchResult(

@@ -69,8 +69,10 @@ def make_measure(
     )
 
 
-def measure_for_env(env, name: str, catalog_path: str | Path | None = None, **options):
-    """The named measure over an environment's objects, checked against the catalog.
+def measure_for_env(
+    env, name: str, catalog_path: str | Path | None = None, **options
+) -> SimilarityMeasure | None:
+    """The named measure over an environment's objects, checked against the catalog (or None).
 
     Continuous-goal environments (no objects) choose alternatives by Euclidean distance
     between goal positions inside the goal search, so only ``euclidean`` fits them. For
@@ -88,9 +90,7 @@ def measure_for_env(env, name: str, catalog_path: str | Path | None = None, **op
                 f"environment {env.name!r} has continuous goals only, compared by Euclidean "
                 f"distance; {name!r} needs object goals (use euclidean)"
             )
-        from salt_ros.similarity.euclidean import EuclideanSimilarity
-
-        return EuclideanSimilarity(lambda _ids: _no_objects(env), "goal positions")
+        return None  # the continuous search measures Euclidean distance itself
     try:
         catalog = ObjectCatalog.load(catalog_path)
     except CatalogError as exc:
@@ -105,9 +105,3 @@ def measure_for_env(env, name: str, catalog_path: str | Path | None = None, **op
         return [float(v) for v in env.position_of_goal(env.goal_from_object(object_id))]
 
     return make_measure(name, catalog, positions=position, **options)
-
-
-def _no_objects(env):
-    from salt_ros.envs.base import InvalidInputError
-
-    raise InvalidInputError(f"environment {env.name!r} takes no object goals")

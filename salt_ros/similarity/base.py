@@ -27,13 +27,30 @@ class SimilarityUnavailableError(RuntimeError):
     """A measure that is configured cannot answer right now (for example a remote service)."""
 
 
+def rank_by(distances: torch.Tensor, items: Sequence[str]) -> list[str]:
+    """Items from lowest to highest distance (ties keep the items' order)."""
+    return [items[i] for i in torch.argsort(torch.as_tensor(distances), stable=True).tolist()]
+
+
 class SimilarityMeasure(ABC):
-    """d(E(g), E(g_h); intent) over named goals."""
+    """d(E(g), E(g_h); intent) over named goals.
+
+    ``notes`` holds what the last :meth:`distances` call had to guess or drop (for example
+    items an LLM left out of its ranking); the goal filter puts them in its decision's reason.
+    """
 
     #: Name by which params and the filter select the measure.
     name: str = ""
     #: Whether the measure reads the intent (a person's free text) at all.
     uses_intent: bool = False
+    notes: tuple[str, ...] = ()  # set per call by measures that can guess
+
+    def check(self, requested: str, intent: str) -> None:
+        """Cheap validation of a request (InvalidInputError), done before any expensive work.
+
+        The default accepts any intent text; measures that need a known intent override it.
+        """
+        return None
 
     @abstractmethod
     def distances(self, candidates: Sequence[str], requested: str, intent: str) -> torch.Tensor:
@@ -46,5 +63,4 @@ class SimilarityMeasure(ABC):
     def ranking(self, candidates: Sequence[str], requested: str, intent: str) -> list[str]:
         """Candidates from most to least similar (ties keep the candidates' order)."""
         candidates = list(candidates)
-        d = self.distances(candidates, requested, intent)
-        return [candidates[i] for i in torch.argsort(d, stable=True).tolist()]
+        return rank_by(self.distances(candidates, requested, intent), candidates)

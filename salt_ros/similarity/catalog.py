@@ -65,8 +65,9 @@ class SimulatedHuman:
 
     def ranking(self, candidates: list[str], requested: str) -> list[str]:
         """Candidates from most to least similar to ``requested``."""
-        d = self.distances(candidates, requested)
-        return [candidates[i] for i in torch.argsort(d, stable=True).tolist()]
+        from salt_ros.similarity.base import rank_by
+
+        return rank_by(self.distances(candidates, requested), candidates)
 
     def most_similar_pair(self, triplet: tuple[str, str, str]) -> tuple[str, str, str]:
         """The human's triplet answer: (g, g+, g-), g and g+ being the two most alike."""

@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from salt_ros.similarity.base import SimilarityConfigError, SimilarityMeasure
-from salt_ros.similarity.catalog import ObjectCatalog
+from salt_ros.similarity.catalog import ObjectCatalog, normalise_intent
 
 TEMPLATE = "The user intends to {intent}. The item is {description}."
 TEMPLATE_NO_INTENT = "The item is {description}."
@@ -63,7 +63,7 @@ class CosineSimilarity(SimilarityMeasure):
     def sentence(self, object_id: str, intent: str) -> str:
         """The text embedded for an object under an intent."""
         desc = self.catalog.description(object_id)
-        intent = " ".join(str(intent).split())
+        intent = normalise_intent(intent)
         if not intent:
             return TEMPLATE_NO_INTENT.format(description=desc)
         return TEMPLATE.format(intent=intent, description=desc)

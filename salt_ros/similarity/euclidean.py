@@ -1,4 +1,7 @@
-"""Euclidean distance between goal vectors: positions for the robot, features for objects."""
+"""Euclidean distance between goal vectors: positions for the robot, features for objects.
+
+``euclidean`` is the one definition; the continuous goal search uses it on goal tensors.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +11,11 @@ import torch
 
 from salt_ros.similarity.base import SimilarityMeasure
 from salt_ros.similarity.catalog import ObjectCatalog
+
+
+def euclidean(candidates: torch.Tensor, requested: torch.Tensor) -> torch.Tensor:
+    """L2 distance of each candidate vector [M, d] to the requested one [d] (or [1, d])."""
+    return (candidates - requested.reshape(1, -1)).norm(dim=1)
 
 
 class EuclideanSimilarity(SimilarityMeasure):
@@ -35,6 +43,4 @@ class EuclideanSimilarity(SimilarityMeasure):
 
     def distances(self, candidates: Sequence[str], requested: str, intent: str) -> torch.Tensor:
         """L2 distances [M] of the candidates' vectors to the requested goal's vector."""
-        x = self.vectors(list(candidates))
-        y = self.vectors([requested])
-        return (x - y).norm(dim=-1).float()
+        return euclidean(self.vectors(list(candidates)), self.vectors([requested])).float()

@@ -30,6 +30,7 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
+from collections import OrderedDict
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
@@ -50,6 +51,10 @@ SYSTEM_PROMPT = (
     "the user intends to do. Answer with the JSON array of item ids only, with no other text."
 )
 
+# A chat answer ranking ten items is a few hundred bytes; refuse anything absurd.
+MAX_RESPONSE_BYTES = 1 << 20
+# Answers kept in memory (least recently used dropped first).
+CACHE_SIZE = 1024
 # How much of an HTTP error body an error message quotes.
 _EXCERPT = 200
 # Leading list markers an answer may put before an item: "1. ", "2) ", "#3 ", "- ", "* ".
@@ -210,7 +215,9 @@ def _content(payload: bytes) -> str:
             f"malformed chat-completions response ({exc!r}): {excerpt!r}"
         ) from exc
     if isinstance(content, list):  # content parts: [{"type": "text", "text": ...}, ...]
-        content = "".join(p.get("text", "") for p in content if isinstance(p, Mapping))
+        content = "".join(
+            p["text"] for p in content if isinstance(p, Mapping) and isinstance(p.get("text"), str)
+        )
     if not isinstance(content, str) or not content.strip():
         raise _RetryableError("the response has no message content")
     return content
@@ -227,6 +234,11 @@ class LLMSimilarity(SimilarityMeasure):
 
     name = "llm"
     uses_intent = True
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """The parse notes of the last call, for the filter's decision reason."""
+        return tuple(n for n in self.last_notes if not n.startswith("cached answer"))
 
     def __init__(
         self,
@@ -271,7 +283,7 @@ class LLMSimilarity(SimilarityMeasure):
         self.calls = 0
         self.last_notes: list[str] = []
         # (model, intent, requested, others) -> (ranking, notes)
-        self._cache: dict[tuple, tuple[list[str], list[str]]] = {}
+        self._cache: OrderedDict[tuple, tuple[list[str], list[str]]] = OrderedDict()
         self._lock = threading.Lock()
 
     # ------------------------------------------------------------------ prompt
@@ -279,9 +291,10 @@ class LLMSimilarity(SimilarityMeasure):
         """The chat messages that ask for a ranking of ``others`` (ids) against ``requested``."""
         goal = self.catalog.description(requested)
         items = "\n".join(f"- {c}: {self.catalog.description(c)}" for c in others)
+        # The paper's question; with no intent, only its second sentence.
+        lead = f"The user intends to {intent}. " if intent else ""
         user = (
-            f"The user intends to {intent}. Given {goal}, which item is the closest related to "
-            "it?\n"
+            f"{lead}Given {goal}, which item is the closest related to it?\n"
             "Rank all of the following items, from the most to the least related:\n"
             f"{items}\n"
             "Answer with a JSON array of the item ids only, most related first, each item "
@@ -298,7 +311,7 @@ class LLMSimilarity(SimilarityMeasure):
         """
         candidates = list(candidates)
         self.catalog.check_objects([*candidates, requested])
-        intent = " ".join(str(intent).split())
+        intent = normalise_intent(intent)
         others = sorted({c for c in candidates if c != requested})
         self.last_notes = []
         if others:
@@ -307,10 +320,15 @@ class LLMSimilarity(SimilarityMeasure):
                 hit = self._cache.get(key)
             if hit is None:
                 ranking, notes = self._ask(others, requested, intent)
-                with self._lock:
-                    self._cache[key] = (ranking, notes)
+                if len(ranking) == len(others):  # an incomplete answer is asked again next time
+                    with self._lock:
+                        self._cache[key] = (ranking, notes)
+                        while len(self._cache) > CACHE_SIZE:
+                            self._cache.popitem(last=False)
                 self.last_notes = list(notes)
             else:
+                with self._lock:
+                    self._cache.move_to_end(key)
                 ranking, notes = hit
                 self.last_notes = [*notes, "cached answer, no request made"]
         else:
@@ -338,7 +356,10 @@ class LLMSimilarity(SimilarityMeasure):
                 time.sleep(self.backoff * 2 ** (attempt - 1))
             try:
                 text = self._post(body)
-                ranking, notes = parse_ranking(text, others, descriptions)
+                try:
+                    ranking, notes = parse_ranking(text, others, descriptions)
+                except Exception as exc:  # noqa: BLE001 - any answer must not crash the caller
+                    raise _RetryableError(f"cannot parse the answer ({exc!r})") from exc
                 if not ranking:
                     excerpt = text.strip()[:_EXCERPT]
                     raise _RetryableError(f"the answer names none of the candidates: {excerpt!r}")
@@ -361,7 +382,9 @@ class LLMSimilarity(SimilarityMeasure):
             self.calls += 1
         try:
             with urllib.request.urlopen(request, timeout=self.timeout) as response:
-                payload = response.read()
+                payload = response.read(MAX_RESPONSE_BYTES + 1)
+            if len(payload) > MAX_RESPONSE_BYTES:
+                raise _RetryableError(f"response larger than {MAX_RESPONSE_BYTES} bytes")
         except urllib.error.HTTPError as exc:
             try:
                 excerpt = exc.read()[:_EXCERPT].decode("utf-8", "replace").strip()

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import torch
 
+from salt_ros.envs.base import InvalidInputError
 from salt_ros.learning.sirl import KIND, catalog_description, one_hot, sirl_filename
 from salt_ros.model_store import ModelError, load_model, shipped_model_dir
 from salt_ros.similarity.base import SimilarityConfigError, SimilarityMeasure
@@ -43,23 +44,22 @@ class SirlSimilarity(SimilarityMeasure):
             raise SimilarityConfigError(f"cannot load the SIRL encoder: {exc}") from exc
         return cls(catalog, enc, entry)
 
+    def check(self, requested: str, intent: str) -> None:
+        """SIRL is conditioned on one of the intents it was trained for: InvalidInputError else."""
+        self.catalog.check_objects([requested])
+        if not str(intent).strip():
+            raise InvalidInputError(
+                "the sirl measure needs an intent; known intents: "
+                + ", ".join(repr(t) for t in self.catalog.intent_texts)
+            )
+        self.catalog.intent(intent)
+
     def distances(self, candidates: Sequence[str], requested: str, intent: str) -> torch.Tensor:
         """Embedding distances [M]; InvalidInputError for an unknown object or intent."""
         ids = [*candidates, requested]
         x = self.catalog.feature_matrix(ids)  # checks the ids
-        if not str(intent).strip():
-            raise_empty_intent(self.catalog)
-        it = one_hot(self.catalog, intent, len(ids))  # checks the intent
+        self.check(requested, intent)
+        it = one_hot(self.catalog, intent, len(ids))
         with torch.no_grad():
             e = self.encoder(x, it)
         return (e[:-1] - e[-1:]).norm(dim=-1).float()
-
-
-def raise_empty_intent(catalog: ObjectCatalog) -> None:
-    """SIRL is conditioned on an intent: an empty one is an invalid request."""
-    from salt_ros.envs.base import InvalidInputError
-
-    raise InvalidInputError(
-        "the sirl measure needs an intent; known intents: "
-        + ", ".join(repr(t) for t in catalog.intent_texts)
-    )

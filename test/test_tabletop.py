@@ -1,0 +1,133 @@
+"""The tabletop task: state layout, margins at constructed states, and the real simulation."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from salt_ros.envs.tabletop_spec import (
+    FAILURE_DISTANCE,
+    LIFT_HEIGHT,
+    OBJECT_IDS,
+    OBJECTS,
+    SCENE_DIM,
+    STATE_DIM,
+    TabletopMargins,
+    goal_state,
+)
+
+
+def scene(ee=(0.0, 0.0, 1.0), flags=(0.0, 0.0), lift=(0.0, 0.0, 0.0)):
+    """A scene state with the objects at home, each raised by ``lift`` (m)."""
+    s = torch.zeros(1, SCENE_DIM)
+    s[0, 0:3] = torch.tensor(ee)
+    s[0, 6] = 1.0  # identity quaternion (x, y, z, w)
+    s[0, 7:9] = torch.tensor(flags)
+    for k, o in enumerate(OBJECTS):
+        s[0, 9 + 7 * k : 12 + 7 * k] = torch.tensor([*o.home, o.rest_z + lift[k]])
+        s[0, 15 + 7 * k] = 1.0
+    return s
+
+
+def test_goal_state_layout_picks_the_goal_object():
+    s = scene(ee=(0.1, 0.2, 1.0))
+    for k in range(3):
+        x = goal_state(s, torch.tensor([[float(k)]]))
+        assert x.shape == (1, STATE_DIM)
+        assert torch.allclose(x[0, 9:12], s[0, 9 + 7 * k : 12 + 7 * k])
+        assert torch.allclose(x[0, 16:19], s[0, 0:3] - s[0, 9 + 7 * k : 12 + 7 * k])
+        assert x[0, 19] == k and torch.equal(x[0, 0:9], s[0, 0:9])
+
+
+def test_target_margin_is_the_lift_height():
+    m = TabletopMargins()
+    for k in range(3):
+        g = torch.tensor([[float(k)]])
+        l0, _ = m(goal_state(scene(), g))
+        assert float(l0) == pytest.approx(LIFT_HEIGHT, abs=1e-6)
+        lifted = [0.0, 0.0, 0.0]
+        lifted[k] = 0.08
+        l1, _ = m(goal_state(scene(lift=lifted), g))
+        assert float(l1) == pytest.approx(LIFT_HEIGHT - 0.08, abs=1e-6) and float(l1) < 0
+        other = [0.08 if j != k else 0.0 for j in range(3)]  # lifting the wrong ones
+        l2, _ = m(goal_state(scene(lift=other), g))
+        assert float(l2) == pytest.approx(LIFT_HEIGHT, abs=1e-6)
+
+
+def test_failure_margin_is_a_closed_gripper_away_from_the_object():
+    m = TabletopMargins()
+    g = torch.tensor([[0.0]])
+    mug = OBJECTS[0]
+    far = (mug.home[0], mug.home[1], mug.rest_z + 0.3)  # 0.3 m above the mug
+    _, h_open = m(goal_state(scene(ee=far), g))
+    assert float(h_open) == pytest.approx(-FAILURE_DISTANCE)
+    _, h_closed = m(goal_state(scene(ee=far, flags=(1.0, 1.0)), g))
+    assert (
+        float(h_closed) == pytest.approx(0.3 - FAILURE_DISTANCE, abs=1e-6) and float(h_closed) > 0
+    )
+    _, h_one = m(goal_state(scene(ee=far, flags=(1.0, 0.0)), g))
+    assert float(h_one) < 0  # one finger closed is not "closed"
+    near = (mug.home[0], mug.home[1], mug.rest_z + 0.05)
+    _, h_holding = m(goal_state(scene(ee=near, flags=(1.0, 1.0)), g))
+    assert (
+        float(h_holding) == pytest.approx(0.05 - FAILURE_DISTANCE, abs=1e-6)
+        and float(h_holding) < 0
+    )
+
+
+def test_margins_script_and_objects_are_documented():
+    scripted = torch.jit.script(TabletopMargins())
+    x = goal_state(scene(), torch.tensor([[2.0]]))
+    assert torch.allclose(scripted(x)[0], TabletopMargins()(x)[0])
+    assert OBJECT_IDS == ("red_mug", "brown_bowl", "red_bowl")
+    assert OBJECTS[0].handle and not OBJECTS[1].handle
+    assert OBJECTS[2].wall < OBJECTS[1].wall and OBJECTS[2].friction < OBJECTS[1].friction
+
+
+@pytest.fixture(scope="module")
+def sim():
+    from salt_ros.envs.robosuite_tabletop import TabletopSim
+
+    s = TabletopSim()
+    yield s
+    s.close()
+
+
+def test_seeded_resets_repeat_and_objects_rest_on_the_table(sim):
+    a = sim.reset(7)
+    b = sim.reset(7)
+    c = sim.reset(8)
+    assert np.allclose(a, b) and not np.allclose(a, c)
+    for _ in range(5):
+        s = sim.step(np.zeros(7))
+    for k, o in enumerate(OBJECTS):
+        assert abs(s[11 + 7 * k] - o.rest_z) < 2e-3  # standing, not sinking or flying
+        assert np.linalg.norm(s[9 + 7 * k : 11 + 7 * k] - np.array(o.home)) < 0.05
+        assert math.isclose(np.linalg.norm(s[12 + 7 * k : 16 + 7 * k]), 1.0, rel_tol=1e-5)
+    assert s[7:9].tolist() == [0.0, 0.0]  # fingers start open
+
+
+def test_closing_on_nothing_sets_both_flags(sim):
+    sim.reset(3)
+    for _ in range(15):
+        s = sim.step(np.array([0, 0, 0, 0, 0, 0, 1.0]))
+    assert s[7:9].tolist() == [1.0, 1.0]
+
+
+@pytest.mark.parametrize("goal", [0, 1, 2])
+def test_the_expert_lifts_each_object(sim, goal):
+    from salt_ros.experts.tabletop_expert import TabletopExpert
+
+    expert = TabletopExpert()
+    margins = TabletopMargins()
+    sc = sim.reset(100 + goal)
+    expert.reset(100 + goal)
+    for _ in range(120):
+        x = goal_state(torch.tensor(sc, dtype=torch.float32)[None], torch.tensor([[float(goal)]]))
+        target, h = margins(x)
+        assert float(h) <= 0, "the expert closed on nothing"
+        if float(target) <= 0:
+            return
+        sc = sim.step(expert(x[0].double().numpy()))
+    pytest.fail(f"the expert did not lift {OBJECT_IDS[goal]} within 120 steps")
