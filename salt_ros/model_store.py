@@ -25,7 +25,7 @@ class ModelError(RuntimeError):
 
 def shipped_model_dir(env_name: str) -> Path:
     """Folder of the models shipped inside the installed package for an environment."""
-    folder = {"dubins": "nav"}.get(env_name, env_name)
+    folder = {"dubins": "nav", "robosuite": "manip"}.get(env_name, env_name)
     return Path(str(resources.files("salt_ros") / "models" / folder))
 
 

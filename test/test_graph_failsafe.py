@@ -23,6 +23,9 @@ def test_lost_state_stops_the_executor_and_blocks_new_approvals(graph):
     g.kill("sim_bridge")
     out = c.outcome("fs-1", timeout=10)
     assert out.outcome == 4 and "no state" in out.reason  # STOPPED
+    # The executor stops when the state is 0.5 s old, the filter refuses past the same age:
+    # wait past it, or the request races the boundary.
+    c.spin_until(lambda: False, 0.6)
     s = c.request("fs-2", 0.0)
     assert s.status == GoalSuggestion.UNAVAILABLE and "old" in s.reason
     assert g.alive()["goal_filter"] and g.alive()["policy_executor"]

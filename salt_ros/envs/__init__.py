@@ -16,4 +16,10 @@ def make_env(cfg: dict | str) -> Environment:
     name = cfg.pop("name", None)
     if name == "dubins":
         return DubinsCorridor(DubinsParams(**cfg))
-    raise ValueError(f"unknown environment {name!r}; known: ['dubins']")
+    if name == "robosuite":
+        from salt_ros.envs.tabletop_spec import TabletopTask
+
+        if cfg:
+            raise ValueError(f"the robosuite tabletop takes no parameters, got {sorted(cfg)}")
+        return TabletopTask()
+    raise ValueError(f"unknown environment {name!r}; known: ['dubins', 'robosuite']")

@@ -16,20 +16,19 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import robosuite
+from robosuite.controllers import load_composite_controller_config
+from robosuite.environments.manipulation.lift import Lift
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.objects import CompositeObject
+from robosuite.models.tasks import ManipulationTask
+from robosuite.utils.mjcf_utils import add_to_dict
 
 from salt_ros.envs.tabletop_spec import OBJECTS, SCENE_DIM, TABLE_TOP_Z, VesselSpec
 
-# robosuite logs a warning for every controller part a Panda lacks, and for missing macros.
+# robosuite warns about every controller part a Panda lacks, on every environment it builds.
 logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
-
-import robosuite  # noqa: E402
-from robosuite.controllers import load_composite_controller_config  # noqa: E402
-from robosuite.environments.manipulation.lift import Lift  # noqa: E402
-from robosuite.environments.manipulation.manipulation_env import ManipulationEnv  # noqa: E402
-from robosuite.models.arenas import TableArena  # noqa: E402
-from robosuite.models.objects import CompositeObject  # noqa: E402
-from robosuite.models.tasks import ManipulationTask  # noqa: E402
-from robosuite.utils.mjcf_utils import add_to_dict  # noqa: E402
 
 WALL_GEOMS = 16  # boxes around the rim; enough for a round feel under the fingers
 FINGER_CLOSED = 0.0045  # m: a finger joint nearer than this to its closed stop counts as closed

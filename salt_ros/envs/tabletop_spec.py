@@ -24,9 +24,11 @@ object's pose, 30D) becomes the 20D state of goal g by picking object g.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import torch
+
+from salt_ros.envs.base import Box, Environment, InvalidInputError
 
 TABLE_TOP_Z = 0.8  # m, robosuite's table_offset height
 LIFT_HEIGHT = 0.07  # m above the resting height: the paper's target height
@@ -143,3 +145,128 @@ class TabletopMargins(torch.nn.Module):
         d0 = self.failure_distance
         h = closed * (dist - d0) + (1.0 - closed) * (-d0)
         return l, h
+
+
+class TabletopFeatures(torch.nn.Module):
+    """Network input encoding of the 20D state, scriptable (inside policy.pt and value.pt).
+
+    Positions are taken relative to the table centre and scaled by 0.3 m, offsets by 0.1 m, so
+    features lie in about [-1, 1]; the object id becomes a one-hot of 3. 22 features.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.register_buffer("centre", torch.tensor([0.0, 0.0, TABLE_TOP_Z]))
+        self.n_objects = len(OBJECTS)
+        self.out_dim = 19 + len(OBJECTS)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Encode [N, 20] states as [N, 22] features."""
+        idx = x[:, 19].round().long().clamp(0, self.n_objects - 1)
+        one_hot = torch.nn.functional.one_hot(idx, self.n_objects).to(x.dtype)
+        return torch.cat(
+            [
+                (x[:, 0:3] - self.centre) / 0.3,
+                x[:, 3:9],
+                (x[:, 9:12] - self.centre) / 0.3,
+                x[:, 12:16],
+                x[:, 16:19] / 0.1,
+                one_hot,
+            ],
+            dim=1,
+        )
+
+
+class TabletopTask(Environment):
+    """The tabletop behind the Environment interface: margins, goals and layout, no physics.
+
+    States here are 30D scene states (end effector, finger flags, every object's pose) and a
+    goal is an object index [1]; :meth:`augment` turns the pair into the paper's 20D state,
+    which is what the policy and the value network take (``aug_dim`` = 20). The dynamics live in
+    robosuite (:class:`salt_ros.envs.robosuite_tabletop.TabletopSim`), so :meth:`step` refuses.
+    """
+
+    name = "robosuite"
+    dt = 0.1
+    horizon = 500
+
+    def __init__(self):
+        names = (
+            ["ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw", "left_closed"]
+            + ["right_closed"]
+            + [f"{o.id}_{c}" for o in OBJECTS for c in ("x", "y", "z", "qx", "qy", "qz", "qw")]
+        )
+        low = [-0.6, -0.6, TABLE_TOP_Z - 0.05, -1, -1, -1, -1, 0, 0]
+        high = [0.6, 0.6, TABLE_TOP_Z + 0.8, 1, 1, 1, 1, 1, 1]
+        for _ in OBJECTS:
+            low += [-0.6, -0.6, TABLE_TOP_Z - 0.2, -1, -1, -1, -1]
+            high += [0.6, 0.6, TABLE_TOP_Z + 0.8, 1, 1, 1, 1]
+        self.state_space = Box(tuple(low), tuple(high), tuple(names))
+        self.goal_space = Box((0.0,), (float(len(OBJECTS) - 1),), ("object_index",))
+        self.action_space = Box(
+            (-1.0,) * 7, (1.0,) * 7, ("vx", "vy", "vz", "wx", "wy", "wz", "gripper")
+        )
+        self._margins = TabletopMargins()
+
+    @property
+    def aug_dim(self) -> int:
+        """The paper's 20D state."""
+        return STATE_DIM
+
+    def augment(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """20D states [N, 20] of scene states [N, 30] and goal indices [N, 1]."""
+        return goal_state(states, goals)
+
+    def split(self, augmented: torch.Tensor):
+        """Not invertible: a 20D state holds one object of the scene."""
+        raise InvalidInputError("a 20D tabletop state does not hold the whole scene")
+
+    def step(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Refused: contact dynamics are simulated by robosuite, not from a state vector."""
+        raise InvalidInputError(
+            "the robosuite tabletop cannot be stepped from a state vector; simulate it with "
+            "salt_ros.envs.robosuite_tabletop.TabletopSim"
+        )
+
+    def check_goals(self, goals: torch.Tensor) -> torch.Tensor:
+        """Goals must be whole object indices."""
+        super().check_goals(goals)
+        if not bool((goals == goals.round()).all()):
+            raise InvalidInputError(f"object goals must be whole indices, got {goals.tolist()}")
+        return goals
+
+    def target_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """Target margin l of the goal object (m); lifted 0.07 m where l <= 0."""
+        return self._margins(self.augment(states, goals))[0]
+
+    def failure_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """Failure margin h (m); > 0: gripper closed 0.1 m or more from the goal object."""
+        return self._margins(self.augment(states, goals))[1]
+
+    def features(self) -> torch.nn.Module:
+        """Encoding of the 20D state for the networks."""
+        return TabletopFeatures()
+
+    def margin_module(self) -> torch.nn.Module:
+        """(l, h) of 20D states."""
+        return TabletopMargins()
+
+    def object_ids(self) -> list[str]:
+        """red_mug, brown_bowl, red_bowl (goal indices 0, 1, 2)."""
+        return list(OBJECT_IDS)
+
+    def position_of_goal(self, goal: torch.Tensor) -> tuple[float, float, float]:
+        """The object's home spot on the table (m); the episode's pose varies around it."""
+        spec = OBJECTS[int(round(float(goal.reshape(-1)[0])))]
+        return (spec.home[0], spec.home[1], spec.rest_z)
+
+    def describe(self) -> dict:
+        """What a model trained on this task depends on."""
+        return {
+            "name": self.name,
+            "dt": self.dt,
+            "horizon": self.horizon,
+            "lift_height": LIFT_HEIGHT,
+            "failure_distance": FAILURE_DISTANCE,
+            "objects": [asdict(o) for o in OBJECTS],
+        }

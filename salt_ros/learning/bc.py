@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +34,7 @@ class BCConfig:
     val_fraction: float = 0.2
     seed: int = 0
     network: dict | None = None
+    eval_every: int = 5  # epochs between evaluations, when an evaluation is given
 
     @classmethod
     def from_dict(cls, d: dict) -> BCConfig:
@@ -54,13 +56,24 @@ def load_demonstrations(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def train_bc(
-    env: Environment, demos: dict[str, np.ndarray], cfg: BCConfig, progress: bool = True
+    env: Environment,
+    demos: dict[str, np.ndarray],
+    cfg: BCConfig,
+    progress: bool = True,
+    evaluate: Callable[[PolicyNet], float] | None = None,
 ) -> tuple[PolicyNet, dict]:
-    """Train a policy by behaviour cloning; returns the best policy and its training record."""
+    """Train a policy by behaviour cloning; returns the best policy and its training record.
+
+    Without ``evaluate`` the best checkpoint is the one with the lowest held-out MSE. With it,
+    ``evaluate(policy)`` (for example a success rate over rollouts) runs every
+    ``cfg.eval_every`` epochs and the checkpoint with the highest score is kept (ties: the
+    lower held-out MSE); early stopping is then off.
+    """
     torch.manual_seed(cfg.seed)
     gen = np.random.default_rng(cfg.seed)
-    x = torch.as_tensor(
-        np.concatenate([demos["states"], demos["goals"]], axis=1), dtype=torch.float32
+    x = env.augment(
+        torch.as_tensor(demos["states"], dtype=torch.float32),
+        torch.as_tensor(demos["goals"], dtype=torch.float32),
     )
     y = torch.as_tensor(demos["actions"], dtype=torch.float32).reshape(x.shape[0], -1)
     traj = demos["traj"]
@@ -78,7 +91,8 @@ def train_bc(
     policy = build_policy(env, cfg.network or {})
     opt = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     best_state, best_val, best_epoch = None, float("inf"), -1
-    history = {"train_loss": [], "val_loss": []}
+    best_score = -float("inf")
+    history: dict[str, list] = {"train_loss": [], "val_loss": [], "eval": []}
     t0 = time.perf_counter()
     bar = tqdm(range(cfg.epochs), desc="behaviour cloning", disable=not progress)
     for epoch in bar:
@@ -96,18 +110,27 @@ def train_bc(
             val = float(torch.nn.functional.mse_loss(policy.raw(xv), yv))
         history["train_loss"].append(total / xt.shape[0])
         history["val_loss"].append(val)
-        if val < best_val:
-            best_val, best_epoch = val, epoch
-            best_state = copy.deepcopy(policy.state_dict())
+        if evaluate is None:
+            if val < best_val:
+                best_val, best_epoch = val, epoch
+                best_state = copy.deepcopy(policy.state_dict())
+            if epoch - best_epoch >= cfg.patience:
+                break
+        elif (epoch + 1) % cfg.eval_every == 0 or epoch + 1 == cfg.epochs:
+            score = float(evaluate(policy))
+            history["eval"].append((epoch, score))
+            if score > best_score or (score == best_score and val < best_val):
+                best_score, best_val, best_epoch = score, val, epoch
+                best_state = copy.deepcopy(policy.state_dict())
+            bar.write(f"epoch {epoch + 1}: held-out MSE {val:.4f}, evaluation {score:.3f}")
         bar.set_postfix(train=f"{total / xt.shape[0]:.4f}", val=f"{val:.4f}")
-        if epoch - best_epoch >= cfg.patience:
-            break
     policy.load_state_dict(best_state)
     policy.eval()
     record = {
         "epochs_run": len(history["val_loss"]),
         "best_epoch": best_epoch,
         "best_val_mse": best_val,
+        "best_evaluation": best_score if evaluate is not None else None,
         "train_samples": int(xt.shape[0]),
         "val_samples": int(xv.shape[0]),
         "train_trajectories": int(len(ids) - n_val),

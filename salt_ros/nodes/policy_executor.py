@@ -24,7 +24,8 @@ from salt_ros.envs import InvalidInputError
 from salt_ros.evaluation.rollout import FAILED, REACHED, step_outcome
 from salt_ros.model_store import ModelError, load_model, shipped_model_dir
 from salt_ros.nodes.common import ParameterError, declare, declare_env, positive, run
-from salt_ros.nodes.conversions import state_tensor
+from salt_ros.nodes.conversions import request_from_msg, state_tensor
+from salt_ros.safety.goal_filter import goal_tensor
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 R = ExecuteGoal.Result
@@ -110,9 +111,8 @@ class PolicyExecutor(Node):
     async def execute(self, handle):
         """Run one checked goal to its outcome (preempting any goal still running)."""
         req = handle.request
-        p = req.goal.position
         try:
-            goal = self.env.goal_from_position((p.x, p.y, p.z))
+            goal = goal_tensor(self.env, request_from_msg(req.goal))
         except InvalidInputError as exc:
             handle.abort()
             return R(outcome=R.STOPPED, reason=f"bad goal: {exc}")
@@ -178,7 +178,7 @@ class PolicyExecutor(Node):
             run_.finish(R.TIMED_OUT, f"episode ended at step {msg.step}")
             return
         with torch.inference_mode():
-            a = self.policy(torch.cat([s, g], dim=1)).reshape(-1)
+            a = self.policy(self.env.augment(s, g)).reshape(-1)
         out = ActionStamped()
         out.header.stamp = self.get_clock().now().to_msg()
         out.state_stamp = msg.header.stamp

@@ -22,7 +22,8 @@ from salt_msgs.srv import EvaluateGoals
 from salt_ros.envs import InvalidInputError
 from salt_ros.model_store import ModelError
 from salt_ros.nodes.common import ParameterError, declare, declare_env, diagnostics, positive, run
-from salt_ros.nodes.conversions import age_seconds, state_tensor
+from salt_ros.nodes.conversions import age_seconds, request_from_msg, state_tensor
+from salt_ros.safety.goal_filter import goal_tensor
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -68,9 +69,7 @@ class ReachAvoidMonitor(Node):
         goal = None
         if msg.request_id:
             try:
-                goal = self.env.goal_from_position(
-                    (msg.position.x, msg.position.y, msg.position.z)
-                )
+                goal = goal_tensor(self.env, request_from_msg(msg))
             except InvalidInputError as exc:
                 self.get_logger().warn(f"ignoring active goal: {exc}")
         with self.lock:

@@ -3,7 +3,9 @@
 Applies the latest command from /salt/action with a zero-order hold; a command older than
 ``action_timeout`` is dropped and the robot is held still (the safe stop: for the Dubins car,
 which has no brake in the model, the bridge stops stepping). ``real_time_factor`` runs the
-control loop faster than real time for demos and tests. /salt/reset restarts an episode.
+control loop faster than real time for demos and tests. /salt/reset restarts an episode: from
+a given state (``env:=dubins``) or from an episode seed (``env:=robosuite``, the Panda
+tabletop, whose scene state is 30D: see salt_ros.envs.tabletop_spec).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from salt_msgs.msg import ActionStamped, StateStamped
 from salt_msgs.srv import ResetState
 
 from salt_ros.envs import InvalidInputError
+from salt_ros.envs.simulators import make_simulator
 from salt_ros.nodes.common import ParameterError, declare, declare_env, positive, run
 
 
@@ -39,8 +42,12 @@ class SimBridge(Node):
             positive,
         )
         init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
-        self.initial = self._checked_state(init)
-        self.state = self.initial.clone()
+        seed = declare(self, "seed", 0, "first episode seed (robosuite)")
+        try:
+            self.sim = make_simulator(self.env, init, seed)
+        except InvalidInputError as exc:
+            raise ParameterError(f"parameter 'initial_state': {exc}") from exc
+        self.state = self.sim.state
         self.step_count = 0
         self.done = False
         self.action: torch.Tensor | None = None
@@ -50,14 +57,6 @@ class SimBridge(Node):
         self.create_service(ResetState, "/salt/reset", self.on_reset)
         self.period = 1.0 / (rate * self.rtf)
         self.create_timer(self.period, self.tick)
-
-    def _checked_state(self, values) -> torch.Tensor:
-        s = torch.tensor(list(values), dtype=torch.float32).reshape(1, -1)
-        try:
-            self.env.check_states(s)
-        except InvalidInputError as exc:
-            raise ParameterError(f"parameter 'initial_state': {exc}") from exc
-        return s
 
     def on_action(self, msg: ActionStamped) -> None:
         """Hold the latest command; refuse malformed ones (and say so)."""
@@ -69,24 +68,24 @@ class SimBridge(Node):
         self.action_wall = time.monotonic()
 
     def on_reset(self, req: ResetState.Request, resp: ResetState.Response):
-        """Restart the episode from the given state (or the initial state)."""
+        """Restart the episode from the given state (or the initial state, or a seed)."""
         try:
-            self.state = self._checked_state(req.state) if len(req.state) else self.initial.clone()
-        except ParameterError as exc:
-            resp.ok, resp.message = False, str(exc).replace("parameter 'initial_state': ", "")
+            self.state = self.sim.reset(list(req.state), int(req.seed))
+        except InvalidInputError as exc:
+            resp.ok, resp.message = False, str(exc)
             return resp
         self.step_count, self.done, self.action = 0, False, None
-        resp.ok, resp.message = True, f"reset to {self.state[0].tolist()}"
+        what = self.state[0].tolist() if self.sim.settable else f"episode seed {self.sim.seed}"
+        resp.ok, resp.message = True, f"reset to {what}"
         return resp
 
     def tick(self) -> None:
         """Step with a fresh command (if any), then publish the state."""
         fresh = (time.monotonic() - self.action_wall) * self.rtf <= self.action_timeout
         if fresh and self.action is not None and not self.done:
-            self.state = self.env.step(self.state, self.action)
+            self.state = self.sim.step(self.action)
             self.step_count += 1
-            failed = bool(self.env.failure_margin(self.state)[0] > 0)
-            self.done = failed or self.step_count >= self.env.horizon
+            self.done = self.sim.ended(self.step_count)
         msg = StateStamped()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = "world"

@@ -139,6 +139,20 @@ class FilterConfig:
             )
 
 
+def goal_tensor(env: Environment, request: Request) -> torch.Tensor:
+    """The goal [goal_dim] a request names (a position or an object); InvalidInputError if bad.
+
+    The one reading of a request's goal: the filter, the monitor and the executor all use it.
+    """
+    if request.kind == CONTINUOUS:
+        return env.goal_from_position(request.position)
+    if request.kind == DISCRETE:
+        if not request.object_id:
+            raise InvalidInputError("discrete goal without an object_id")
+        return env.goal_from_object(request.object_id)
+    raise InvalidInputError(f"unknown goal kind {request.kind} (0 continuous, 1 discrete)")
+
+
 class GoalFilter:
     """Decides on requests and answers, given an evaluator of goals at the current state."""
 
@@ -161,13 +175,7 @@ class GoalFilter:
     # ---------------------------------------------------------------- requests
     def goal_of(self, request: Request) -> torch.Tensor:
         """The goal tensor a request names; InvalidInputError with the reason if it is bad."""
-        if request.kind == CONTINUOUS:
-            return self.env.goal_from_position(request.position)
-        if request.kind == DISCRETE:
-            if not request.object_id:
-                raise InvalidInputError("discrete goal without an object_id")
-            return self.env.goal_from_object(request.object_id)
-        raise InvalidInputError(f"unknown goal kind {request.kind} (0 continuous, 1 discrete)")
+        return goal_tensor(self.env, request)
 
     def request_of(self, goal: torch.Tensor, like: Request, request_id: str) -> Request:
         """A request message body for a goal found by the search."""

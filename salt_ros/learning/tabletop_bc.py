@@ -1,0 +1,101 @@
+"""Behaviour cloning for the tabletop, keeping the checkpoint that lifts most often.
+
+Trains the 2 x 1024 ReLU policy on the expert demonstrations (AdamW, 100 epochs); every
+``bc.eval_every`` epochs the policy runs ``bc_eval.rollouts`` episodes in robosuite (the same
+seeded starts each time, so checkpoints are compared on equal terms) and the checkpoint with
+the highest success rate is kept. The kept policy is then scored per object on
+``bc_eval.final_rollouts`` fresh episodes at the full horizon, and exported as ``policy.pt``
+(input the raw 20D state, output the 7D action) with its manifest.
+
+    python -m salt_ros.learning.tabletop_bc [--config params/manip_offline.yaml]
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+from salt_ros.envs.robosuite_tabletop import SimConfig
+from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
+from salt_ros.evaluation.sim_pool import EpisodeResult, EpisodeTask, PolicySpec, RolloutPool
+from salt_ros.learning.bc import BCConfig, load_demonstrations, train_bc
+
+
+def eval_tasks(n: int, seed_base: int, max_steps: int) -> list[EpisodeTask]:
+    """``n`` seeded episodes, goals cycling over the objects."""
+    return [EpisodeTask(seed_base + i, i % len(OBJECT_IDS), max_steps) for i in range(n)]
+
+
+def per_object(results: list[EpisodeResult]) -> dict[str, dict]:
+    """Success counts and rates per object, and overall."""
+    out = {}
+    for g, obj in enumerate(OBJECT_IDS):
+        rs = [r for r in results if r.goal == g]
+        ok = sum(r.success for r in rs)
+        out[obj] = {"success": ok, "episodes": len(rs), "rate": ok / max(len(rs), 1)}
+    ok = sum(r.success for r in results)
+    out["all"] = {"success": ok, "episodes": len(results), "rate": ok / max(len(results), 1)}
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: train, select by rollouts, score per object, export."""
+    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.model_store import save_model
+
+    ap = stage_parser(__doc__)
+    ap.set_defaults(config="params/manip_offline.yaml")
+    args = ap.parse_args(argv)
+    cfg = load_stage_config(args)
+    env = TabletopTask()
+    demos = load_demonstrations(cfg["paths"]["demos"])
+    bc_cfg = BCConfig.from_dict(cfg["bc"])
+    ev = cfg["bc_eval"]
+    selection = eval_tasks(int(ev["rollouts"]), int(ev["seed_base"]), int(ev["max_steps"]))
+    with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
+        count = [0]
+
+        def evaluate(policy) -> float:
+            count[0] += 1
+            spec = PolicySpec.of_module(policy, f"checkpoint-{count[0]}")
+            res = pool.run(selection, spec, progress=False)
+            policy.train(False)
+            return per_object(res)["all"]["rate"]
+
+        policy, record = train_bc(env, demos, bc_cfg, evaluate=evaluate)
+        final = eval_tasks(
+            int(ev["final_rollouts"]), int(ev["final_seed_base"]), int(cfg["sim"]["horizon"])
+        )
+        results = pool.run(final, PolicySpec.of_module(policy, "final"), desc="final evaluation")
+    scores = per_object(results)
+    metrics = {k: v for k, v in record.items() if k != "history"}
+    metrics["selection_success"] = record["best_evaluation"]
+    metrics["final_success"] = scores
+    metrics["final_outcomes"] = {
+        "reached": sum(r.outcome == 1 for r in results),
+        "failed": sum(r.outcome == -1 for r in results),
+        "timed_out": sum(r.outcome == 0 for r in results),
+    }
+    out = save_model(
+        policy,
+        Path(cfg["paths"]["models"]),
+        "policy.pt",
+        kind="policy",
+        env_description=env.describe(),
+        config={"bc": cfg["bc"], "bc_eval": ev, "sim": cfg["sim"]},
+        seed=bc_cfg.seed,
+        metrics=metrics,
+        input_dim=env.aug_dim,
+    )
+    art = Path(cfg["paths"]["artifacts"])
+    art.mkdir(parents=True, exist_ok=True)
+    (art / "bc_history.json").write_text(json.dumps(record["history"]))
+    (art / "bc_final.json").write_text(json.dumps([asdict(r) for r in results], default=str))
+    for obj, s in scores.items():
+        print(f"{obj}: {s['success']} of {s['episodes']} lifted ({100 * s['rate']:.1f} %)")
+    print(f"policy exported to {out}")
+
+
+if __name__ == "__main__":
+    main()

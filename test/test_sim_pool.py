@@ -1,0 +1,87 @@
+"""The rollout pool: real robosuite workers, episodes reproducible by seed, crash recovery."""
+
+import numpy as np
+import pytest
+import torch
+
+from salt_ros.envs import make_env
+from salt_ros.envs.base import InvalidInputError
+from salt_ros.evaluation.sim_pool import (
+    REACHED,
+    EpisodeTask,
+    PolicySpec,
+    RolloutError,
+    RolloutPool,
+)
+
+
+@pytest.fixture(scope="module")
+def pool():
+    with RolloutPool(workers=2) as p:
+        yield p
+
+
+def test_expert_episodes_are_reproducible_and_recorded(pool):
+    tasks = [EpisodeTask(seed=5, goal=g, max_steps=120, record=True, noise_seed=g) for g in (0, 1)]
+    a = pool.run(tasks, PolicySpec("expert"), progress=False)
+    b = pool.run(tasks[::-1], PolicySpec("expert"), progress=False)[::-1]  # other workers
+    for ra, rb in zip(a, b, strict=True):
+        assert ra.outcome == REACHED and ra.steps == rb.steps
+        assert ra.scenes.shape == (ra.steps, 30) and ra.actions.shape == (ra.steps, 7)
+        assert np.allclose(ra.scenes, rb.scenes) and np.allclose(ra.actions, rb.actions)
+
+
+def test_a_crashed_worker_is_restarted_and_its_episode_run_again(pool):
+    before = pool.restarts
+    tasks = [
+        EpisodeTask(seed=1, goal=1, max_steps=120),
+        EpisodeTask(seed=2, goal=2, max_steps=120, crash_on_attempts=1),
+        EpisodeTask(seed=3, goal=0, max_steps=120),
+    ]
+    res = pool.run(tasks, PolicySpec("expert"), progress=False)
+    assert [r.seed for r in res] == [1, 2, 3]  # none dropped, in order
+    assert res[1].attempts == 2 and res[0].attempts == 1
+    assert pool.restarts == before + 1
+    assert all(r.outcome == REACHED for r in res)
+
+
+def test_an_episode_that_always_crashes_is_an_error_not_a_gap(pool):
+    with pytest.raises(RolloutError, match="crashed its worker 3 times"):
+        pool.run(
+            [EpisodeTask(seed=4, goal=0, crash_on_attempts=99)],
+            PolicySpec("expert"),
+            progress=False,
+        )
+
+
+def test_a_torchscript_policy_runs_and_a_doing_nothing_policy_times_out(pool):
+    class Still(torch.nn.Module):
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return torch.zeros(x.shape[0], 7)
+
+    res = pool.run(
+        [EpisodeTask(seed=9, goal=0, max_steps=15)],
+        PolicySpec.of_module(Still(), "still"),
+        progress=False,
+    )
+    assert res[0].outcome == 0 and res[0].steps == 15  # TIMEOUT
+
+
+def test_the_task_behind_the_environment_interface():
+    env = make_env("robosuite")
+    assert env.aug_dim == 20 and env.object_ids() == ["red_mug", "brown_bowl", "red_bowl"]
+    s = env.sample_states(3)
+    with pytest.raises(InvalidInputError, match="robosuite"):
+        env.step(s, torch.zeros(3, 7))
+    with pytest.raises(InvalidInputError, match="whole indices"):
+        env.check_goals(torch.tensor([[0.5]]))
+    with pytest.raises(InvalidInputError, match="outside the goal space"):
+        env.check_goals(torch.tensor([[3.0]]))
+    with pytest.raises(InvalidInputError, match="unknown object"):
+        env.goal_from_object("teapot")
+    with pytest.raises(InvalidInputError, match=r"shape \[N, 30\]"):
+        env.check_states(torch.zeros(2, 20))
+    x = env.augment(s, torch.tensor([[0.0], [1.0], [2.0]]))
+    assert env.features()(x).shape == (3, 22)
+    with pytest.raises(ValueError, match="takes no parameters"):
+        make_env({"name": "robosuite", "speed": 2})
