@@ -52,8 +52,8 @@ bc_eval:
   final_seed_base: 3000000
 
 value:                      # salt_ros.learning.tabletop_value.TabletopValueConfig
-  episodes: 600             # recorded policy episodes (the last held_out only score F1)
-  held_out: 150
+  episodes: 400             # recorded policy episodes (the last held_out only score F1)
+  held_out: 100
   seed_base: 4000000
   steps: 4000
   batch_size: 512
@@ -66,3 +66,9 @@ value:                      # salt_ros.learning.tabletop_value.TabletopValueConf
   tau: 0.01
   seed: 0
   network: {hidden: 512, layers: 3, activation: tanh, value_scale: 0.0, structured: true}
+
+table1:                     # salt_ros.evaluation.table1_manip
+  seeds: 1                  # the paper: 10 (--set table1.seeds=10); one fits a session here
+  pairs: 300                # the paper: 1,000 (--set table1.pairs=1000)
+  candidates: 3000          # starts drawn per seed; the pairs with the smallest |V| are kept
+  value_file: value.pt

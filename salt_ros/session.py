@@ -5,7 +5,12 @@ safe, one out of distribution that the policy would collide on, one malformed), 
 human interface accept the suggestion in scripted mode, waits for each outcome, records
 everything to MCAP and stops the graph cleanly.
 
-    python -m salt_ros.session [--bag bags/nav_session.mcap] [--rtf 4]
+    python -m salt_ros.session [--task nav|manip] [--bag bags/nav_session.mcap] [--rtf 4]
+
+``--task manip`` runs the robosuite tabletop instead: it finds, through the monitor's own
+evaluation service, an episode where one object is safe and one where the requested object is
+rejected while another is safe, requests them (the filter proposes the other object; the
+scripted human accepts; the lift runs), and an unknown object.
 """
 
 from __future__ import annotations
@@ -26,14 +31,73 @@ REQUESTS = [
 ]
 
 
+OBJECTS = ("red_mug", "brown_bowl", "red_bowl")
+
+
+def manip_requests(client, max_seeds: int = 40):
+    """Find episodes for the manipulation session through the monitor's own service.
+
+    Returns [(label, seed, object, intent)]: an object the monitor accepts, one it rejects
+    while another is safe (so the filter proposes that one), and an unknown object.
+    """
+    safe = unsafe = None
+    for seed in range(max_seeds):
+        if not client.reset_seed(seed):
+            continue
+        v = client.values([[0.0], [1.0], [2.0]])
+        if v is None:
+            continue
+        ok = [x <= 0 for x in v]
+        if safe is None and any(ok):
+            safe = ("safe", seed, OBJECTS[ok.index(True)], "")
+        if unsafe is None and any(ok) and not all(ok):
+            unsafe = ("rejected", seed, OBJECTS[ok.index(False)], "")
+        if safe and unsafe:
+            break
+    found = [r for r in (safe, unsafe) if r is not None]
+    return [*found, ("malformed", 0, "teapot", "")]
+
+
+def run_manip(client, ok: bool) -> bool:
+    """The manipulation session's requests, printed, with their outcomes."""
+    for i, (label, seed, obj, intent) in enumerate(manip_requests(client)):
+        rid = f"manip-{i}-{label}"
+        client.reset_seed(seed)
+        s = client.request_object(rid, obj, intent)
+        if s is None:
+            print(f"{rid}: no answer", file=sys.stderr)
+            ok = False
+            continue
+        proposed = f", proposed {s.proposed.object_id} V = {s.proposed_value:+.4f}"
+        print(
+            f"{rid}: episode {seed}, request {obj} -> {status_name(s.status)}, "
+            f"V(g_h) = {s.requested_value:+.4f}"
+            + (proposed if s.status == 1 else "")
+            + f"  [{s.reason}]",
+            flush=True,
+        )
+        if s.status in (0, 1):
+            out = client.outcome(rid, timeout=120)
+            name = outcome_name(out.outcome) if out else "no outcome"
+            print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
+            ok &= out is not None
+        else:
+            ok &= label == "malformed" and s.status == 3
+    return ok
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the session; returns 0 when every request got its expected kind of answer."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--params", default="params/nav_graph.yaml")
-    ap.add_argument("--bag", default="bags/nav_session.mcap")
-    ap.add_argument("--rtf", type=float, default=4.0, help="simulated s per wall s")
+    ap.add_argument("--task", choices=("nav", "manip"), default="nav")
+    ap.add_argument("--params", default=None, help="default: params/<task>_graph.yaml")
+    ap.add_argument("--bag", default=None, help="default: bags/<task>_session.mcap")
+    ap.add_argument("--rtf", type=float, default=None, help="simulated s per wall s")
     ap.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: own)")
     args = ap.parse_args(argv)
+    args.params = args.params or f"params/{args.task}_graph.yaml"
+    args.bag = args.bag or f"bags/{args.task}_session.mcap"
+    args.rtf = args.rtf or (4.0 if args.task == "nav" else 2.0)
     os.environ["ROS_DOMAIN_ID"] = str(
         args.domain if args.domain is not None else os.getpid() % 100 + 100
     )
@@ -64,7 +128,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"graph did not come up: {graph.alive()}", file=sys.stderr)
             return 1
         client.spin_until(lambda: False, 1.0)  # let the recorder discover every topic
-        for i, (label, start, goal) in enumerate(REQUESTS):
+        if args.task == "manip":
+            ok = run_manip(client, ok)
+        for i, (label, start, goal) in enumerate(REQUESTS if args.task == "nav" else []):
             rid = f"session-{i}-{label}"
             client.reset(start)
             s = client.request(rid, goal)

@@ -131,3 +131,29 @@ def test_the_expert_lifts_each_object(sim, goal):
             return
         sc = sim.step(expert(x[0].double().numpy()))
     pytest.fail(f"the expert did not lift {OBJECT_IDS[goal]} within 120 steps")
+
+
+def test_the_bridge_simulators():
+    from salt_ros.envs import make_env
+    from salt_ros.envs.base import InvalidInputError
+    from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator, make_simulator
+
+    nav = make_simulator(make_env("dubins"), [-3.0, 0.0, 1.57])
+    assert isinstance(nav, VectorSimulator) and nav.settable
+    assert nav.reset([-2.0, 0.0, 0.0]).tolist() == [[-2.0, 0.0, 0.0]]
+    with pytest.raises(InvalidInputError):
+        nav.reset([float("nan"), 0.0, 0.0])
+    table = make_simulator(make_env("robosuite"), [], seed=4)
+    try:
+        assert isinstance(table, RobosuiteSimulator) and not table.settable
+        first = table.state.clone()
+        assert table.seed == 4 and first.shape == (1, 30)
+        table.reset(seed=-1)
+        assert table.seed == 5 and not torch.equal(table.state, first)
+        assert torch.equal(table.reset(seed=4), first)  # an episode is its seed
+        with pytest.raises(InvalidInputError, match="seed"):
+            table.reset([0.0] * 30)
+        assert table.step(torch.zeros(1, 7)).shape == (1, 30)
+        assert not table.ended(10) and table.ended(500)
+    finally:
+        table.close()

@@ -80,6 +80,31 @@ class GraphClient:
         fut = client.call_async(req)
         return fut.result() if self.spin_until(fut.done, timeout) else None
 
+    def reset_seed(self, seed: int, timeout: float = 10.0) -> bool:
+        """Start episode ``seed`` (robosuite) and wait for its first states."""
+        resp = self.call(self.reset_cli, ResetState.Request(seed=int(seed)))
+        if resp is None or not resp.ok:
+            return False
+        n = len(self.states)
+        return self.spin_until(
+            lambda: len(self.states) > n + 1 and self.states[-1].step == 0, timeout
+        )
+
+    def request_object(self, rid: str, object_id: str, intent: str = "", timeout: float = 20.0):
+        """Request an object goal; returns the suggestion for ``rid`` (None on timeout)."""
+        msg = GoalRequest(
+            request_id=rid, kind=GoalRequest.DISCRETE, object_id=object_id, intent=intent
+        )
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        return self.publish_and_wait(msg, timeout)
+
+    def values(self, goals: list[list[float]], max_age: float = 0.5):
+        """V of each goal at the monitor's latest state (None if the monitor cannot answer)."""
+        flat = [float(v) for g in goals for v in g]
+        req = EvaluateGoals.Request(goals=flat, goal_dim=len(goals[0]), max_state_age=max_age)
+        resp = self.call(self.eval_cli, req)
+        return list(resp.values) if resp is not None and resp.ok else None
+
     def reset(self, state: list[float]) -> bool:
         """Reset the simulator to ``state`` and wait for a few states from it."""
         resp = self.call(self.reset_cli, ResetState.Request(state=[float(v) for v in state]))
