@@ -4,12 +4,16 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-offline graph test venv lint models report similarity bench lock clean
+.PHONY: demo demo-manip demo-offline graph test venv lint models manip-models manip-table1 report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to bags/nav_session.mcap.
 demo: $(STAMP)
 	$(PY) -m salt_ros.session --bag bags/nav_session.mcap
+
+# The same on the robosuite tabletop: object requests, an alternative object, the lift.
+demo-manip: $(STAMP)
+	$(PY) -m salt_ros.session --task manip --bag bags/manip_session.mcap
 
 # The offline decisions and the Fig. 3 picture, without ROS.
 demo-offline: $(STAMP)
@@ -45,6 +49,18 @@ models: $(STAMP)
 report: $(STAMP)
 	$(PY) -m salt_ros.evaluation.report --config params/nav_offline.yaml
 
+# Manipulation (issue 5): expert demonstrations -> BC policy -> both value solvers -> Table I.
+manip-models: $(STAMP)
+	$(PY) -m salt_ros.experts.tabletop_demos --config params/manip_offline.yaml
+	$(PY) -m salt_ros.learning.tabletop_bc --config params/manip_offline.yaml
+	$(PY) -m salt_ros.learning.tabletop_value --config params/manip_offline.yaml
+	$(PY) -m salt_ros.evaluation.table1_manip --config params/manip_offline.yaml
+
+# The paper's full Table I run: 1,000 pairs x 10 seeds (hours on 2 cores).
+manip-table1: $(STAMP)
+	$(PY) -m salt_ros.evaluation.table1_manip --config params/manip_offline.yaml \
+		--set table1.seeds=10 table1.pairs=1000 table1.candidates=10000
+
 # Similarity (issue 4): the SIRL settings study, the shipped seeds, the Fig. 5 report.
 similarity: $(STAMP)
 	$(PY) tools/sirl_selection.py --config params/kitchen_similarity.yaml
@@ -56,6 +72,7 @@ bench: $(STAMP)
 	$(PY) bench/nav_value_training.py
 	$(PY) bench/graph_latency.py
 	$(PY) bench/similarity.py
+	$(PY) bench/manip_sim.py
 
 lock: $(STAMP)
 	$(PY) tools/freeze_requirements.py > requirements.lock && mv requirements.lock requirements.txt

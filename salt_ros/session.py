@@ -54,12 +54,18 @@ def manip_requests(client, max_seeds: int = 40):
             unsafe = ("rejected", seed, OBJECTS[ok.index(False)], "")
         if safe and unsafe:
             break
-    found = [r for r in (safe, unsafe) if r is not None]
-    return [*found, ("malformed", 0, "teapot", "")]
+    if safe is None or unsafe is None:
+        raise RuntimeError(
+            f"no episode among the first {max_seeds} has both a safe and a rejected object"
+        )
+    return [safe, unsafe, ("malformed", 0, "teapot", "")]
 
 
 def run_manip(client, ok: bool) -> bool:
-    """The manipulation session's requests, printed, with their outcomes."""
+    """The manipulation session's requests, printed, with their outcomes.
+
+    The session's human interface runs in accept mode: it accepts the alternative.
+    """
     for i, (label, seed, obj, intent) in enumerate(manip_requests(client)):
         rid = f"manip-{i}-{label}"
         client.reset_seed(seed)
@@ -76,13 +82,15 @@ def run_manip(client, ok: bool) -> bool:
             + f"  [{s.reason}]",
             flush=True,
         )
+        expected = {"safe": 0, "rejected": 1, "malformed": 3}[label]
+        ok &= s.status == expected
+        if label == "rejected":  # the alternative must name another object on the table
+            ok &= s.status == 1 and s.proposed.object_id not in ("", obj)
         if s.status in (0, 1):
             out = client.outcome(rid, timeout=120)
             name = outcome_name(out.outcome) if out else "no outcome"
             print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
-            ok &= out is not None
-        else:
-            ok &= label == "malformed" and s.status == 3
+            ok &= out is not None and out.outcome == 0
     return ok
 
 

@@ -45,11 +45,29 @@ def test_a_crashed_worker_is_restarted_and_its_episode_run_again(pool):
     assert all(r.outcome == REACHED for r in res)
 
 
-def test_an_episode_that_always_crashes_is_an_error_not_a_gap(pool):
+def test_an_episode_that_always_crashes_is_an_error_and_leaves_the_pool_whole(pool):
+    # The other worker is mid-episode when the error is raised: its late answer must not be
+    # read as an answer of the next run.
+    tasks = [
+        EpisodeTask(seed=11, goal=1, max_steps=120),
+        EpisodeTask(seed=4, goal=0, crash_on_attempts=99),
+    ]
     with pytest.raises(RolloutError, match="crashed its worker 3 times"):
+        pool.run(tasks, PolicySpec("expert"), progress=False)
+    again = [EpisodeTask(seed=s, goal=s % 3, max_steps=120) for s in (21, 22, 23)]
+    res = pool.run(again, PolicySpec("expert"), progress=False)
+    assert [(r.seed, r.goal) for r in res] == [(21, 0), (22, 1), (23, 2)]
+
+
+def test_an_exception_in_an_episode_is_reported_with_its_traceback(pool):
+    class Broken(torch.nn.Module):
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return torch.zeros(x.shape[0], 3)  # 3 of 7 action components
+
+    with pytest.raises(RolloutError, match="raised"):
         pool.run(
-            [EpisodeTask(seed=4, goal=0, crash_on_attempts=99)],
-            PolicySpec("expert"),
+            [EpisodeTask(seed=9, goal=0, max_steps=5)],
+            PolicySpec.of_module(Broken(), "broken"),
             progress=False,
         )
 
@@ -82,6 +100,10 @@ def test_the_task_behind_the_environment_interface():
     with pytest.raises(InvalidInputError, match=r"shape \[N, 30\]"):
         env.check_states(torch.zeros(2, 20))
     x = env.augment(s, torch.tensor([[0.0], [1.0], [2.0]]))
-    assert env.features()(x).shape == (3, 22)
+    assert env.features()(x).shape == (3, 26)
+    q = x[:, 3:7]
+    flipped = x.clone()
+    flipped[:, 3:7] = -q  # the same rotation: the same features
+    assert torch.allclose(env.features()(x), env.features()(flipped), atol=1e-6)
     with pytest.raises(ValueError, match="takes no parameters"):
         make_env({"name": "robosuite", "speed": 2})

@@ -71,15 +71,24 @@ def test_bc_keeps_the_checkpoint_with_the_best_evaluation(episodes):
         ),
     }
     scores = iter([0.2, 0.9, 0.5])
+    seen = []
+
+    def evaluate(p):
+        seen.append({k: v.clone() for k, v in p.state_dict().items()})
+        return next(scores)
+
     cfg = BCConfig(
         epochs=6,
         eval_every=2,
         batch_size=64,
         network={"hidden": 32, "layers": 2, "activation": "relu"},
     )
-    policy, rec = train_bc(env, demos, cfg, progress=False, evaluate=lambda p: next(scores))
+    policy, rec = train_bc(env, demos, cfg, progress=False, evaluate=evaluate)
     assert [e for e, _ in rec["history"]["eval"]] == [1, 3, 5]
     assert rec["best_epoch"] == 3 and rec["best_evaluation"] == 0.9
+    kept = policy.state_dict()
+    assert all(torch.equal(kept[k], seen[1][k]) for k in kept)  # the epoch-3 weights
+    assert not all(torch.equal(kept[k], seen[2][k]) for k in kept)
     x = env.augment(
         torch.as_tensor(demos["states"][:4], dtype=torch.float32),
         torch.as_tensor(demos["goals"][:4], dtype=torch.float32),

@@ -31,7 +31,10 @@ from salt_ros.envs.tabletop_spec import OBJECTS, SCENE_DIM, TABLE_TOP_Z, VesselS
 logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
 
 WALL_GEOMS = 16  # boxes around the rim; enough for a round feel under the fingers
-FINGER_CLOSED = 0.0045  # m: a finger joint nearer than this to its closed stop counts as closed
+# m: a finger nearer than this to its closed stop counts as closed. Pinching the bowls' walls
+# (4 and 10 mm) puts each finger 2 or 5 mm from it, clearly closed; around the mug (6.4 cm)
+# they stay open; closing on nothing ends at 0.
+FINGER_CLOSED = 0.008
 
 
 class VesselObject(CompositeObject):

@@ -147,29 +147,51 @@ class TabletopMargins(torch.nn.Module):
         return l, h
 
 
+def quat_axes(q: torch.Tensor) -> torch.Tensor:
+    """First two columns of the rotation matrix of unit quaternions (x, y, z, w), [N, 6].
+
+    A quaternion and its negative are the same rotation, and MuJoCo's sign flips between them
+    (for the gripper pointing down, around yaw = 135 deg); the matrix does not.
+    """
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return torch.stack(
+        [
+            1 - 2 * (y * y + z * z),
+            2 * (x * y + z * w),
+            2 * (x * z - y * w),
+            2 * (x * y - z * w),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z + x * w),
+        ],
+        dim=1,
+    )
+
+
 class TabletopFeatures(torch.nn.Module):
     """Network input encoding of the 20D state, scriptable (inside policy.pt and value.pt).
 
-    Positions are taken relative to the table centre and scaled by 0.3 m, offsets by 0.1 m, so
-    features lie in about [-1, 1]; the object id becomes a one-hot of 3. 22 features.
+    Positions are taken relative to the table centre and scaled by 0.3 m, offsets by 0.1 m;
+    each orientation becomes the first two columns of its rotation matrix (sign-free, unlike
+    the quaternion); the object id becomes a one-hot of 3. 24 features, about [-1, 1].
     """
 
     def __init__(self):
         super().__init__()
         self.register_buffer("centre", torch.tensor([0.0, 0.0, TABLE_TOP_Z]))
         self.n_objects = len(OBJECTS)
-        self.out_dim = 19 + len(OBJECTS)
+        self.out_dim = 3 + 6 + 2 + 3 + 6 + 3 + len(OBJECTS)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Encode [N, 20] states as [N, 22] features."""
+        """Encode [N, 20] states as [N, 26] features."""
         idx = x[:, 19].round().long().clamp(0, self.n_objects - 1)
         one_hot = torch.nn.functional.one_hot(idx, self.n_objects).to(x.dtype)
         return torch.cat(
             [
                 (x[:, 0:3] - self.centre) / 0.3,
-                x[:, 3:9],
+                quat_axes(x[:, 3:7]),
+                x[:, 7:9],
                 (x[:, 9:12] - self.centre) / 0.3,
-                x[:, 12:16],
+                quat_axes(x[:, 12:16]),
                 x[:, 16:19] / 0.1,
                 one_hot,
             ],
@@ -257,6 +279,7 @@ class TabletopTask(Environment):
 
     def position_of_goal(self, goal: torch.Tensor) -> tuple[float, float, float]:
         """The object's home spot on the table (m); the episode's pose varies around it."""
+        self.check_goals(goal.reshape(1, -1).float())
         spec = OBJECTS[int(round(float(goal.reshape(-1)[0])))]
         return (spec.home[0], spec.home[1], spec.rest_z)
 

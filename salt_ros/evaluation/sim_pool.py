@@ -17,6 +17,7 @@ from __future__ import annotations
 import io
 import multiprocessing as mp
 import os
+import traceback
 from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import Connection, wait
 
@@ -153,7 +154,10 @@ def _worker(conn: Connection, sim_config: dict) -> None:
         task, spec, attempt = msg
         if attempt < task.crash_on_attempts:
             os._exit(17)  # a real crash: the process is gone without a word
-        conn.send(run_episode(sim, make_actor(spec, cache, task.noise_seed), task, env))
+        try:
+            conn.send(run_episode(sim, make_actor(spec, cache, task.noise_seed), task, env))
+        except Exception:  # noqa: BLE001 - a bug, not a crash: report it with its traceback
+            conn.send(traceback.format_exc())
     sim.close()
 
 
@@ -178,8 +182,12 @@ class RolloutPool:
         p = self.ctx.Process(target=_worker, args=(child, self.sim_config), daemon=True)
         p.start()
         child.close()
-        if parent.recv() != "ready":
-            raise RolloutError(f"worker {i} did not start")
+        try:
+            ready = parent.recv()
+        except (EOFError, OSError) as exc:
+            raise RolloutError(f"worker {i} died while starting (exit code {p.exitcode})") from exc
+        if ready != "ready":
+            raise RolloutError(f"worker {i} did not start: {ready}")
         self.workers[i] = (p, parent)
 
     def _restart(self, i: int) -> None:
@@ -194,11 +202,23 @@ class RolloutPool:
     def run(
         self, tasks: list[EpisodeTask], policy: PolicySpec, progress: bool = True, desc="episodes"
     ) -> list[EpisodeResult]:
-        """Run every task; results in the tasks' order."""
+        """Run every task; results in the tasks' order.
+
+        If the run fails, every worker still busy is replaced, so that no late answer of this
+        run can be read as an answer of the next.
+        """
+        busy: dict[int, int] = {}
+        try:
+            return self._run(tasks, policy, progress, desc, busy)
+        except BaseException:
+            for w in list(busy):
+                self._restart(w)
+            raise
+
+    def _run(self, tasks, policy, progress, desc, busy) -> list[EpisodeResult]:
         results: list[EpisodeResult | None] = [None] * len(tasks)
         queue = list(range(len(tasks)))[::-1]
         attempts = [0] * len(tasks)
-        busy: dict[int, int] = {}  # worker -> task index
         bar = tqdm(total=len(tasks), desc=desc, disable=not progress)
 
         def dispatch(w: int) -> None:
@@ -227,12 +247,19 @@ class RolloutPool:
                     res = self.workers[w][1].recv()
                 except (EOFError, OSError):
                     res = None
+                if isinstance(res, str):  # the worker caught an exception: not worth retrying
+                    del busy[w]
+                    bar.close()
+                    raise RolloutError(
+                        f"episode seed={tasks[t].seed} goal={tasks[t].goal} raised:\n{res}"
+                    )
+                if res is not None and (res.seed, res.goal) != (tasks[t].seed, tasks[t].goal):
+                    raise RolloutError(f"worker {w} answered for another episode ({res.seed})")
                 if res is None:
                     attempts[t] += 1
                     code = self.workers[w][0].exitcode
                     if attempts[t] >= self.max_attempts:
                         bar.close()
-                        self._restart(w)  # leave the pool whole for the next run
                         raise RolloutError(
                             f"episode seed={tasks[t].seed} goal={tasks[t].goal} crashed its "
                             f"worker {attempts[t]} times (last exit code {code})"

@@ -29,6 +29,8 @@ def collect(cfg: dict, pool: RolloutPool, progress: bool = True) -> tuple[dict, 
     succeeded = {g: 0 for g in kept}
     seed = int(cfg["demos"]["seed_base"])
     while any(len(v) < per for v in kept.values()):
+        if any(tried[g] >= 10 * per and len(kept[g]) < per for g in kept):
+            raise RuntimeError(f"the expert keeps failing: {tried} tried, {succeeded} succeeded")
         need = [g for g, v in kept.items() if len(v) < per]
         batch = []
         for g in need:

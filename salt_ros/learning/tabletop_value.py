@@ -148,7 +148,9 @@ def train_value(
             lm, h = lm_all[idx], h_all[idx]
             y = discounted_backup(lm, h, v_next, gamma)
             y = torch.where(data.final[idx], torch.maximum(lm, h), y)
-        loss = torch.nn.functional.smooth_l1_loss(net(data.x[idx]), y, beta=0.01)
+        # Regress the unprojected estimate: where the bound projection is active, net(x)
+        # would pass no gradient (as in the navigation solvers).
+        loss = torch.nn.functional.smooth_l1_loss(net.raw(data.x[idx]), net.squash(y), beta=0.01)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -199,9 +201,11 @@ def main(argv: list[str] | None = None) -> None:
         spec = PolicySpec.of_module(policy, "shipped")
         results = collect(pool, spec, vcfg, int(cfg["sim"]["horizon"]))
     finals = [final_scene(r) for r in results]
-    train_r, held_r = results[: -vcfg.held_out], results[-vcfg.held_out :]
-    data = episode_data(env, train_r, finals[: -vcfg.held_out])
-    held = episode_data(env, held_r, finals[-vcfg.held_out :])
+    if not 0 < vcfg.held_out < len(results):
+        raise ValueError(f"held_out must be between 1 and {len(results) - 1}")
+    cut = len(results) - vcfg.held_out
+    data = episode_data(env, results[:cut], finals[:cut])
+    held = episode_data(env, results[cut:], finals[cut:])
     for solver, name in (("rollout", "value.pt"), ("rarl", "value_rarl.pt")):
         net, record = train_value(solver, data, held, vcfg, env)
         save_model(

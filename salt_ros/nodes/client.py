@@ -82,13 +82,20 @@ class GraphClient:
 
     def reset_seed(self, seed: int, timeout: float = 10.0) -> bool:
         """Start episode ``seed`` (robosuite) and wait for its first states."""
+        # An idle bridge publishes step 0 as well: wait for a state stamped after the answer.
         resp = self.call(self.reset_cli, ResetState.Request(seed=int(seed)))
         if resp is None or not resp.ok:
             return False
-        n = len(self.states)
-        return self.spin_until(
-            lambda: len(self.states) > n + 1 and self.states[-1].step == 0, timeout
-        )
+        after = self.node.get_clock().now().nanoseconds
+
+        def fresh() -> bool:
+            if not self.states:
+                return False
+            m = self.states[-1]
+            stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            return stamp > after and m.step == 0
+
+        return self.spin_until(fresh, timeout)
 
     def request_object(self, rid: str, object_id: str, intent: str = "", timeout: float = 20.0):
         """Request an object goal; returns the suggestion for ``rid`` (None on timeout)."""
