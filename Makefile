@@ -59,7 +59,7 @@ manip-models: $(STAMP)
 # The paper's full Table I run: 1,000 pairs x 10 seeds (hours on 2 cores).
 manip-table1: $(STAMP)
 	$(PY) -m salt_ros.evaluation.table1_manip --config params/manip_offline.yaml \
-		--set table1.seeds=10 table1.pairs=1000 table1.candidates=10000
+		--set table1.seeds=10
 
 # Similarity (issue 4): the SIRL settings study, the shipped seeds, the Fig. 5 report.
 similarity: $(STAMP)

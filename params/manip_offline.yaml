@@ -55,20 +55,21 @@ value:                      # salt_ros.learning.tabletop_value.TabletopValueConf
   episodes: 400             # recorded policy episodes (the last held_out only score F1)
   held_out: 100
   seed_base: 4000000
-  steps: 4000
+  steps: 8000
   batch_size: 512
   lr: 1.0e-3
   min_lr: 1.0e-5
   start_weight: 0.5
   gamma_start: 0.9
-  gamma_end: 0.999
+  gamma_end: 0.9999          # episodes end as l crosses 0: anything less and the (1 - gamma)
+                            # max{l, h} terms outweigh the target's tiny negative margin
   gamma_every: 500
   tau: 0.01
   seed: 0
   network: {hidden: 512, layers: 3, activation: tanh, value_scale: 0.0, structured: true}
 
 table1:                     # salt_ros.evaluation.table1_manip
-  seeds: 1                  # the paper: 10 (--set table1.seeds=10); one fits a session here
-  pairs: 300                # the paper: 1,000 (--set table1.pairs=1000)
-  candidates: 3000          # starts drawn per seed; the pairs with the smallest |V| are kept
+  seeds: 2                  # the paper: 10 (make manip-table1); two fit a session here
+  pairs: 1000               # as in the paper
+  candidates: 10000         # starts drawn per seed; the pairs with the smallest |V| are kept
   value_file: value.pt

@@ -191,6 +191,7 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/manip_offline.yaml")
+    ap.add_argument("--solvers", nargs="*", default=["rollout", "rarl"])
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
     env = TabletopTask()
@@ -206,7 +207,12 @@ def main(argv: list[str] | None = None) -> None:
     cut = len(results) - vcfg.held_out
     data = episode_data(env, results[:cut], finals[:cut])
     held = episode_data(env, results[cut:], finals[cut:])
-    for solver, name in (("rollout", "value.pt"), ("rarl", "value_rarl.pt")):
+    art = Path(cfg["paths"]["artifacts"])
+    art.mkdir(parents=True, exist_ok=True)
+    torch.save({"data": data, "held": held}, art / "value_episodes.pt")  # for inspection
+    names = {"rollout": "value.pt", "rarl": "value_rarl.pt"}
+    for solver in args.solvers:
+        name = names[solver]
         net, record = train_value(solver, data, held, vcfg, env)
         save_model(
             net,
