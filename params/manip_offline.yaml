@@ -69,7 +69,7 @@ value:                      # salt_ros.learning.tabletop_value.TabletopValueConf
   network: {hidden: 512, layers: 3, activation: tanh, value_scale: 0.0, structured: true}
 
 table1:                     # salt_ros.evaluation.table1_manip
-  seeds: 2                  # the paper: 10 (make manip-table1); two fit a session here
+  seeds: 1                  # the paper: 10 (make manip-table1); one fits a session here
   pairs: 1000               # as in the paper
   candidates: 10000         # starts drawn per seed; the pairs with the smallest |V| are kept
   value_file: value.pt

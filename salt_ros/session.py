@@ -34,7 +34,7 @@ REQUESTS = [
 OBJECTS = ("red_mug", "brown_bowl", "red_bowl")
 
 
-def manip_requests(client, max_seeds: int = 40):
+def manip_requests(client, max_seeds: int = 400):
     """Find episodes for the manipulation session through the monitor's own service.
 
     Returns [(label, seed, object, intent)]: an object the monitor accepts, one it rejects

@@ -159,12 +159,12 @@ def train_value(
                 for p, q in zip(target.parameters(), net.parameters(), strict=True):
                     p.mul_(1 - cfg.tau).add_(q, alpha=cfg.tau)
         if (i + 1) % 200 == 0:
-            bar.set_postfix(loss=f"{float(loss):.4g}", gamma=f"{gamma:.4f}")
+            bar.set_postfix(loss=f"{float(loss.detach()):.4g}", gamma=f"{gamma:.4f}")
     net.eval()
     record = {
         "solver": solver,
         "seconds": round(time.perf_counter() - t0, 1),
-        "final_loss": float(loss),
+        "final_loss": float(loss.detach()),
         "final_gamma": gamma if solver == "rarl" else None,
         "held_out": _scores(net, held),
         "train": _scores(net, data),
