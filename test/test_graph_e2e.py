@@ -37,14 +37,16 @@ class Client(GraphClient):
 
 
 @contextlib.contextmanager
-def running_graph(domain_base, overrides=None, check_exit=True):
+def running_graph(
+    domain_base, overrides=None, check_exit=True, params="params/nav_graph.yaml", client=None
+):
     """The graph in a ROS domain of its own, with a ready test client."""
     domain = str(domain_base + os.getpid() % 30)  # no leftover process hears us
     env = {**os.environ, "ROS_DOMAIN_ID": domain}
     os.environ["ROS_DOMAIN_ID"] = domain
-    g = Graph("params/nav_graph.yaml", nodes=NODES, overrides=overrides or {}, env=env)
+    g = Graph(params, nodes=NODES, overrides=overrides or {}, env=env)
     rclpy.init()
-    client = Client()
+    client = (client or Client)()
     try:
         # The graph is up when the monitor answers and states flow.
         assert client.wait_ready(60), g.alive()

@@ -157,3 +157,37 @@ def test_the_bridge_simulators():
         assert not table.ended(10) and table.ended(500)
     finally:
         table.close()
+
+
+def test_the_filter_proposes_the_nearest_safe_object_on_the_table():
+    """Euclidean between the objects' home spots; the requested one is unsafe."""
+    from salt_ros.envs import make_env
+    from salt_ros.safety.goal_filter import (
+        DISCRETE,
+        Evaluation,
+        FilterConfig,
+        GoalFilter,
+        Request,
+        Status,
+    )
+    from salt_ros.similarity import measure_for_env
+
+    env = make_env("robosuite")
+    filt = GoalFilter(env, FilterConfig(), similarity=measure_for_env(env, "euclidean"))
+
+    def only(*safe):
+        def evaluate(goals):
+            v = torch.tensor([-0.2 if int(g) in safe else 0.2 for g in goals[:, 0]])
+            return Evaluation(v, 0.01)
+
+        return evaluate
+
+    # The brown bowl (home (0, 0.02)) is nearer the red mug (-0.02, -0.2) than the red bowl.
+    d = filt.decide(Request("a", DISCRETE, (0, 0, 0), "red_mug", ""), only(1, 2))
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "brown_bowl"
+    d = filt.decide(Request("b", DISCRETE, (0, 0, 0), "red_mug", ""), only(2))
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "red_bowl"
+    d = filt.decide(Request("c", DISCRETE, (0, 0, 0), "red_bowl", ""), only(2))
+    assert d.status == Status.APPROVED
+    d = filt.decide(Request("d", DISCRETE, (0, 0, 0), "teapot", ""), only(0, 1, 2))
+    assert d.status == Status.INVALID and "unknown object" in d.reason

@@ -250,6 +250,10 @@ class TabletopTask(Environment):
             "salt_ros.envs.robosuite_tabletop.TabletopSim"
         )
 
+    def sample_goals(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Uniform object indices [n, 1]."""
+        return torch.randint(0, len(OBJECTS), (n, 1), generator=generator).float()
+
     def check_goals(self, goals: torch.Tensor) -> torch.Tensor:
         """Goals must be whole object indices."""
         super().check_goals(goals)

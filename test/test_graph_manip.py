@@ -1,0 +1,53 @@
+"""The node graph on the robosuite tabletop: real processes, DDS, MuJoCo, shipped models."""
+
+import pytest
+from salt_msgs.msg import GoalSuggestion
+from test_graph_e2e import running_graph
+
+from salt_ros.nodes.client import GraphClient
+
+ALL_SAFE_EPISODE = 0  # every object predicted safe at this start (V <= 0)
+REJECTED_EPISODE = 92  # the brown bowl is predicted unsafe here, the other two safe
+
+
+class Client(GraphClient):
+    def __init__(self):
+        super().__init__("salt_manip_client")
+
+
+@pytest.fixture(scope="module")
+def graph():
+    with running_graph(
+        40,
+        {"sim_bridge": ["real_time_factor:=2.0"]},
+        params="params/manip_graph.yaml",
+        client=Client,
+    ) as gc:
+        yield gc
+
+
+def test_a_safe_object_is_approved_and_lifted(graph):
+    g, c = graph
+    assert c.reset_seed(ALL_SAFE_EPISODE)
+    v = c.values([[0.0], [1.0], [2.0]])
+    assert v is not None and all(x <= 0 for x in v), v
+    s = c.request_object("m-safe", "brown_bowl")
+    assert s.status == GoalSuggestion.APPROVED, s.reason
+    out = c.outcome("m-safe", timeout=90)
+    assert out is not None and out.outcome == 0, out  # REACHED: lifted 7 cm
+
+
+def test_a_rejected_object_gets_another_object_on_the_table(graph):
+    g, c = graph
+    assert c.reset_seed(REJECTED_EPISODE)
+    s = c.request_object("m-rej", "brown_bowl")
+    assert s.status == GoalSuggestion.ALTERNATIVE, s.reason
+    assert s.requested_value > 0 and s.proposed_value <= 0
+    assert s.proposed.object_id in ("red_mug", "red_bowl")
+
+
+def test_unknown_objects_are_invalid_and_the_nodes_live(graph):
+    g, c = graph
+    s = c.request_object("m-bad", "teapot")
+    assert s.status == GoalSuggestion.INVALID and "unknown object" in s.reason
+    assert all(g.alive().values())
