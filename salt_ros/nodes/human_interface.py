@@ -70,10 +70,12 @@ class HumanInterface(Node):
         line = f"[{m.request_id}] {name}: V(g_h)={m.requested_value:+.4f}"
         if m.status == GoalSuggestion.ALTERNATIVE:
             p = m.proposed.position
-            line += (
-                f" -> proposed ({p.x:.2f}, {p.y:.2f}) V={m.proposed_value:+.4f} "
-                f"d={m.distance:.3f} m"
+            what = (
+                m.proposed.object_id
+                if m.proposed.kind == GoalRequest.DISCRETE
+                else f"({p.x:.2f}, {p.y:.2f})"
             )
+            line += f" -> proposed {what} V={m.proposed_value:+.4f} d={m.distance:.3f}"
         self.say(f"{line}  ({m.reason})")
         if m.status != GoalSuggestion.ALTERNATIVE:
             return
