@@ -72,4 +72,5 @@ table1:                     # salt_ros.evaluation.table1_manip
   seeds: 1                  # the paper: 10 (make manip-table1); one fits a session here
   pairs: 1000               # as in the paper
   candidates: 10000         # starts drawn per seed; the pairs with the smallest |V| are kept
+  first_seed: 0
   value_file: value.pt

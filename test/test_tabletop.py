@@ -191,3 +191,27 @@ def test_the_filter_proposes_the_nearest_safe_object_on_the_table():
     assert d.status == Status.APPROVED
     d = filt.decide(Request("d", DISCRETE, (0, 0, 0), "teapot", ""), only(0, 1, 2))
     assert d.status == Status.INVALID and "unknown object" in d.reason
+
+
+def test_table1_seeds_merge_only_with_the_same_network_and_sampling():
+    from salt_ros.evaluation.table1_manip import aggregate, merge
+
+    def row(seed, f1, sha="a", pairs=1000):
+        return {
+            "seed": seed,
+            "value_sha256": sha,
+            "pairs": pairs,
+            "candidates": 10,
+            "tsr": 80.0,
+            "tfr": 5.0,
+            "fsr": 5.0,
+            "ffr": 10.0,
+            "f1": f1,
+        }
+
+    old = [row(0, 0.9), row(1, 0.7, sha="b"), row(2, 0.8, pairs=10)]
+    rows = merge(old, [row(3, 0.94), row(0, 0.92)])
+    assert [r["seed"] for r in rows] == [0, 3] and rows[0]["f1"] == 0.92
+    agg = aggregate(rows)
+    assert agg["seeds"] == 2 and agg["f1"]["mean"] == pytest.approx(0.93)
+    assert agg["f1"]["std"] == pytest.approx(0.0141421, rel=1e-4)  # sample std

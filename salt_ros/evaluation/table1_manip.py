@@ -6,7 +6,8 @@ roll the policy out from each in the rollout pool, and compare "V <= 0" with the
 TSR, TFR, FSR, FFR (percent) and F1 (success positive). Mean and standard deviation over seeds.
 
 The paper's run is 1,000 pairs x 10 seeds (``--set table1.seeds=10``); the default here is what
-fits a working session on a 2-core machine, and the report says which ran.
+fits a working session on a 2-core machine, and the report says which ran. ``--extend`` with
+``--set table1.first_seed=K`` adds seeds to an earlier run of the same network and sampling.
 
     python -m salt_ros.evaluation.table1_manip [--config params/manip_offline.yaml]
 """
@@ -52,7 +53,7 @@ def run_table(cfg: dict, progress: bool = True) -> dict:
     env = TabletopTask()
     folder = Path(cfg["paths"]["models"])
     t = cfg["table1"]
-    value, _ = load_model(
+    value, entry = load_model(
         folder, t.get("value_file", "value.pt"), kind="value", env_description=env.describe()
     )
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
@@ -60,7 +61,8 @@ def run_table(cfg: dict, progress: bool = True) -> dict:
     rows = []
     with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
         spec = PolicySpec.of_module(policy, "table1")
-        for seed in range(int(t["seeds"])):
+        first = int(t.get("first_seed", 0))
+        for seed in range(first, first + int(t["seeds"])):
             seeds, goals, v = near_boundary_starts(
                 sim, value, int(t["candidates"]), int(t["pairs"]), seed
             )
@@ -71,20 +73,40 @@ def run_table(cfg: dict, progress: bool = True) -> dict:
             c = value_confusion(v, ok).as_dict()
             c.update(
                 seed=seed,
+                value_sha256=entry["sha256"],
+                candidates=int(t["candidates"]),
                 pairs=len(res),
                 success_rate=float(ok.float().mean()),
                 max_abs_v=float(v.abs().max()),
             )
             rows.append(c)
     sim.close()
+    return {"seeds": rows, "aggregate": aggregate(rows), "config": t, "paper": PAPER}
+
+
+def aggregate(rows: list[dict]) -> dict:
+    """Mean and sample standard deviation over seeds of each rate and F1."""
     agg = {}
     for k in ("tsr", "tfr", "fsr", "ffr", "f1"):
         vals = [r[k] for r in rows]
         agg[k] = {
             "mean": statistics.fmean(vals),
-            "std": statistics.pstdev(vals) if len(vals) > 1 else 0.0,
+            "std": statistics.stdev(vals) if len(vals) > 1 else 0.0,
         }
-    return {"seeds": rows, "aggregate": agg, "config": t, "paper": PAPER}
+    agg["seeds"] = len(rows)
+    return agg
+
+
+def merge(old: list[dict], new: list[dict]) -> list[dict]:
+    """Seeds of an earlier run of the same network and sampling, with the new ones (by seed)."""
+    key = {(r["value_sha256"], r["pairs"], r["candidates"]) for r in new}
+    kept = {
+        r["seed"]: r
+        for r in old
+        if (r.get("value_sha256"), r.get("pairs"), r.get("candidates")) in key
+    }
+    kept.update({r["seed"]: r for r in new})
+    return [kept[s] for s in sorted(kept)]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -94,14 +116,27 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/manip_offline.yaml")
+    ap.add_argument(
+        "--extend",
+        action="store_true",
+        help="add these seeds to the earlier run's (same network, pairs and candidates)",
+    )
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
     out = run_table(cfg)
     art = Path(cfg["paths"]["artifacts"])
     art.mkdir(parents=True, exist_ok=True)
-    (art / "table1.json").write_text(json.dumps(out, indent=2))
+    previous = art / "table1.json"
+    if args.extend and previous.is_file():
+        out["seeds"] = merge(json.loads(previous.read_text())["seeds"], out["seeds"])
+        out["aggregate"] = aggregate(out["seeds"])
+    previous.write_text(json.dumps(out, indent=2))
     name = cfg["table1"].get("value_file", "value.pt")
-    update_metrics(Path(cfg["paths"]["models"]), name, {"table1": out["aggregate"]})
+    update_metrics(
+        Path(cfg["paths"]["models"]),
+        name,
+        {"table1": out["aggregate"], "table1_seeds": out["seeds"]},
+    )
     a = out["aggregate"]
     print(f"{len(out['seeds'])} seed(s) x {cfg['table1']['pairs']} pairs ({name}):")
     for k in ("tsr", "tfr", "fsr", "ffr"):
