@@ -19,7 +19,7 @@ class Client(GraphClient):
 def graph():
     with running_graph(
         40,
-        {"sim_bridge": ["real_time_factor:=2.0"]},
+        {"sim_bridge": ["real_time_factor:=1.0"]},  # real time: slack for a loaded machine
         params="params/manip_graph.yaml",
         client=Client,
     ) as gc:

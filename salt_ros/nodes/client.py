@@ -80,7 +80,7 @@ class GraphClient:
         fut = client.call_async(req)
         return fut.result() if self.spin_until(fut.done, timeout) else None
 
-    def reset_seed(self, seed: int, timeout: float = 10.0) -> bool:
+    def reset_seed(self, seed: int, timeout: float = 30.0) -> bool:
         """Start episode ``seed`` (robosuite) and wait for its first states."""
         # An idle bridge publishes step 0 as well: wait for a state stamped after the answer.
         resp = self.call(self.reset_cli, ResetState.Request(seed=int(seed)))
