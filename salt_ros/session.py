@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     args.params = args.params or f"params/{args.task}_graph.yaml"
     args.bag = args.bag or f"bags/{args.task}_session.mcap"
-    args.rtf = args.rtf or (4.0 if args.task == "nav" else 2.0)
+    args.rtf = args.rtf or (4.0 if args.task == "nav" else 1.0)  # robosuite: real time
     os.environ["ROS_DOMAIN_ID"] = str(
         args.domain if args.domain is not None else os.getpid() % 100 + 100
     )
