@@ -34,7 +34,8 @@ def test_a_safe_object_is_approved_and_lifted(graph):
     s = c.request_object("m-safe", "brown_bowl")
     assert s.status == GoalSuggestion.APPROVED, s.reason
     out = c.outcome("m-safe", timeout=90)
-    assert out is not None and out.outcome == 0, out  # REACHED: lifted 7 cm
+    assert out is not None, "no outcome"
+    assert out.outcome == 0, f"outcome {out.outcome}: {out.reason}"  # REACHED: lifted 7 cm
 
 
 def test_a_rejected_object_gets_another_object_on_the_table(graph):

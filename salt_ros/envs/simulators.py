@@ -58,6 +58,11 @@ class RobosuiteSimulator:
 
         self.env = env
         self.sim = TabletopSim(sim_config)
+        # The first steps compile robosuite's numba kernels (seconds on a fresh install): do it
+        # now, not in the control loop, where the executor would stop on a stale state.
+        self.sim.reset(seed)
+        for _ in range(2):
+            self.sim.step([0.0] * 7)
         self.seed = seed
         self.state = self.reset(seed=seed)
 
