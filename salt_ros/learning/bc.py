@@ -145,7 +145,6 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: train the BC policy from the demonstrations and export it."""
     from salt_ros.config import load_stage_config, stage_parser
     from salt_ros.envs import make_env
-    from salt_ros.model_store import save_model
 
     ap = stage_parser(__doc__)
     args = ap.parse_args(argv)
@@ -153,23 +152,31 @@ def main(argv: list[str] | None = None) -> None:
     env = make_env(cfg["env"])
     demos = load_demonstrations(cfg["paths"]["demos"])
     policy, record = train_bc(env, demos, BCConfig.from_dict(cfg["bc"]))
-    bc_cfg = BCConfig.from_dict(cfg["bc"])
-    metrics = {k: v for k, v in record.items() if k != "history"}
+    out = export_policy(env, policy, record, cfg, cfg["bc"])
+    print(f"policy exported to {out}; best held-out MSE {record['best_val_mse']:.4f}")
+
+
+def export_policy(
+    env: Environment, policy: PolicyNet, record: dict, cfg: dict, config: dict, **metrics
+) -> Path:
+    """Save ``policy.pt`` with its manifest entry and the training history (artifacts)."""
+    from salt_ros.model_store import save_model
+
     out = save_model(
         policy,
         Path(cfg["paths"]["models"]),
         "policy.pt",
         kind="policy",
         env_description=env.describe(),
-        config=cfg["bc"],
-        seed=bc_cfg.seed,
-        metrics=metrics,
+        config=config,
+        seed=BCConfig.from_dict(cfg["bc"]).seed,
+        metrics={**{k: v for k, v in record.items() if k != "history"}, **metrics},
         input_dim=env.aug_dim,
     )
     art = Path(cfg["paths"]["artifacts"])
     art.mkdir(parents=True, exist_ok=True)
     (art / "bc_history.json").write_text(json.dumps(record["history"]))
-    print(f"policy exported to {out}; best held-out MSE {record['best_val_mse']:.4f}")
+    return out
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from pathlib import Path
 from salt_ros.envs.robosuite_tabletop import SimConfig
 from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
 from salt_ros.evaluation.sim_pool import EpisodeResult, EpisodeTask, PolicySpec, RolloutPool
-from salt_ros.learning.bc import BCConfig, load_demonstrations, train_bc
+from salt_ros.learning.bc import BCConfig, export_policy, load_demonstrations, train_bc
 
 
 def eval_tasks(n: int, seed_base: int, max_steps: int) -> list[EpisodeTask]:
@@ -42,7 +42,6 @@ def per_object(results: list[EpisodeResult]) -> dict[str, dict]:
 def main(argv: list[str] | None = None) -> None:
     """Command line: train, select by rollouts, score per object, export."""
     from salt_ros.config import load_stage_config, stage_parser
-    from salt_ros.model_store import save_model
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/manip_offline.yaml")
@@ -69,28 +68,22 @@ def main(argv: list[str] | None = None) -> None:
         )
         results = pool.run(final, PolicySpec.of_module(policy, "final"), desc="final evaluation")
     scores = per_object(results)
-    metrics = {k: v for k, v in record.items() if k != "history"}
-    metrics["selection_success"] = record["best_evaluation"]
-    metrics["final_success"] = scores
-    metrics["final_outcomes"] = {
+    outcomes = {
         "reached": sum(r.outcome == 1 for r in results),
         "failed": sum(r.outcome == -1 for r in results),
         "timed_out": sum(r.outcome == 0 for r in results),
     }
-    out = save_model(
+    out = export_policy(
+        env,
         policy,
-        Path(cfg["paths"]["models"]),
-        "policy.pt",
-        kind="policy",
-        env_description=env.describe(),
-        config={"bc": cfg["bc"], "bc_eval": ev, "sim": cfg["sim"]},
-        seed=bc_cfg.seed,
-        metrics=metrics,
-        input_dim=env.aug_dim,
+        record,
+        cfg,
+        {"bc": cfg["bc"], "bc_eval": ev, "sim": cfg["sim"]},
+        selection_success=record["best_evaluation"],
+        final_success=scores,
+        final_outcomes=outcomes,
     )
     art = Path(cfg["paths"]["artifacts"])
-    art.mkdir(parents=True, exist_ok=True)
-    (art / "bc_history.json").write_text(json.dumps(record["history"]))
     (art / "bc_final.json").write_text(json.dumps([asdict(r) for r in results], default=str))
     for obj, s in scores.items():
         print(f"{obj}: {s['success']} of {s['episodes']} lifted ({100 * s['rate']:.1f} %)")
