@@ -1,16 +1,12 @@
 """policy_executor: runs the TorchScript policy towards goals the goal filter hands it.
 
-Serves the /salt/execute_goal action (only the filter calls it). For each new state it checks
-the outcome with the environment's margins (reached: l <= 0 with h <= 0; failed: h > 0;
-timed out: the episode's horizon), or commands the policy's action on /salt/action. It stops
-with the safe zero command when the state goes stale, the goal is preempted or cancelled, or
-the episode ends, and reports the outcome as the action result and on /salt/outcome.
+Serves the /salt/execute_goal action (only the filter calls it), publishes the commands on
+/salt/action and reports each outcome as the action result and on /salt/outcome. When to
+command, stop or finish is decided by the ROS-free `salt_ros.safety.executor.ExecutionMachine`
+(reached, failed, timed out, preempted, cancelled, stale state); this node is plumbing.
 """
 
 from __future__ import annotations
-
-import threading
-import time
 
 import torch
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -21,32 +17,14 @@ from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
 
 from salt_ros.envs import InvalidInputError
-from salt_ros.evaluation.rollout import FAILED, REACHED, step_outcome
 from salt_ros.model_store import ModelError, load_model, shipped_model_dir
 from salt_ros.nodes.common import ParameterError, declare, declare_env, positive, run
 from salt_ros.nodes.conversions import request_from_msg, state_tensor
+from salt_ros.safety.executor import Command, ExecutionMachine, Run
 from salt_ros.safety.goal_filter import goal_tensor
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 R = ExecuteGoal.Result
-
-
-class _Run:
-    """One goal being executed."""
-
-    def __init__(self, handle, goal: torch.Tensor, msg: GoalRequest):
-        self.handle, self.goal, self.msg = handle, goal, msg
-        self.done = threading.Event()
-        self.future = Future()
-        self.outcome, self.reason, self.steps = R.STOPPED, "", 0
-        self.last_state: list[float] = []
-        self.last_state_wall = time.monotonic()
-
-    def finish(self, outcome: int, reason: str) -> None:
-        if not self.done.is_set():
-            self.outcome, self.reason = outcome, reason
-            self.done.set()
-            self.future.set_result(outcome)
 
 
 class PolicyExecutor(Node):
@@ -72,8 +50,7 @@ class PolicyExecutor(Node):
         with torch.inference_mode():
             for _ in range(3):
                 self.policy(torch.zeros(1, self.env.aug_dim))
-        self.lock = threading.Lock()
-        self.run: _Run | None = None
+        self.machine = ExecutionMachine(self.env, self.policy, self.state_timeout)
         group = None  # one thread: execute() is a coroutine that awaits the run's outcome
         self.action_pub = self.create_publisher(ActionStamped, "/salt/action", 10)
         self.active_pub = self.create_publisher(GoalRequest, "/salt/active_goal", LATCHED)
@@ -93,19 +70,20 @@ class PolicyExecutor(Node):
         self.create_timer(0.05, self.watchdog, callback_group=group)
         self.active_pub.publish(GoalRequest())  # idle
 
-    def stop(self) -> None:
-        """The safe zero command."""
-        msg = ActionStamped()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.action = [0.0] * self.env.action_space.dim
-        self.action_pub.publish(msg)
+    def publish_command(self, cmd: Command, state_stamp=None) -> None:
+        """Publish the machine's command (the policy's action or the zero command), if any."""
+        if cmd.action is None:
+            return
+        out = ActionStamped()
+        out.header.stamp = self.get_clock().now().to_msg()
+        if state_stamp is not None:
+            out.state_stamp = state_stamp
+        out.action = [float(v) for v in cmd.action]
+        self.action_pub.publish(out)
 
     def on_cancel(self, handle):
-        """A cancel stops the run at once (the safe zero command follows)."""
-        with self.lock:
-            run_ = self.run
-        if run_ is not None and run_.handle is handle:
-            run_.finish(R.PREEMPTED, "cancelled")
+        """A cancel stops the run at once with the safe zero command."""
+        self.publish_command(self.machine.cancel(handle))
         return CancelResponse.ACCEPT
 
     async def execute(self, handle):
@@ -116,29 +94,24 @@ class PolicyExecutor(Node):
         except InvalidInputError as exc:
             handle.abort()
             return R(outcome=R.STOPPED, reason=f"bad goal: {exc}")
-        run_ = _Run(handle, goal, req.goal)
-        with self.lock:
-            old, self.run = self.run, run_
-        if old is not None:
-            old.finish(R.PREEMPTED, f"preempted by {req.goal.request_id!r}")
-        self.active_pub.publish(req.goal)
-        await run_.future
-        with self.lock:
-            if self.run is run_:
-                self.run = None
-                self.active_pub.publish(GoalRequest())
-        if run_.outcome != R.REACHED:
-            self.stop()
-        result = R(
-            outcome=run_.outcome,
-            reason=run_.reason,
-            steps=run_.steps,
-            final_state=run_.last_state,
+        future = Future()
+        run_ = self.machine.start(
+            goal, req.goal.request_id, on_finish=lambda r: future.set_result(r), tag=handle
         )
+        self.active_pub.publish(req.goal)
+        await future
+        if self.machine.run is None:
+            self.active_pub.publish(GoalRequest())  # idle
+        return self.report(handle, run_)
+
+    def report(self, handle, run_: Run):
+        """Publish a finished run's outcome and close its action goal."""
+        req = handle.request
+        outcome = int(run_.outcome)
         out = ExecutionOutcome(
             request_id=req.goal.request_id,
             goal=req.goal,
-            outcome=run_.outcome,
+            outcome=outcome,
             reason=run_.reason,
             steps=run_.steps,
             final_state=run_.last_state,
@@ -147,54 +120,26 @@ class PolicyExecutor(Node):
         self.outcome_pub.publish(out)
         if handle.is_cancel_requested:
             handle.canceled()
-        elif run_.outcome == R.REACHED:
+        elif outcome == R.REACHED:
             handle.succeed()
         else:
             handle.abort()
-        return result
+        return R(
+            outcome=outcome, reason=run_.reason, steps=run_.steps, final_state=run_.last_state
+        )
 
     def on_state(self, msg: StateStamped) -> None:
-        """Check the outcome at this state, else command the policy's action."""
-        with self.lock:
-            run_ = self.run
-        if run_ is None or run_.done.is_set():
-            return
-        s = state_tensor(msg.state).reshape(1, -1)
-        run_.last_state, run_.last_state_wall = list(msg.state), time.monotonic()
-        try:
-            self.env.check_states(s)
-        except InvalidInputError as exc:
-            run_.finish(R.STOPPED, f"bad state: {exc}")
-            return
-        g = run_.goal.reshape(1, -1)
-        now = int(step_outcome(self.env, s, g)[0])
-        if now == FAILED:
-            run_.finish(R.FAILED, f"entered the failure set at step {msg.step}")
-            return
-        if now == REACHED:
-            run_.finish(R.REACHED, f"reached the goal at step {msg.step}")
-            return
-        if msg.done or msg.step >= self.env.horizon:
-            run_.finish(R.TIMED_OUT, f"episode ended at step {msg.step}")
-            return
-        with torch.inference_mode():
-            a = self.policy(self.env.augment(s, g)).reshape(-1)
-        out = ActionStamped()
-        out.header.stamp = self.get_clock().now().to_msg()
-        out.state_stamp = msg.header.stamp
-        out.action = [float(v) for v in a]
-        self.action_pub.publish(out)
-        run_.steps += 1
-        run_.handle.publish_feedback(ExecuteGoal.Feedback(steps=run_.steps, state=run_.last_state))
+        """Pass a state to the machine; publish its command and the run's progress."""
+        cmd = self.machine.on_state(state_tensor(msg.state), int(msg.step), bool(msg.done))
+        self.publish_command(cmd, msg.header.stamp)
+        run_ = self.machine.run
+        if cmd.finished is None and cmd.action is not None and run_ is not None:
+            feedback = ExecuteGoal.Feedback(steps=run_.steps, state=run_.last_state)
+            run_.tag.publish_feedback(feedback)
 
     def watchdog(self) -> None:
         """Safe stop when the state goes stale during an execution."""
-        with self.lock:
-            run_ = self.run
-        if run_ is not None and not run_.done.is_set():
-            age = time.monotonic() - run_.last_state_wall
-            if age > self.state_timeout:
-                run_.finish(R.STOPPED, f"no state for {age:.2f} s: stopped")
+        self.publish_command(self.machine.watchdog())
 
 
 def main() -> None:

@@ -1,0 +1,172 @@
+"""The policy executor's state machine, free of ROS: when to command, when to stop, and why.
+
+The ROS node (`salt_ros.nodes.policy_executor`) only converts messages and publishes what this
+machine returns. Rules, all enforced here:
+
+- one goal runs at a time; a new goal preempts the running one (PREEMPTED);
+- at each state the ground-truth rule decides first: FAILED where h > 0, REACHED where l <= 0
+  with h <= 0; then the episode's end (``done`` or the horizon) gives TIMED_OUT; otherwise the
+  policy's action is commanded;
+- a state that fails the environment's checks (NaN, wrong size) stops the run (STOPPED);
+- no state for longer than ``state_timeout`` stops the run (STOPPED), as does a cancel
+  (PREEMPTED);
+- every run that ends other than REACHED, or preempted by a newer goal (whose commands follow),
+  is followed by the safe zero command.
+
+Each run finishes exactly once, and its ``on_finish`` callback is called exactly once.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+
+from salt_ros.envs.base import Environment, InvalidInputError
+from salt_ros.evaluation.rollout import FAILED, REACHED, step_outcome
+from salt_ros.safety.goal_filter import Outcome
+
+Policy = Callable[[torch.Tensor], torch.Tensor]
+
+
+@dataclass(eq=False)
+class Run:
+    """One goal being executed, and, once finished, how it ended."""
+
+    goal: torch.Tensor  # [goal_dim]
+    request_id: str
+    started: float  # clock time of the start (the watchdog's reference until a state comes)
+    on_finish: Callable[[Run], None] | None = None
+    tag: object = None  # the caller's handle for this run (the node's action goal handle)
+    outcome: Outcome | None = None
+    reason: str = ""
+    steps: int = 0
+    last_state: list[float] = field(default_factory=list)
+    last_state_time: float = 0.0
+
+    @property
+    def done(self) -> bool:
+        """Whether the run has finished."""
+        return self.outcome is not None
+
+
+@dataclass
+class Command:
+    """What the node publishes after a state: an action, the zero command, or nothing."""
+
+    action: torch.Tensor | None = None  # [action_dim], None: publish nothing
+    finished: Run | None = None  # the run that ended at this state, if any
+
+    @property
+    def is_stop(self) -> bool:
+        """Whether the action is the safe zero command."""
+        return self.action is not None and not bool(self.action.abs().gt(0).any())
+
+
+class ExecutionMachine:
+    """Runs one goal at a time with the policy; thread-safe (the node's callbacks may race)."""
+
+    def __init__(
+        self,
+        env: Environment,
+        policy: Policy,
+        state_timeout: float,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        if not state_timeout > 0:
+            raise ValueError(f"state_timeout must be > 0 s, got {state_timeout}")
+        self.env = env
+        self.policy = policy
+        self.state_timeout = float(state_timeout)
+        self.clock = clock
+        self._lock = threading.Lock()
+        self.run: Run | None = None
+
+    def zero(self) -> torch.Tensor:
+        """The safe zero command [action_dim]."""
+        return torch.zeros(self.env.action_space.dim)
+
+    # ------------------------------------------------------------------ lifecycle
+    def _finish(self, run: Run, outcome: Outcome, reason: str) -> bool:
+        """Finish ``run`` once (later calls do nothing); returns whether this call finished it."""
+        with self._lock:
+            if run.done:
+                return False
+            run.outcome, run.reason = outcome, reason
+            if self.run is run:
+                self.run = None
+        if run.on_finish is not None:
+            run.on_finish(run)
+        return True
+
+    def start(
+        self,
+        goal: torch.Tensor,
+        request_id: str,
+        on_finish: Callable[[Run], None] | None = None,
+        tag: object = None,
+    ) -> Run:
+        """Start executing ``goal``, preempting the running goal; returns the new run."""
+        run = Run(goal.reshape(-1), request_id, self.clock(), on_finish, tag)
+        run.last_state_time = run.started
+        with self._lock:
+            old, self.run = self.run, run
+        if old is not None:
+            self._finish(old, Outcome.PREEMPTED, f"preempted by {request_id!r}")
+        return run
+
+    def cancel(self, tag: object) -> Command:
+        """Cancel the running goal if ``tag`` names it (zero command and the run), else nothing."""
+        with self._lock:
+            run = self.run
+        if run is None or run.tag is not tag:
+            return Command()
+        return self._end(run, Outcome.PREEMPTED, "cancelled")
+
+    # ------------------------------------------------------------------ control
+    def on_state(self, state: torch.Tensor, step: int, done: bool) -> Command:
+        """Decide at a new state: the policy's action, a stop with an outcome, or nothing."""
+        with self._lock:
+            run = self.run
+        if run is None:
+            return Command()
+        s = state.reshape(1, -1)
+        run.last_state = [float(v) for v in s[0]]
+        run.last_state_time = self.clock()
+        try:
+            self.env.check_states(s)
+        except InvalidInputError as exc:
+            return self._end(run, Outcome.STOPPED, f"bad state: {exc}")
+        g = run.goal.reshape(1, -1)
+        now = int(step_outcome(self.env, s, g)[0])
+        if now == FAILED:
+            return self._end(run, Outcome.FAILED, f"entered the failure set at step {step}")
+        if now == REACHED:
+            return self._end(run, Outcome.REACHED, f"reached the goal at step {step}")
+        if done or step >= self.env.horizon:
+            return self._end(run, Outcome.TIMED_OUT, f"episode ended at step {step}")
+        with torch.inference_mode():
+            a = self.policy(self.env.augment(s, g)).reshape(-1)
+        if not bool(torch.isfinite(a).all()):
+            return self._end(run, Outcome.STOPPED, "the policy returned a non-finite action")
+        run.steps += 1
+        return Command(a.clone())
+
+    def _end(self, run: Run, outcome: Outcome, reason: str) -> Command:
+        if not self._finish(run, outcome, reason):
+            return Command()  # finished meanwhile (preempted, cancelled): nothing to add
+        return Command(None if outcome == Outcome.REACHED else self.zero(), run)
+
+    def watchdog(self) -> Command:
+        """Stop the running goal if its state is older than ``state_timeout``."""
+        with self._lock:
+            run = self.run
+        if run is None:
+            return Command()
+        age = self.clock() - run.last_state_time
+        if not age > self.state_timeout:
+            return Command()
+        return self._end(run, Outcome.STOPPED, f"no state for {age:.2f} s: stopped")
