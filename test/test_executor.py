@@ -1,0 +1,214 @@
+"""The executor's state machine without ROS: every stop, every outcome, and its commands.
+
+Protects the runtime promise on the robot side: the policy commands only while a goal runs and
+its state is fresh; a stale state, a cancel, a failure, a timeout or a bad state ends the run
+with the safe zero command; a newer goal preempts the running one; each run finishes once.
+The clock is injected, so no test depends on the machine's speed.
+"""
+
+import math
+
+import pytest
+import torch
+
+from salt_ros.safety.executor import ExecutionMachine
+from salt_ros.safety.goal_filter import Outcome
+
+GOAL = torch.tensor([0.0])  # (3, 0)
+FREE = torch.tensor([-3.0, 0.0, math.pi / 2])  # heading east, in free space
+AT_GOAL = torch.tensor([3.0, 0.1, 0.0])  # l < 0, h < 0
+IN_WALL = torch.tensor([0.0, 2.5, 0.0])  # inside the upper block of the centre wall
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+class Policy:
+    """A constant turn rate, recording its inputs."""
+
+    def __init__(self, rate=0.7):
+        self.rate, self.inputs = rate, []
+
+    def __call__(self, aug):
+        self.inputs.append(aug.clone())
+        return torch.full((aug.shape[0], 1), self.rate)
+
+
+@pytest.fixture
+def clock():
+    return Clock()
+
+
+@pytest.fixture
+def machine(env, clock):
+    return ExecutionMachine(env, Policy(), state_timeout=0.5, clock=clock)
+
+
+def finished_list():
+    done = []
+    return done, done.append
+
+
+def test_idle_machine_commands_nothing(machine):
+    cmd = machine.on_state(FREE, 0, False)
+    assert cmd.action is None and cmd.finished is None
+    assert machine.watchdog().action is None
+    assert machine.policy.inputs == []
+
+
+def test_a_fresh_state_commands_the_policy_action_for_that_state_and_goal(machine, env):
+    run = machine.start(GOAL, "r1")
+    cmd = machine.on_state(FREE, 0, False)
+    assert cmd.finished is None and not cmd.is_stop
+    assert torch.equal(cmd.action, torch.tensor([0.7]))
+    fed = machine.policy.inputs[-1]
+    assert torch.allclose(fed, env.augment(FREE.reshape(1, -1), GOAL.reshape(1, -1)))
+    assert run.steps == 1 and run.last_state == pytest.approx(FREE.tolist())
+    assert not run.done
+
+
+def test_reaching_the_target_finishes_reached_without_a_stop(machine):
+    done, cb = finished_list()
+    run = machine.start(GOAL, "r1", on_finish=cb)
+    machine.on_state(FREE, 0, False)
+    cmd = machine.on_state(AT_GOAL, 7, False)
+    assert cmd.finished is run and run.outcome == Outcome.REACHED
+    assert "step 7" in run.reason
+    assert cmd.action is None  # reached: no command needed
+    assert done == [run] and machine.run is None
+    assert run.steps == 1  # no action was commanded at the goal
+
+
+def test_entering_the_failure_set_stops_with_failed(machine):
+    done, cb = finished_list()
+    run = machine.start(GOAL, "r1", on_finish=cb)
+    cmd = machine.on_state(IN_WALL, 30, False)
+    assert run.outcome == Outcome.FAILED and "step 30" in run.reason
+    assert cmd.is_stop and cmd.finished is run and done == [run]
+
+
+def test_failure_takes_precedence_over_the_target(env, clock):
+    # A state in a wall and within the goal's radius counts as a failure (h > 0 first).
+    m = ExecutionMachine(env, Policy(), 0.5, clock)
+    run = m.start(GOAL, "r1")
+    s = torch.tensor([4.9, 0.0, 0.0])  # in the right border wall
+    assert float(env.failure_margin(s.reshape(1, -1))[0]) > 0
+    m.on_state(s, 3, False)
+    assert run.outcome == Outcome.FAILED
+
+
+@pytest.mark.parametrize("step, done", [(400, False), (401, False), (12, True)])
+def test_end_of_episode_times_out_with_a_stop(machine, step, done):
+    run = machine.start(GOAL, "r1")
+    cmd = machine.on_state(FREE, step, done)
+    assert run.outcome == Outcome.TIMED_OUT and f"step {step}" in run.reason
+    assert cmd.is_stop and cmd.finished is run
+
+
+def test_the_step_before_the_horizon_still_commands(machine):
+    run = machine.start(GOAL, "r1")
+    cmd = machine.on_state(FREE, 399, False)
+    assert not run.done and not cmd.is_stop and cmd.action is not None
+
+
+def test_a_stale_state_stops_the_run_with_the_zero_command(machine, clock):
+    done, cb = finished_list()
+    run = machine.start(GOAL, "r1", on_finish=cb)
+    machine.on_state(FREE, 0, False)
+    clock.t += 0.5
+    assert machine.watchdog().action is None  # exactly the timeout: still fresh
+    assert not run.done
+    clock.t += 0.01
+    cmd = machine.watchdog()
+    assert run.outcome == Outcome.STOPPED and "no state for 0.51 s" in run.reason
+    assert cmd.is_stop and torch.equal(cmd.action, torch.zeros(1))
+    assert done == [run] and machine.run is None
+    assert machine.watchdog().action is None  # stopped once
+
+
+def test_no_state_at_all_after_the_start_also_stops(machine, clock):
+    run = machine.start(GOAL, "r1")
+    clock.t += 0.6
+    assert machine.watchdog().is_stop and run.outcome == Outcome.STOPPED
+
+
+def test_each_state_rearms_the_watchdog(machine, clock):
+    run = machine.start(GOAL, "r1")
+    for k in range(5):
+        clock.t += 0.4
+        machine.on_state(FREE, k, False)
+        assert machine.watchdog().action is None
+    assert not run.done
+
+
+def test_a_new_goal_preempts_the_running_one(machine):
+    done, cb = finished_list()
+    first = machine.start(GOAL, "r1", on_finish=cb)
+    machine.on_state(FREE, 0, False)
+    second = machine.start(torch.tensor([1.0]), "r2", on_finish=cb)
+    assert first.outcome == Outcome.PREEMPTED and "'r2'" in first.reason
+    assert done == [first] and machine.run is second
+    cmd = machine.on_state(FREE, 1, False)
+    assert cmd.action is not None and cmd.finished is None
+    assert float(machine.policy.inputs[-1][0, -1]) == 1.0  # the new goal drives
+
+
+def test_cancel_stops_only_the_run_it_names(machine):
+    a, b = object(), object()
+    run = machine.start(GOAL, "r1", tag=a)
+    assert machine.cancel(b).action is None and not run.done
+    cmd = machine.cancel(a)
+    assert run.outcome == Outcome.PREEMPTED and run.reason == "cancelled"
+    assert cmd.is_stop and cmd.finished is run
+    assert machine.cancel(a).action is None  # once
+    assert machine.on_state(FREE, 1, False).action is None  # idle now
+
+
+@pytest.mark.parametrize("state", [torch.tensor([float("nan"), 0.0, 0.0]), torch.zeros(4)])
+def test_a_bad_state_stops_the_run(machine, state):
+    run = machine.start(GOAL, "r1")
+    cmd = machine.on_state(state, 0, False)
+    assert run.outcome == Outcome.STOPPED and "bad state" in run.reason
+    assert cmd.is_stop
+
+
+def test_a_non_finite_action_is_never_commanded(env, clock):
+    m = ExecutionMachine(env, Policy(rate=float("nan")), 0.5, clock)
+    run = m.start(GOAL, "r1")
+    cmd = m.on_state(FREE, 0, False)
+    assert cmd.is_stop and run.outcome == Outcome.STOPPED and "non-finite" in run.reason
+
+
+def test_each_run_finishes_exactly_once(machine, clock):
+    done, cb = finished_list()
+    run = machine.start(GOAL, "r1", on_finish=cb, tag="t")
+    machine.on_state(IN_WALL, 1, False)  # FAILED
+    clock.t += 5
+    machine.watchdog()
+    machine.cancel("t")
+    machine.on_state(AT_GOAL, 2, False)
+    assert done == [run] and run.outcome == Outcome.FAILED
+
+
+def test_a_zero_or_negative_timeout_is_refused(env):
+    with pytest.raises(ValueError, match="state_timeout"):
+        ExecutionMachine(env, Policy(), 0.0)
+
+
+def test_commands_follow_the_closed_loop_to_the_goal(env, clock, pursuit):
+    """The machine, fed the simulator's next state each step, reaches a reachable goal."""
+    m = ExecutionMachine(env, pursuit, 0.5, clock)
+    run = m.start(GOAL, "r1")
+    s, step = FREE.clone(), 0
+    while not run.done and step < 500:
+        cmd = m.on_state(s, step, False)
+        if cmd.action is not None and not run.done:
+            s = env.step(s.reshape(1, -1), cmd.action.reshape(1, -1))[0]
+        step += 1
+        clock.t += 0.1
+    assert run.outcome == Outcome.REACHED and run.steps > 10
