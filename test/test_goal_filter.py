@@ -148,6 +148,56 @@ def test_approved_requests_cannot_be_answered(filt):
     assert not ok and "unknown request_id" in msg
 
 
+@pytest.fixture
+def strict():
+    """A filter with the graph's margin: V <= -0.1 is safe (a comparison with 0 is wrong)."""
+    cfg = FilterConfig(
+        state_timeout=0.5, suggestion_ttl=10.0, search=ContinuousSearchConfig(threshold=-0.1)
+    )
+    return GoalFilter(make_env("dubins"), cfg, clock=Clock())
+
+
+def test_a_value_between_the_threshold_and_zero_is_not_approved(strict):
+    d = strict.decide(req(1.25, "t"), band(1.0, 0.3))  # V(1.25) = -0.05: safe only at 0
+    assert d.status == Status.ALTERNATIVE and d.requested_value == pytest.approx(-0.05)
+    assert d.proposed_value <= -0.1 and abs(d.proposed.position[1] - 1.0) <= 0.2 + 1e-6
+    assert "-0.1" in d.reason
+
+
+def test_a_value_exactly_at_the_threshold_is_approved_and_rechecked_as_safe():
+    # Binary fractions, so that V = -0.125 exactly in float32 as well.
+    cfg = FilterConfig(search=ContinuousSearchConfig(threshold=-0.125))
+    f = GoalFilter(make_env("dubins"), cfg, clock=Clock())
+    d = f.decide(req(1.25, "t"), band(1.0, 0.375))
+    assert d.status == Status.APPROVED and d.proposed_value == -0.125
+    f.decide(req(2.0, "u"), band(1.0, 0.375))
+    y = f._pending["u"].decision.proposed.position[1]
+    ok, _, run = f.respond("u", True, lambda g: Evaluation(torch.full((1,), -0.125), 0.0))
+    assert ok and run.proposed_value == -0.125, y
+
+
+def test_the_accept_recheck_uses_the_configured_threshold(strict):
+    strict.decide(req(2.0, "a1"), band(1.0, 0.3))
+    # The proposal had V <= -0.1; at the re-check the band moved so that V is in (-0.1, 0].
+    d = strict._pending["a1"].decision
+    y = d.proposed.position[1]
+    moved = band(y + 0.25, 0.3)  # V(y) = 0.25 - 0.3 = -0.05
+    ok, msg, run = strict.respond("a1", True, moved)
+    assert not ok and run is None and "no longer safe" in msg and "-0.05" in msg
+    strict.decide(req(2.0, "a2"), band(1.0, 0.3))
+    y = strict._pending["a2"].decision.proposed.position[1]
+    ok, msg, run = strict.respond("a2", True, band(y + 0.15, 0.3))  # V(y) = -0.15
+    assert ok and run.status == Status.APPROVED and run.proposed_value == pytest.approx(-0.15)
+
+
+def test_state_age_at_the_timeout_is_fresh_and_past_it_is_stale(strict):
+    assert strict.decide(req(1.0, "f1"), band(1.0, 0.3, age=0.5)).status == Status.APPROVED
+    d = strict.decide(req(1.0, "f2"), band(1.0, 0.3, age=0.5001))
+    assert d.status == Status.UNAVAILABLE and "0.500 s old" in d.reason
+    d = strict.decide(req(1.0, "f3"), band(1.0, 0.3, age=math.nan))
+    assert d.status == Status.UNAVAILABLE
+
+
 def test_config_rejects_bad_values():
     with pytest.raises(ValueError):
         FilterConfig(state_timeout=0.0)
