@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
 
-from salt_ros.evaluation.rollout import rollout_trajectories
+from salt_ros.evaluation.rollout import rollout_outcomes, rollout_trajectories
 from salt_ros.learning.bc import BCConfig, load_demonstrations, train_bc
 from salt_ros.learning.networks import ValueNet
 from salt_ros.learning.value import ValueConfig, train_value, value_filename
@@ -140,21 +142,52 @@ def test_value_rollout_solver_learns_signs(env, pursuit):
     assert info["solver"] == "rollout"
     assert info["optimizer_steps"] == 200 + 600
     assert info["labelled_states"] > 2000
+    s, g = near_goal_probes(env, pursuit)
     with torch.no_grad():
         assert bool((net(WALLS) > 0).all()), net(WALLS)
         assert bool((net(GOAL_CENTRES) <= 0).all()), net(GOAL_CENTRES)
+        assert float((net(torch.cat([s, g], 1)) <= 0).float().mean()) >= 0.9
+
+
+def near_goal_probes(env, pursuit, n=200):
+    """States 0.7-1.3 m west of their goal, facing it: outside the target (l > 0), yet reached.
+
+    Only bootstrapping through V(s+) makes their value negative: a fit of max(l, h) alone (the
+    warm-up, or a solver whose target ignores the future) leaves all of them positive.
+    """
+    gen = torch.Generator().manual_seed(3)
+    gy = torch.rand(n, generator=gen) * 4 - 2
+    ang = math.pi / 2 + torch.rand(n, generator=gen) * math.pi
+    r = 0.7 + 0.6 * torch.rand(n, generator=gen)
+    x, y = 3 + r * torch.cos(ang), gy + r * torch.sin(ang)
+    phi = torch.remainder(torch.atan2(3 - x, gy - y), 2 * math.pi)
+    s, g = torch.stack([x, y, phi], 1), gy.reshape(-1, 1)
+    return s, g
+
+
+def test_near_goal_probes_succeed_outside_the_target(env, pursuit):
+    s, g = near_goal_probes(env, pursuit)
+    lm, h = env.target_margin(s, g), env.failure_margin(s, g)
+    assert bool((torch.maximum(lm, h) > 0.2).all())
+    assert bool(rollout_outcomes(env, pursuit, s, g).success.all())
 
 
 def test_value_rarl_solver_learns_signs(env, pursuit):
-    cfg = ValueConfig.from_dict({**VALUE_SMALL, "solver": "rarl", "warmup_steps": 1000})
+    rarl = {"iterations": 1000, "gamma_period": 250, "buffer_size": 20000}
+    cfg = ValueConfig.from_dict(
+        {**VALUE_SMALL, "rarl": rarl, "solver": "rarl", "warmup_steps": 1000}
+    )
     net, info = train_value(env, pursuit, cfg, progress=False)
     assert info["solver"] == "rarl"
-    assert info["optimizer_steps"] == 1000 + 300
+    assert info["optimizer_steps"] == 1000 + 1000
     assert info["buffer_transitions"] == 20000
-    assert info["final_gamma"] == pytest.approx(1 - 0.1 * 0.5**2)
+    assert info["final_gamma"] == pytest.approx(1 - 0.1 * 0.5**3)
+    s, g = near_goal_probes(env, pursuit)
     with torch.no_grad():
         assert bool((net(WALLS) > 0).all()), net(WALLS)
         assert bool((net(GOAL_CENTRES) <= 0).all()), net(GOAL_CENTRES)
+        # The backup carried the goal's value back to states that reach it (99 % here).
+        assert float((net(torch.cat([s, g], 1)) <= 0).float().mean()) >= 0.9
 
 
 def test_value_config_validation():
