@@ -61,8 +61,19 @@ class Graph:
         self.procs[name].kill()
         self.procs[name].wait(5)
 
+    def pause(self, name: str) -> None:
+        """Freeze one node (SIGSTOP): alive to DDS discovery, answering nothing."""
+        self.procs[name].send_signal(signal.SIGSTOP)
+
+    def resume(self, name: str) -> None:
+        """Let a paused node run again (SIGCONT)."""
+        self.procs[name].send_signal(signal.SIGCONT)
+
     def stop(self, timeout: float = 5.0) -> dict[str, int]:
         """Stop every node: SIGINT, then SIGTERM, then SIGKILL; returns the exit codes."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGCONT)  # a paused node could not handle SIGINT
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             for p in self.procs.values():
                 if p.poll() is None:

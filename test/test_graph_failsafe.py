@@ -23,9 +23,9 @@ def test_lost_state_stops_the_executor_and_blocks_new_approvals(graph):
     g.kill("sim_bridge")
     out = c.outcome("fs-1", timeout=10)
     assert out.outcome == 4 and "no state" in out.reason  # STOPPED
-    # The executor stops when the state is 0.5 s old, the filter refuses past the same age:
-    # wait past it, or the request races the boundary.
-    c.spin_until(lambda: False, 0.6)
+    # The monitor refuses past the filter's state age (0.5 s) once the state stopped: wait for
+    # that event (not a fixed time), then the filter must refuse too.
+    assert c.spin_until(lambda: c.values([[0.0]], max_age=0.5) is None, 30)
     s = c.request("fs-2", 0.0)
     assert s.status == GoalSuggestion.UNAVAILABLE and "old" in s.reason
     assert g.alive()["goal_filter"] and g.alive()["policy_executor"]
@@ -63,6 +63,24 @@ def test_bad_parameters_are_refused_with_a_message(node, param, word):
     )
     assert out.returncode == 2, out.stderr
     assert "refusing to start" in out.stderr and word in out.stderr, out.stderr
+
+
+def test_a_hung_monitor_gives_unavailable_and_recovery_after_it_resumes(graph):
+    g, c = graph
+    c.reset(SAFE_START)
+    g.pause("reach_avoid_monitor")  # alive to discovery, answering nothing
+    try:
+        s = c.request("fs-5", 0.0, timeout=30)
+        assert s.status == GoalSuggestion.UNAVAILABLE, s.reason
+        assert "did not answer" in s.reason and "reach_avoid_monitor" in s.reason
+        assert not any(o.request_id == "fs-5" for o in c.outcomes)
+    finally:
+        g.resume("reach_avoid_monitor")
+    assert c.spin_until(lambda: c.values([[0.0]]) is not None, 30)
+    c.reset(SAFE_START)
+    s = c.request("fs-6", 0.0, timeout=30)
+    assert s.status == GoalSuggestion.APPROVED, s.reason
+    assert all(g.alive().values())
 
 
 def test_no_approval_without_an_executor(graph):

@@ -3,7 +3,11 @@
 Applies the latest command from /salt/action with a zero-order hold; a command older than
 ``action_timeout`` is dropped and the robot is held still (the safe stop: for the Dubins car,
 which has no brake in the model, the bridge stops stepping). ``real_time_factor`` runs the
-control loop faster than real time for demos and tests. /salt/reset restarts an episode: from
+control loop faster than real time for demos and tests. With ``lockstep`` the bridge steps only
+with a command computed for the state it last published (matched by the command's
+``state_stamp``), and uses each command once: the simulation then waits for a slow executor
+instead of replaying its stale commands, so a run does not depend on the machine's load (tests
+use it; a real robot has no such luxury). /salt/reset restarts an episode: from
 a given state (``env:=dubins``) or from an episode seed (``env:=robosuite``, the Panda
 tabletop, whose scene state is 30D: see salt_ros.envs.tabletop_spec).
 """
@@ -15,6 +19,7 @@ import time
 
 import torch
 from rclpy.node import Node
+from rclpy.time import Time
 from salt_msgs.msg import ActionStamped, StateStamped
 from salt_msgs.srv import ResetState
 
@@ -41,6 +46,9 @@ class SimBridge(Node):
             "simulated s a command is held before it is dropped",
             positive,
         )
+        self.lockstep = declare(
+            self, "lockstep", False, "step only with a command for the latest state, once"
+        )
         init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
         seed = declare(self, "seed", 0, "first episode seed (robosuite)")
         try:
@@ -52,6 +60,8 @@ class SimBridge(Node):
         self.done = False
         self.action: torch.Tensor | None = None
         self.action_wall = -math.inf
+        self.action_for = 0  # ns: stamp of the state the held command was computed for
+        self.state_since = 0  # ns: stamp of the first publication of the current state
         self.pub = self.create_publisher(StateStamped, "/salt/state", 10)
         self.create_subscription(ActionStamped, "/salt/action", self.on_action, 10)
         self.create_service(ResetState, "/salt/reset", self.on_reset)
@@ -66,6 +76,7 @@ class SimBridge(Node):
             return
         self.action = a
         self.action_wall = time.monotonic()
+        self.action_for = Time.from_msg(msg.state_stamp).nanoseconds
 
     def on_reset(self, req: ResetState.Request, resp: ResetState.Response):
         """Restart the episode from the given state (or the initial state, or a seed)."""
@@ -75,6 +86,7 @@ class SimBridge(Node):
             resp.ok, resp.message = False, str(exc)
             return resp
         self.step_count, self.done, self.action = 0, False, None
+        self.state_since = 0  # the next publication starts the new episode
         what = self.state[0].tolist() if self.sim.settable else f"episode seed {self.sim.seed}"
         resp.ok, resp.message = True, f"reset to {what}"
         return resp
@@ -82,12 +94,21 @@ class SimBridge(Node):
     def tick(self) -> None:
         """Step with a fresh command (if any), then publish the state."""
         fresh = (time.monotonic() - self.action_wall) * self.rtf <= self.action_timeout
-        if fresh and self.action is not None and not self.done:
+        usable = fresh and self.action is not None and not self.done
+        if self.lockstep:
+            usable = usable and self.state_since > 0 and self.action_for >= self.state_since
+        if usable:
             self.state = self.sim.step(self.action)
             self.step_count += 1
             self.done = self.sim.ended(self.step_count)
+            self.state_since = 0
+            if self.lockstep:
+                self.action = None  # each command once
+        now = self.get_clock().now()
+        if self.state_since == 0:
+            self.state_since = now.nanoseconds
         msg = StateStamped()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = now.to_msg()
         msg.header.frame_id = "world"
         msg.env = self.env_name
         msg.state = [float(v) for v in self.state[0]]
