@@ -19,7 +19,9 @@ class Client(GraphClient):
 def graph():
     with running_graph(
         40,
-        {"sim_bridge": ["real_time_factor:=1.0"]},  # real time: slack for a loaded machine
+        # Lockstep: the lift waits for each command instead of replaying stale ones when a
+        # loaded machine delays the executor.
+        {"sim_bridge": ["real_time_factor:=2.0", "lockstep:=true"]},
         params="params/manip_graph.yaml",
         client=Client,
     ) as gc:
