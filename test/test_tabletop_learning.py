@@ -1,13 +1,24 @@
-"""Tiny BC and value training runs on real robosuite episodes of the tabletop."""
+"""Tiny BC and value training runs on real robosuite episodes of the tabletop.
+
+Protects the tabletop's learning stages: exact labels of recorded episodes, the rarl target
+(equal to those labels when fed the exact next values at gamma = 1), and both value solvers'
+sign accuracy on held-out episodes, not only their output shapes.
+"""
 
 import numpy as np
 import pytest
 import torch
 
 from salt_ros.envs.tabletop_spec import TabletopTask
+from salt_ros.evaluation.metrics import value_confusion
 from salt_ros.evaluation.sim_pool import REACHED, EpisodeTask, PolicySpec, make_actor, run_episode
 from salt_ros.learning.bc import BCConfig, train_bc
-from salt_ros.learning.tabletop_value import TabletopValueConfig, episode_data, train_value
+from salt_ros.learning.tabletop_value import (
+    TabletopValueConfig,
+    episode_data,
+    rarl_target,
+    train_value,
+)
 
 
 @pytest.fixture(scope="module")
@@ -20,26 +31,82 @@ def episodes():
     for k in range(6):
         task = EpisodeTask(seed=50 + k, goal=k % 3, max_steps=120, record=True, noise_seed=k)
         out.append(run_episode(sim, make_actor(PolicySpec("expert"), {}, k), task, env))
-    # One that fails: close the gripper at once and rise.
+    # Ones that fail: close the gripper at once and rise.
     rise = np.array([0, 0, 1.0, 0, 0, 0, 1.0])
-    task = EpisodeTask(seed=99, goal=0, max_steps=60, record=True)
-    out.append(run_episode(sim, lambda x: rise, task, env))
+    for seed in (99, 98):
+        task = EpisodeTask(seed=seed, goal=seed % 3, max_steps=60, record=True)
+        out.append(run_episode(sim, lambda x: rise, task, env))
     sim.close()
-    return out
+    return out  # 0-5 expert (reached), 6-7 rise (failed)
+
+
+def split(episodes):
+    """Train on expert 0-4 and rise 6; hold out expert 5 and rise 7."""
+    env = TabletopTask()
+    train = episodes[:5] + episodes[6:7]
+    held = [episodes[5], episodes[7]]
+    return (
+        env,
+        episode_data(env, train, [r.final_scene for r in train]),
+        episode_data(env, held, [r.final_scene for r in held]),
+    )
 
 
 def test_episode_labels_match_outcomes(episodes):
     env = TabletopTask()
     assert [r.outcome for r in episodes[:6]] == [REACHED] * 6
-    assert episodes[6].outcome == -1  # FAILED: closed on nothing, 0.1 m away
+    assert [r.outcome for r in episodes[6:]] == [-1, -1]  # FAILED: closed on nothing
     data = episode_data(env, episodes, [r.final_scene for r in episodes])
     starts = data.value[data.start]
-    assert bool((starts[:6] <= 0).all()) and float(starts[6]) > 0
+    assert bool((starts[:6] <= 0).all()) and bool((starts[6:] > 0).all())
     n = sum(r.scenes.shape[0] + 1 for r in episodes)
-    assert data.x.shape == (n, 20) and int(data.final.sum()) == 7
+    assert data.x.shape == (n, 20) and int(data.final.sum()) == 8
     i = int(torch.nonzero(data.start)[1, 0])  # second episode's first row
     assert int(data.next_index[i - 1]) == i - 1  # the previous episode's final row
     assert int(data.next_index[i]) == i + 1
+
+
+def test_rarl_target_reproduces_the_exact_labels_at_gamma_one(episodes):
+    env = TabletopTask()
+    data = episode_data(env, episodes, [r.final_scene for r in episodes])
+    lm, h = env.margin_module()(data.x)
+    exact_next = data.value[data.next_index]
+    y = rarl_target(lm, h, data.final, exact_next, 1.0)
+    assert torch.allclose(y, data.value, atol=1e-6)
+    # Discounted: between the backup and max(l, h), and max(l, h) at the final states.
+    y = rarl_target(lm, h, data.final, exact_next, 0.9)
+    ref = 0.9 * torch.maximum(h, torch.minimum(lm, exact_next)) + 0.1 * torch.maximum(lm, h)
+    assert torch.allclose(y[~data.final], ref[~data.final], atol=1e-6)
+    assert torch.equal(y[data.final], torch.maximum(lm, h)[data.final])
+    # The future matters: with a hopeless next value, a successful episode's start is unsafe.
+    doomed = rarl_target(lm, h, data.final, torch.full_like(exact_next, 5.0), 1.0)
+    assert bool((doomed[data.start][:6] > 0).all())
+
+
+def sign_accuracy(net, data):
+    with torch.no_grad():
+        return float(((net(data.x) <= 0) == (data.value <= 0)).float().mean())
+
+
+def test_rollout_solver_is_accurate_on_held_out_episodes(episodes):
+    """The sign of V on every state of two unseen episodes (one lifted, one failed).
+
+    Seeds 0-2 give 0.94-0.98 here. The rarl solver is not held to a floor: on the tabletop it is
+    weak (shipped F1 0.675; 0.13-0.83 over seeds 0-2 here); its target is checked exactly above.
+    """
+    env, data, held = split(episodes)
+    lm, h = env.margin_module()(held.x)
+    no_future = float(((torch.maximum(lm, h) <= 0) == (held.value <= 0)).float().mean())
+    network = {"hidden": 64, "layers": 2, "activation": "tanh", "value_scale": 0.0}
+    cfg = TabletopValueConfig(
+        steps=1500, batch_size=256, seed=0, network={**network, "structured": True}
+    )
+    net, rec = train_value("rollout", data, held, cfg, env, progress=False)
+    acc = sign_accuracy(net, held)
+    assert acc >= 0.9 and no_future < 0.2, (acc, no_future, rec["held_out"])
+    with torch.no_grad():
+        f1 = value_confusion(net(held.x[held.start]), held.value[held.start] <= 0).f1
+    assert rec["held_out"]["f1"] == pytest.approx(f1)
 
 
 @pytest.mark.parametrize("solver", ["rollout", "rarl"])

@@ -107,6 +107,18 @@ def _scores(net: ValueNet, data: EpisodeData) -> dict:
     return value_confusion(v, data.value[data.start] <= 0).as_dict()
 
 
+def rarl_target(
+    lm: torch.Tensor, h: torch.Tensor, final: torch.Tensor, v_next: torch.Tensor, gamma: float
+) -> torch.Tensor:
+    """The rarl regression target at recorded states.
+
+    The discounted backup through the next state's value, and max(l, h) at an episode's final
+    state (it has no recorded future).
+    """
+    y = discounted_backup(lm, h, v_next, gamma)
+    return torch.where(final, torch.maximum(lm, h), y)
+
+
 def train_value(
     solver: str,
     data: EpisodeData,
@@ -145,9 +157,7 @@ def train_value(
                 gamma = min(cfg.gamma_end, 1.0 - (1.0 - gamma) / 2)
             with torch.no_grad():
                 v_next = target(data.x[data.next_index[idx]])
-            lm, h = lm_all[idx], h_all[idx]
-            y = discounted_backup(lm, h, v_next, gamma)
-            y = torch.where(data.final[idx], torch.maximum(lm, h), y)
+            y = rarl_target(lm_all[idx], h_all[idx], data.final[idx], v_next, gamma)
         # Regress the unprojected estimate: where the bound projection is active, net(x)
         # would pass no gradient (as in the navigation solvers).
         loss = torch.nn.functional.smooth_l1_loss(net.raw(data.x[idx]), net.squash(y), beta=0.01)
