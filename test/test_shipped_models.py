@@ -1,4 +1,8 @@
-"""The models shipped in the package: verified, consistent with their manifest, and accurate."""
+"""The models shipped in the package: verified, consistent with their manifest, and accurate.
+
+Protects the README's claims about the shipped navigation models: the accuracy bounds are the
+README's own requirements, measured on fresh rollouts, not looser ones.
+"""
 
 import subprocess
 import sys
@@ -72,20 +76,22 @@ def test_value_sign_is_right_where_it_is_obvious(env, monitor):
     assert v[2] <= 0 and v[3] <= 0  # at the goal centre
 
 
-def test_value_agrees_with_rollouts_on_fresh_random_points(env, policy, monitor):
+def test_value_meets_the_readme_requirements_on_fresh_random_points(env, policy, monitor):
+    # README: required F1 >= 0.96 and FSR <= 1.28 % (the paper's). Here F1 0.983, FSR 0.815 %
+    # on these 20,000 points; the standard error of FSR at n = 20,000 is about 0.06 %.
     gen = torch.Generator().manual_seed(12345)
-    s, g = env.sample_states(4000, gen), env.sample_goals(4000, gen)
+    s, g = env.sample_states(20000, gen), env.sample_goals(20000, gen)
     truth = rollout_outcomes(env, policy, s, g).success
     conf = value_confusion(monitor.values(s, g), truth)
-    assert conf.f1 >= 0.95, conf
-    assert conf.fsr <= 2.0, conf
+    assert conf.f1 >= 0.96, conf
+    assert conf.fsr <= 1.28, conf
 
 
 def test_search_suggests_goals_that_really_work_at_the_shipped_threshold(env, policy, monitor):
     search = search_config(load_config("params/nav_offline.yaml"))
     assert search.threshold < 0  # the shipped search keeps a margin below V = 0
-    starts, goals = unsafe_requests(env, policy, monitor, 40, seed=99)
-    assert starts.shape[0] == 40
+    starts, goals = unsafe_requests(env, policy, monitor, 200, seed=99)
+    assert starts.shape[0] == 200
     gen = torch.Generator().manual_seed(7)
     found_s, found_g = [], []
     for s0, g0 in zip(starts, goals, strict=True):
@@ -94,9 +100,11 @@ def test_search_suggests_goals_that_really_work_at_the_shipped_threshold(env, po
             assert res.value <= search.threshold < res.requested_value
             found_s.append(s0)
             found_g.append(res.goal)
-    assert len(found_s) >= 10
+    # README: 97.6 % of suggestions truly succeed at -0.1, 42 % of requests get one. Here
+    # 100 of 102 (98.0 %) on these 200 requests; 0.95 allows three more failures.
+    assert len(found_s) >= 0.4 * 200
     out = rollout_outcomes(env, policy, torch.stack(found_s), torch.stack(found_g))
-    assert out.success.float().mean() >= 0.85
+    assert out.success.float().mean() >= 0.95
 
 
 def test_demo_command_runs_on_the_shipped_models(tmp_path):
@@ -109,3 +117,19 @@ def test_demo_command_runs_on_the_shipped_models(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "execute g_h" in out.stdout and "suggest g_y" in out.stdout
     assert (tmp_path / "fig3_navigation.png").stat().st_size > 20_000
+
+
+def test_manipulation_table1_rows_belong_to_the_shipped_value_and_meet_the_requirement():
+    # README: required F1 >= 0.82 (the paper's) on every seed, FSR below the paper's 12.64 %;
+    # each row records the sha256 of the network it measured.
+    folder = shipped_model_dir("robosuite")
+    manifest = read_manifest(folder)
+    entry = manifest["models"]["value.pt"]
+    assert sha256_of(folder / "value.pt") == entry["sha256"]
+    rows = entry["metrics"]["table1_seeds"]
+    assert len(rows) == entry["metrics"]["table1"]["seeds"] >= 2
+    for row in rows:
+        assert row["value_sha256"] == entry["sha256"], row["seed"]
+        assert row["pairs"] == 1000 and row["f1"] >= 0.82 and row["fsr"] < 12.64, row
+    f1 = [r["f1"] for r in rows]
+    assert entry["metrics"]["table1"]["f1"]["mean"] == pytest.approx(sum(f1) / len(f1))
