@@ -16,12 +16,11 @@ from salt_ros.evaluation.rollout import (
     rollout_trajectories,
 )
 from salt_ros.learning.backup import (
-    SymLog,
     discounted_backup,
     reach_avoid_backup,
     trajectory_values,
 )
-from salt_ros.learning.networks import build_policy
+from salt_ros.learning.networks import SymLog, build_policy
 
 # Columns are trajectories, rows the steps 0..T. Values computed by hand from
 # V_T = max(l_T, h_T), V_t = max(h_t, min(l_t, V_{t+1})).

@@ -40,30 +40,3 @@ def trajectory_values(l: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
     for t in range(l.shape[0] - 2, -1, -1):
         v[t] = reach_avoid_backup(l[t], h[t], v[t + 1])
     return v
-
-
-class SymLog(torch.nn.Module):
-    """Odd, strictly increasing squashing f(v) = sign(v) c log(1 + |v| / c), and its inverse.
-
-    A strictly increasing f with f(0) = 0 commutes with max and min, so learning the value of
-    the margins f(l), f(h) gives f(V): the same zero level set, on a tamer scale (l is a squared
-    distance up to ~100 m^2, while the boundary lies within centimetres of zero). A scale of
-    zero or less makes f the identity. Scriptable, so it travels inside the value network.
-    """
-
-    def __init__(self, scale: float):
-        super().__init__()
-        self.scale = float(scale)
-
-    def forward(self, v: torch.Tensor) -> torch.Tensor:
-        """Apply f."""
-        if self.scale <= 0:
-            return v
-        return torch.sign(v) * self.scale * torch.log1p(v.abs() / self.scale)
-
-    @torch.jit.export
-    def inverse(self, y: torch.Tensor) -> torch.Tensor:
-        """Apply f^-1."""
-        if self.scale <= 0:
-            return y
-        return torch.sign(y) * self.scale * torch.expm1(y.abs() / self.scale)

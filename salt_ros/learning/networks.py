@@ -10,9 +10,34 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from salt_ros.learning.backup import SymLog
-
 _ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
+
+
+class SymLog(nn.Module):
+    """Odd, strictly increasing squashing f(v) = sign(v) c log(1 + |v| / c), and its inverse.
+
+    A strictly increasing f with f(0) = 0 commutes with max and min, so learning the value of
+    the margins f(l), f(h) gives f(V): the same zero level set, on a tamer scale (l is a squared
+    distance up to ~100 m^2, while the boundary lies within centimetres of zero). A scale of
+    zero or less makes f the identity. Scriptable, so it travels inside the value network.
+    """
+
+    def __init__(self, scale: float):
+        super().__init__()
+        self.scale = float(scale)
+
+    def forward(self, v: torch.Tensor) -> torch.Tensor:
+        """Apply f."""
+        if self.scale <= 0:
+            return v
+        return torch.sign(v) * self.scale * torch.log1p(v.abs() / self.scale)
+
+    @torch.jit.export
+    def inverse(self, y: torch.Tensor) -> torch.Tensor:
+        """Apply f^-1."""
+        if self.scale <= 0:
+            return y
+        return torch.sign(y) * self.scale * torch.expm1(y.abs() / self.scale)
 
 
 def mlp(in_dim: int, hidden: int, layers: int, out_dim: int, activation: str) -> nn.Sequential:

@@ -32,8 +32,8 @@ from salt_ros.evaluation.rollout import (
     rollout_outcomes,
     rollout_trajectories,
 )
-from salt_ros.learning.backup import SymLog, discounted_backup, trajectory_values
-from salt_ros.learning.networks import ValueNet, build_value
+from salt_ros.learning.backup import discounted_backup, trajectory_values
+from salt_ros.learning.networks import SymLog, ValueNet, build_value
 
 SOLVERS = ("rollout", "rarl")
 
