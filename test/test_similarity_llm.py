@@ -1,4 +1,12 @@
-"""LLMSimilarity against a real local HTTP server that speaks the chat-completions protocol."""
+"""LLMSimilarity against a real local HTTP server that speaks the chat-completions protocol.
+
+Protects the LLM measure's contract: the prompt and request it sends, how it reads rankings out
+of answers, which failures it retries (and with which backoff), which it does not, that it gives
+up on a server that does not answer instead of waiting for it, and its cache. No assertion here
+is on speed: the machine is small and shared. Behaviour is checked through what the local server
+received, the errors raised, the attempt counts and the backoff delays the measure asked for;
+waits use events with a generous deadline (HANG_S) that only a hang would reach.
+"""
 
 from __future__ import annotations
 
@@ -13,9 +21,17 @@ import pytest
 import torch
 
 from salt_ros.envs.base import InvalidInputError
+from salt_ros.similarity import llm as llm_module
 from salt_ros.similarity.base import SimilarityConfigError, SimilarityUnavailableError
 from salt_ros.similarity.catalog import ObjectCatalog
 from salt_ros.similarity.llm import LLMSimilarity, parse_ranking
+
+# A generous deadline that only a hang reaches (not a speed bound): the client timeout of the
+# measure in tests that expect an answer, and how long the server holds a request it is told
+# to hold. pytest-timeout (pyproject: 900 s; tighter marks below) ends a test that hangs anyway.
+HANG_S = 30.0
+# Every test here talks to a local server at most a few times; none should come near this.
+pytestmark = pytest.mark.timeout(240)
 
 INTENT = "microwaving soup"
 REQUESTED = "red_mug"
@@ -31,20 +47,31 @@ class Behaviour:
     fail_first: int = 0  # this many requests get fail_status first
     fail_status: int = 500
     status: int = 200  # a status other than 200 is sent for every request
-    sleep: float = 0.0  # seconds before answering
+    hold: bool = False  # wait for `release` (at most HANG_S) before answering
     raw: bytes | None = None  # sent as the 200 body instead of a chat-completions JSON
     requests: list[dict] = field(default_factory=list)  # {"path", "headers", "body"}
+    answered: int = 0  # responses written out in full
+    release: threading.Event = field(default_factory=threading.Event)
+    lock: threading.Condition = field(default_factory=threading.Condition)
+
+    def wait_for_requests(self, n: int) -> bool:
+        """Whether n requests arrived within HANG_S (the handler threads may lag the client)."""
+        with self.lock:
+            return self.lock.wait_for(lambda: len(self.requests) >= n, timeout=HANG_S)
 
 
 class _Handler(BaseHTTPRequestHandler):
     def do_POST(self):  # noqa: N802 - the name http.server dispatches to
         b: Behaviour = self.server.behaviour
         body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-        b.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
+        with b.lock:
+            b.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
+            n = len(b.requests)
+            b.lock.notify_all()
         try:
-            if b.sleep:
-                time.sleep(b.sleep)
-            if len(b.requests) <= b.fail_first:
+            if b.hold:
+                b.release.wait(HANG_S)
+            if n <= b.fail_first:
                 self._send(b.fail_status, b'{"error": "try again"}')
             elif b.status != 200:
                 self._send(b.status, b'{"error": {"message": "invalid api key"}}')
@@ -53,8 +80,8 @@ class _Handler(BaseHTTPRequestHandler):
             else:
                 reply = {"choices": [{"message": {"role": "assistant", "content": b.answer}}]}
                 self._send(200, json.dumps(reply).encode())
-        except (BrokenPipeError, ConnectionResetError):
-            pass  # the client timed out and went away
+        except OSError:
+            pass  # the client timed out and went away (broken pipe, reset)
 
     def _send(self, status, payload):
         self.send_response(status)
@@ -62,6 +89,10 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_header("Content-Length", str(len(payload)))
         self.end_headers()
         self.wfile.write(payload)
+        self.wfile.flush()
+        b: Behaviour = self.server.behaviour
+        with b.lock:
+            b.answered += 1
 
     def log_message(self, *args):
         pass
@@ -83,8 +114,30 @@ def server():
     try:
         yield Server(f"http://127.0.0.1:{httpd.server_address[1]}/v1", httpd.behaviour)
     finally:
+        httpd.behaviour.release.set()  # let held handler threads finish
         httpd.shutdown()
         httpd.server_close()
+
+
+class _RecordingTime:
+    """Stands in for the measure's ``time`` module: records sleeps instead of sleeping."""
+
+    def __init__(self):
+        self.slept: list[float] = []
+
+    def sleep(self, seconds):
+        self.slept.append(seconds)
+
+    def __getattr__(self, name):
+        return getattr(time, name)
+
+
+@pytest.fixture
+def backoffs(monkeypatch):
+    """The delays the measure sleeps between attempts, in order (recorded, not slept)."""
+    clock = _RecordingTime()
+    monkeypatch.setattr(llm_module, "time", clock)
+    return clock.slept
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +146,7 @@ def catalog():
 
 
 def make(catalog, url, **kw):
-    kw.setdefault("timeout", 2.0)
+    kw.setdefault("timeout", HANG_S)
     kw.setdefault("backoff", 0.0)
     return LLMSimilarity(catalog, url, **kw)
 
@@ -219,62 +272,72 @@ def test_malformed_response_is_retried_then_unavailable(server, catalog):
 
 
 # ---------------------------------------------------------------------- network
-def test_retry_after_500s_succeeds_and_counts_attempts(server, catalog):
+def test_retry_after_500s_succeeds_and_counts_attempts(server, catalog, backoffs):
     server.behaviour.fail_first = 2
     m = make(catalog, server.url, retries=2, backoff=0.05)
-    start = time.monotonic()
     d = m.distances(CANDIDATES, REQUESTED, INTENT)
-    assert time.monotonic() - start >= 0.05 + 0.1  # backoff * 2**attempt between attempts
     assert d.tolist() == [0.0, 2.0, 3.0, 1.0]
     assert m.calls == 3 and len(server.behaviour.requests) == 3
+    assert backoffs == [0.05, 0.1]  # backoff * 2**(attempt - 1) before each retry, none before
+    first, *again = server.behaviour.requests
+    assert all(r["body"] == first["body"] for r in again)  # a retry sends the same request
 
 
-def test_429_is_retried(server, catalog):
+def test_429_is_retried(server, catalog, backoffs):
     server.behaviour.fail_first, server.behaviour.fail_status = 1, 429
-    m = make(catalog, server.url, retries=1)
+    m = make(catalog, server.url, retries=1, backoff=0.25)
     assert m.distances(CANDIDATES, REQUESTED, INTENT).tolist() == [0.0, 2.0, 3.0, 1.0]
-    assert m.calls == 2
+    assert m.calls == 2 and len(server.behaviour.requests) == 2
+    assert backoffs == [0.25]
 
 
-def test_500s_beyond_retries_are_unavailable(server, catalog):
+def test_500s_beyond_retries_are_unavailable(server, catalog, backoffs):
     server.behaviour.fail_first = 10
-    m = make(catalog, server.url, retries=1)
+    m = make(catalog, server.url, retries=1, backoff=0.25)
     with pytest.raises(SimilarityUnavailableError) as err:
         m.distances(CANDIDATES, REQUESTED, INTENT)
     assert "2 attempt(s)" in str(err.value) and "HTTP 500" in str(err.value)
     assert m.endpoint in str(err.value)
-    assert m.calls == 2
+    assert m.calls == 2 and len(server.behaviour.requests) == 2
+    assert backoffs == [0.25]  # no sleep after the last attempt
 
 
-def test_timeout_is_unavailable_after_retries(server, catalog):
-    server.behaviour.sleep = 0.6
-    m = make(catalog, server.url, timeout=0.2, retries=1)
-    start = time.monotonic()
-    with pytest.raises(SimilarityUnavailableError, match="no answer within 0.2 s"):
+@pytest.mark.timeout(120)
+def test_timeout_is_unavailable_after_retries(server, catalog, backoffs):
+    # The server holds every request for HANG_S; the client must give up after its own 0.2 s
+    # per attempt. A client that waited for the server would get an answer and not raise.
+    server.behaviour.hold = True
+    m = make(catalog, server.url, timeout=0.2, retries=1, backoff=0.25)
+    with pytest.raises(SimilarityUnavailableError, match="no answer within 0.2 s") as err:
         m.distances(CANDIDATES, REQUESTED, INTENT)
-    assert time.monotonic() - start < 0.55  # gave up per attempt, did not wait for the server
-    assert m.calls == 2
+    assert server.behaviour.answered == 0  # it gave up while the server still held them all
+    assert "2 attempt(s)" in str(err.value)
+    assert m.calls == 2 and backoffs == [0.25]
+    assert server.behaviour.wait_for_requests(2)  # both attempts reached the server
+    first, second = server.behaviour.requests
+    assert first["body"] == second["body"] and first["path"] == second["path"]
 
 
-def test_401_fails_fast_without_retries(server, catalog):
+def test_401_fails_fast_without_retries(server, catalog, backoffs):
     server.behaviour.status = 401
     m = make(catalog, server.url, retries=3, backoff=1.0)
-    start = time.monotonic()
     with pytest.raises(SimilarityUnavailableError) as err:
         m.distances(CANDIDATES, REQUESTED, INTENT)
-    assert time.monotonic() - start < 0.9
     assert "HTTP 401" in str(err.value) and "invalid api key" in str(err.value)
+    assert "refused the request" in str(err.value)
     assert m.calls == 1 and len(server.behaviour.requests) == 1
+    assert backoffs == []  # not retried, so never backed off
 
 
-def test_unreachable_port_is_unavailable(catalog):
+def test_unreachable_port_is_unavailable(catalog, backoffs):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    m = make(catalog, f"http://127.0.0.1:{port}/v1", retries=1)
-    with pytest.raises(SimilarityUnavailableError, match="cannot reach"):
+    m = make(catalog, f"http://127.0.0.1:{port}/v1", retries=1, backoff=0.25)
+    with pytest.raises(SimilarityUnavailableError, match="cannot reach") as err:
         m.distances(CANDIDATES, REQUESTED, INTENT)
-    assert m.calls == 2
+    assert "2 attempt(s)" in str(err.value)
+    assert m.calls == 2 and backoffs == [0.25]
 
 
 def test_authorization_header_when_key_is_set(server, catalog, monkeypatch):
