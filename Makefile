@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-manip demo-offline graph test venv lint models manip-models manip-table1 report similarity bench lock clean
+.PHONY: demo demo-manip demo-offline graph test mutate venv lint models manip-models manip-table1 report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to bags/nav_session.mcap.
@@ -26,6 +26,13 @@ graph: $(STAMP)
 # The test suite.
 test: $(STAMP)
 	$(PY) -m pytest -q test
+
+# Mutation testing of the safety-critical core: the score and every survivor in docs/mutation.md
+# (about 10 minutes here; fails below 85 % killed).
+mutate: $(STAMP)
+	rm -rf mutants
+	$(VENV)/bin/mutmut run --max-children 2
+	$(PY) tools/mutation_report.py --out docs/mutation.md
 
 venv: $(STAMP)
 

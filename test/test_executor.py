@@ -212,3 +212,46 @@ def test_commands_follow_the_closed_loop_to_the_goal(env, clock, pursuit):
         step += 1
         clock.t += 0.1
     assert run.outcome == Outcome.REACHED and run.steps > 10
+
+
+def test_the_run_keeps_its_request_id(machine):
+    assert machine.start(GOAL, "keep-me").request_id == "keep-me"
+
+
+def test_a_run_finished_elsewhere_is_not_finished_again(machine):
+    # Callbacks may race (a cancel and a state at once): the second finisher must do nothing.
+    done, cb = finished_list()
+    run = machine.start(GOAL, "r1", on_finish=cb)
+    assert machine._end(run, Outcome.PREEMPTED, "cancelled").finished is run
+    again = machine._end(run, Outcome.STOPPED, "late")
+    assert again.action is None and again.finished is None
+    assert done == [run] and run.outcome == Outcome.PREEMPTED and run.reason == "cancelled"
+
+
+def test_a_non_finite_action_is_named(env, clock):
+    m = ExecutionMachine(env, Policy(rate=float("inf")), 0.5, clock)
+    run = m.start(GOAL, "r1")
+    m.on_state(FREE, 0, False)
+    assert run.reason == "the policy returned a non-finite action"
+
+
+def test_a_seven_dimensional_action_is_commanded_whole(clock):
+    import numpy as np
+
+    from salt_ros.envs.tabletop_spec import TabletopTask
+    from salt_ros.model_store import shipped_model_dir
+
+    env = TabletopTask()
+    with np.load(shipped_model_dir("robosuite") / "demos.npz") as d:
+        state = torch.as_tensor(d["states"][0], dtype=torch.float32)
+        goal = torch.as_tensor(d["goals"][0], dtype=torch.float32)
+
+    def policy(aug):
+        return torch.arange(7, dtype=torch.float32).reshape(1, 7) / 10
+
+    m = ExecutionMachine(env, policy, 0.5, clock)
+    run = m.start(goal, "lift")
+    cmd = m.on_state(state, 0, False)
+    assert not run.done and cmd.action.shape == (7,)
+    assert torch.equal(cmd.action, torch.arange(7, dtype=torch.float32) / 10)
+    assert m.zero().shape == (7,)

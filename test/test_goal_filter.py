@@ -333,3 +333,150 @@ def test_what_the_measure_guessed_is_in_the_reason():
     filt = GoalFilter(Tabletop(), FilterConfig(), similarity=measure)
     d = filt.decide(req(0, "g", kind=DISCRETE, obj="red_mug"), band(1.5, 0.6))
     assert d.status == Status.ALTERNATIVE and "tied last: brown_bowl" in d.reason
+
+
+# ------------------------------------------------- exact contents (what a person reads)
+def test_status_and_outcome_names():
+    from salt_ros.safety.goal_filter import Outcome, outcome_name, status_name
+
+    assert [status_name(s) for s in range(5)] == [s.name for s in Status]
+    assert status_name(Status.ALTERNATIVE) == "ALTERNATIVE"
+    assert status_name(9) == "9" and outcome_name(9) == "9"
+    assert outcome_name(Outcome.TIMED_OUT) == "TIMED_OUT" and outcome_name(0) == "REACHED"
+
+
+@pytest.mark.parametrize(
+    "kw, ok",
+    [
+        ({"suggestion_ttl": 0.5}, True),
+        ({"suggestion_ttl": 0.0}, False),
+        ({"history": 1}, True),
+        ({"history": 0}, False),
+        ({"state_timeout": 1e-3}, True),
+    ],
+)
+def test_config_bounds(kw, ok):
+    if ok:
+        FilterConfig(**kw)
+    else:
+        with pytest.raises(ValueError) as err:
+            FilterConfig(**kw)
+        assert str(err.value).startswith(
+            "state_timeout and suggestion_ttl must be > 0 s and history > 0, got "
+        )
+
+
+def test_approval_carries_the_request_and_its_value_in_full():
+    f = GoalFilter(
+        make_env("dubins"), FilterConfig(search=ContinuousSearchConfig(threshold=-0.125))
+    )
+    r = Request("full", CONTINUOUS, (3.0, 1.0, 0.0), "", "go right")
+    d = f.decide(r, band(1.0, 0.375))
+    assert d.status == Status.APPROVED and d.request_id == "full"
+    assert d.requested == r and d.proposed == r
+    assert d.reason == "V = -0.3750 <= -0.125: executing"
+    assert torch.equal(d.proposed_goal, torch.tensor([1.0]))
+
+
+def test_an_alternative_keeps_the_kind_intent_and_id_of_the_request(filt):
+    r = Request("alt", CONTINUOUS, (3.0, 2.0, 0.0), "", "somewhere dry")
+    d = filt.decide(r, band(1.0, 0.3))
+    p = d.proposed
+    assert d.status == Status.ALTERNATIVE and d.requested == r
+    assert p.request_id == "alt" and p.kind == CONTINUOUS and p.intent == "somewhere dry"
+    assert p.object_id == "" and p.position[0] == 3.0 and p.position[2] == 0.0
+    assert d.reason == ("requested goal has V = 0.7000 > 0.0; proposing the closest safe goal")
+
+
+def test_refusals_carry_the_request_with_its_assigned_id(filt):
+    d = filt.decide(req(math.nan), band(1.0, 0.3))
+    assert d.status == Status.INVALID and d.request_id and d.requested.request_id == d.request_id
+    d = filt.decide(req(1.0), None)
+    assert d.status == Status.UNAVAILABLE and d.requested.request_id == d.request_id
+    assert d.reason == "no reach-avoid monitor is available"
+    d = filt.decide(req(1.0, "k", kind=DISCRETE), band(1.0, 0.3))
+    assert d.reason == "discrete goal without an object_id"
+    assert d.requested is not None and d.requested.request_id == "k"
+    filt.decide(req(1.0, "dup"), band(1.0, 0.3))
+    d = filt.decide(req(1.0, "dup"), band(1.0, 0.3))
+    assert d.requested is not None and d.requested.request_id == "dup"
+
+
+def test_a_wrong_number_of_values_is_named():
+    f = GoalFilter(make_env("dubins"), FilterConfig())
+    d = f.decide(req(2.0, "w"), lambda g: Evaluation(torch.zeros(g.shape[0] + 1) + 1.0, 0.0))
+    assert d.status == Status.UNAVAILABLE
+    assert d.reason == "monitor returned 2 values for 1 goals, or non-finite"
+
+
+def test_the_history_forgets_the_oldest_id_first():
+    f = GoalFilter(make_env("dubins"), FilterConfig(history=2))
+    ok = band(1.0, 0.3)
+    for rid in ("a", "b"):
+        assert f.decide(req(1.0, rid), ok).status == Status.APPROVED
+    assert f.decide(req(1.0, "a"), ok).status == Status.INVALID  # both remembered
+    assert f.decide(req(1.0, "c"), ok).status == Status.APPROVED  # forgets "a"
+    assert f.decide(req(1.0, "c"), ok).status == Status.INVALID
+    assert f.decide(req(1.0, "b"), ok).status == Status.INVALID
+    assert f.decide(req(1.0, "a"), ok).status == Status.APPROVED
+
+
+def test_suggestions_are_forgotten_an_hour_after_they_expire():
+    clock = Clock()
+    f = GoalFilter(make_env("dubins"), FilterConfig(suggestion_ttl=10.0), clock=clock)
+    f.decide(req(2.0, "old"), band(1.0, 0.3))
+    clock.t += 10.0 + 3600.0  # exactly an hour past expiry: still remembered as expired
+    f.decide(req(2.0, "new1"), band(1.0, 0.3))
+    assert "expired" in f.respond("old", True, band(1.0, 0.3))[1]
+    f.decide(req(2.0, "old2"), band(1.0, 0.3))
+    clock.t += 10.0 + 3600.5  # past the hour: forgotten when the next suggestion comes
+    f.decide(req(2.0, "new2"), band(1.0, 0.3))
+    assert "unknown request_id" in f.respond("old2", True, band(1.0, 0.3))[1]
+
+
+def test_the_checked_decision_after_accepting_carries_everything_the_person_saw(filt):
+    d = filt.decide(req(2.0, "acc", intent="dry"), band(1.0, 0.3))
+    ok, msg, run = filt.respond("acc", True, band(1.0, 0.3))
+    assert ok and run.request_id == "acc" and run.requested == d.requested
+    assert run.proposed == d.proposed and run.requested_value == d.requested_value
+    assert run.distance == d.distance
+    assert run.candidates_evaluated == d.candidates_evaluated + 1
+    v = float(band(1.0, 0.3)(d.proposed_goal.reshape(1, -1)).values[0])
+    assert run.proposed_value == pytest.approx(v)
+    assert msg == run.reason == f"accepted; re-checked V = {v:.4f}: executing"
+
+
+def test_the_same_seed_gives_the_same_alternative_and_another_seed_another():
+    def proposals(seed):
+        f = GoalFilter(make_env("dubins"), FilterConfig(seed=seed))
+        return [f.decide(req(2.0, f"s{k}"), band(0.0, 0.3)).proposed.position[1] for k in (1, 2)]
+
+    first = proposals(0)
+    torch.rand(5)  # the global generator must not matter
+    assert proposals(0) == first
+    assert proposals(1) != first
+
+
+def test_discrete_requests_use_the_configured_threshold():
+    f = GoalFilter(
+        Tabletop(),
+        FilterConfig(search=ContinuousSearchConfig(threshold=-0.1)),
+        similarity=similarity,
+    )
+    # V(red_mug) = -0.05: safe by the sign alone, not at the threshold.
+    values = lambda g: Evaluation(torch.tensor([-0.05, -0.5, 0.3]), 0.0)  # noqa: E731
+    d = f.decide(req(0, "t", kind=DISCRETE, obj="red_mug"), values)
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "brown_bowl"
+
+
+def test_notes_of_the_measure_are_appended_only_for_object_goals():
+    notes = Misbehaving(result=torch.tensor([0.0, 2.0, 0.4]), notes=("a guess", "another"))
+    f = GoalFilter(Tabletop(), FilterConfig(), similarity=notes)
+    d = f.decide(req(0, "n", kind=DISCRETE, obj="red_mug"), band(1.5, 0.6))
+    assert d.reason == (
+        "requested goal has V = 0.9000 > 0.0; proposing the closest safe goal"
+        " (similarity: a guess; another)"
+    )
+    g = GoalFilter(make_env("dubins"), FilterConfig(), similarity=notes)
+    d = g.decide(req(2.0, "c"), band(1.0, 0.3))
+    assert d.status == Status.ALTERNATIVE and "similarity" not in d.reason

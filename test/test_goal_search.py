@@ -283,3 +283,89 @@ def test_monitor_rejects_non_tensor_input_with_invalid_input_error(analytic_moni
     mon = analytic_monitor(1.0, 0.3)
     with pytest.raises(InvalidInputError):
         mon.values(np.zeros((1, 3), dtype=np.float32), torch.zeros(1, 1))
+
+
+# ------------------------------------------------- exact results (what a log or a person reads)
+def test_search_config_reads_its_section_and_names_bad_values():
+    from salt_ros.safety.goal_search import search_config
+
+    cfg = search_config({"search": {"samples": 7, "threshold": -0.1}, "other": {"samples": 1}})
+    assert cfg == ContinuousSearchConfig(samples=7, threshold=-0.1)
+    assert search_config({}) == ContinuousSearchConfig()
+    with pytest.raises(ValueError) as err:
+        ContinuousSearchConfig(samples=0)
+    assert str(err.value) == (
+        "search needs samples >= 1, max_rounds >= 1 and sigma2 > 0, got 0, 6, 0.1"
+    )
+
+
+def test_non_tensor_inputs_are_named(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)
+    with pytest.raises(InvalidInputError) as err:
+        continuous_goal_search(mon, [0.0, 0.0, 0.0], torch.tensor([0.0]))
+    assert str(err.value) == "state must be a torch.Tensor, got list"
+    with pytest.raises(InvalidInputError) as err:
+        continuous_goal_search(mon, STATE, 0.5)
+    assert str(err.value) == "requested goal must be a torch.Tensor, got float"
+
+
+def test_the_distance_of_the_caller_is_used(analytic_monitor):
+    mon = analytic_monitor(0.0, 0.5)  # feasible for g_y in [-0.5, 0.5]; request 2.0
+
+    def prefer_low(a, b):  # a distance that prefers the lowest g_y
+        return a[:, 0] + 10.0
+
+    gen = torch.Generator().manual_seed(0)
+    res = continuous_goal_search(mon, STATE, torch.tensor([2.0]), None, gen, prefer_low)
+    cands = torch.cat([c for c in mon.calls[1:]])[:, 3]
+    feasible = cands[(cands.abs() <= 0.5)]
+    assert res.status == ALTERNATIVE and float(res.goal[0]) == float(feasible.min())
+    assert res.distance == pytest.approx(float(feasible.min()) + 10.0)
+
+
+def test_a_double_request_gives_a_float32_goal():
+    from salt_ros.envs.dubins import DubinsCorridor
+    from salt_ros.safety.goal_search import search_goals
+
+    env = DubinsCorridor()
+    res = search_goals(env, lambda g: g[:, 0] - 5.0, torch.tensor([1.0], dtype=torch.float64))
+    assert res.status == REQUESTED and res.goal.dtype == torch.float32
+
+
+def test_enumeration_results_in_full():
+    from salt_ros.safety.goal_search import enumerate_goals
+
+    v = torch.tensor([0.5, -0.2, 0.3])
+    cands = torch.tensor([[0.0], [1.0], [2.0]])
+    res = enumerate_goals(lambda g: v, cands, 0, torch.tensor([0.0, 1.0, 2.0]))
+    assert (res.status, res.value, res.requested_value) == (ALTERNATIVE, pytest.approx(-0.2), 0.5)
+    assert (res.distance, res.candidates_evaluated, res.rounds) == (1.0, 3, 1)
+    res = enumerate_goals(lambda g: v, cands, 1, torch.zeros(3))
+    assert (res.status, res.value, res.requested_value, res.distance) == (
+        REQUESTED,
+        pytest.approx(-0.2),
+        pytest.approx(-0.2),
+        0.0,
+    )
+    assert (res.candidates_evaluated, res.rounds) == (3, 1)
+    res = enumerate_goals(lambda g: v + 1.0, cands, 0, torch.zeros(3))
+    assert res.status == NO_SAFE_GOAL and res.requested_value == 1.5
+    assert math.isnan(res.distance) and (res.candidates_evaluated, res.rounds) == (3, 1)
+    # The default threshold is 0: V = 0.5 is not safe, V = 0 is.
+    res = enumerate_goals(lambda g: torch.tensor([0.5, 0.0, 0.0]), cands, 0, torch.zeros(3))
+    assert res.status == ALTERNATIVE
+    with pytest.raises(InvalidInputError) as err:
+        enumerate_goals(lambda g: v, cands, 3, torch.zeros(3))
+    assert str(err.value) == "requested index 3 not among 3 candidates"
+    with pytest.raises(SimilarityUnavailableError) as err:
+        enumerate_goals(lambda g: v, cands, 0, torch.zeros(2))
+    assert str(err.value) == (
+        "the similarity measure gave [2] distances for 3 candidates, or non-finite ones"
+    )
+
+
+def test_discrete_search_passes_its_threshold_on(analytic_monitor):
+    mon = analytic_monitor(1.0, 0.3)  # V(0.8) = -0.1, V(1.05) = -0.25
+    d = euclidean(CANDS, CANDS[2])
+    res = discrete_goal_search(mon, STATE, CANDS, 2, d, threshold=-0.2)
+    assert res.status == ALTERNATIVE and res.goal.tolist() == pytest.approx([1.05])

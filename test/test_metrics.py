@@ -68,3 +68,24 @@ def test_calibrated_threshold_meets_the_fsr_budget_and_is_the_largest_that_does(
     tau = calibrate_threshold(v, ok, 20.0)  # one false success of six allowed
     assert -0.2 < tau < -0.1
     assert confusion(v <= tau, ok).fsr == pytest.approx(100 / 6)
+
+
+def test_confusion_of_nothing_is_refused_by_name():
+    with pytest.raises(ValueError) as err:
+        confusion(torch.zeros(0, dtype=torch.bool), torch.zeros(0, dtype=torch.bool))
+    assert str(err.value) == "confusion of zero points is undefined"
+
+
+def test_calibrated_threshold_counts_the_allowed_false_successes_exactly():
+    from salt_ros.evaluation.metrics import calibrate_threshold
+
+    # 100 points, 1 % allowed: exactly one false success may stay.
+    v = torch.linspace(-1.0, 0.98, 100)
+    ok = torch.ones(100, dtype=torch.bool)
+    ok[[10, 20]] = False  # failures at V = -0.8 and -0.6
+    tau = calibrate_threshold(v, ok, 1.0)
+    assert float(v[10]) < tau < float(v[20])
+    # Failures only above 0: the threshold stays at 0, never above it.
+    v = torch.tensor([-0.5, 0.6, 0.7])
+    ok = torch.tensor([True, False, False])
+    assert calibrate_threshold(v, ok, 0.0) == 0.0
