@@ -1,4 +1,9 @@
-"""Reach-avoid backups, trajectory values vs rollout ground truth, and the SymLog squashing."""
+"""Reach-avoid backups, trajectory values vs rollout ground truth, and the SymLog squashing.
+
+Protects the one definition of the value: the undiscounted and discounted backups against
+hand-computed values, trajectory values against rollout ground truth (V <= 0 exactly when the
+rollout succeeds), and the SymLog squashing that keeps the zero level set.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""load_config and its section.key=value overrides."""
+"""load_config and its section.key=value overrides.
+
+Protects how a run's settings are read: YAML loading and overrides, so that a run is what its
+command line says.
+"""
 
 from __future__ import annotations
 

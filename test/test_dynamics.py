@@ -1,4 +1,8 @@
-"""DubinsCorridor.step against the closed-form solution, and rollouts with hand policies."""
+"""DubinsCorridor.step against the closed-form solution, and rollouts with hand policies.
+
+Protects the navigation simulator every label comes from: Dubins steps against the closed-form
+arc, heading wrap, and rollouts with hand policies.
+"""
 
 from __future__ import annotations
 

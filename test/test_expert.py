@@ -1,4 +1,8 @@
-"""Grid reach-avoid solver and its expert controller, on a coarse grid (41 x 41 x 24)."""
+"""Grid reach-avoid solver and its expert controller, on a coarse grid (41 x 41 x 24).
+
+Protects the demonstrations' source: the grid reach-avoid values against hand cases and the
+expert reaching its goals without collisions.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""The goal filter's decision rules, with a real evaluator function (no ROS needed)."""
+"""The goal filter's decision rules, with a real evaluator function (no ROS needed).
+
+Protects the filter's promise: APPROVED only with a fresh value at or below the configured
+threshold (never 0 by accident), the accept path re-checked against the same threshold, bad
+input INVALID and missing or failing peers UNAVAILABLE with their reasons, ids, expiry, and
+the full contents of every decision a person reads.
+"""
 
 import math
 

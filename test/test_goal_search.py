@@ -1,4 +1,9 @@
-"""Goal search against a real Monitor with an analytic value, and truncated_normal."""
+"""Goal search against a real Monitor with an analytic value, and truncated_normal.
+
+Protects argmin_g d(g, g_h) s.t. V <= threshold: the closest feasible sample (not the first),
+variance doubling, enumeration with ties by value, exact result fields and messages, and the
+exact truncated normal the samples come from.
+"""
 
 from __future__ import annotations
 

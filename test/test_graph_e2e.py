@@ -1,4 +1,9 @@
-"""The node graph end to end: real processes, real DDS, the shipped navigation models."""
+"""The node graph end to end: real processes, real DDS, the shipped navigation models.
+
+Protects the graph as a user runs it: approve and reach, propose and accept, reject and stay
+still, the shipped threshold (-0.1) end to end, bad input refused with nodes alive. The bridge
+runs in lockstep, so a loaded machine slows the test instead of changing its result.
+"""
 
 import contextlib
 import math

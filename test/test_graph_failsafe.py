@@ -1,4 +1,10 @@
-"""Fail-safe behaviour of the graph, and parameter validation, with real processes."""
+"""Fail-safe behaviour of the graph, and parameter validation, with real processes.
+
+Protects the fail-safe rules across processes: a killed bridge stops the car and blocks
+approvals, a killed or hung (SIGSTOPped) monitor gives UNAVAILABLE and the graph recovers, no
+approval without an executor, and bad parameters refuse to start. Waits are on events, not
+fixed times.
+"""
 
 import subprocess
 import sys

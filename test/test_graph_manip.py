@@ -1,4 +1,8 @@
-"""The node graph on the robosuite tabletop: real processes, DDS, MuJoCo, shipped models."""
+"""The node graph on the robosuite tabletop: real processes, DDS, MuJoCo, shipped models.
+
+Protects the manipulation graph: a safe object lifted, an unsafe one replaced by another
+object on the table, unknown objects refused. Lockstep keeps the lift independent of load.
+"""
 
 import pytest
 from salt_msgs.msg import GoalSuggestion

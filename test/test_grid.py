@@ -1,4 +1,7 @@
-"""Grid: node layout and multilinear interpolation (exact on linear data, periodic wrap)."""
+"""Grid: node layout and multilinear interpolation (exact on linear data, periodic wrap).
+
+Protects the expert's value grid: node layout and interpolation, exact on linear data.
+"""
 
 from __future__ import annotations
 

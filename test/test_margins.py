@@ -1,4 +1,8 @@
-"""Target and failure margins at hand-computed points, features, and input validation."""
+"""Target and failure margins at hand-computed points, features, and input validation.
+
+Protects l and h, the definition of success and failure, at hand-computed points, and their
+input validation.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""Confusion rates and F1 on hand-built vectors."""
+"""Confusion rates and F1 on hand-built vectors.
+
+Protects the numbers every table reports: TSR/TFR/FSR/FFR and F1 on hand-built vectors, exact
+messages, and the calibrated threshold's budget of false successes counted exactly.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""model_store: every way load_model must refuse a model, and the manifest contents."""
+"""model_store: every way load_model must refuse a model, and the manifest contents.
+
+Protects what may be loaded: every way a model file must be refused (missing, altered,
+mismatched environment or kind) and the manifest that travels with it.
+"""
 
 from __future__ import annotations
 

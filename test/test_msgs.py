@@ -1,4 +1,8 @@
-"""The salt_msgs interfaces: the user-facing contract field by field, and a real DDS round trip."""
+"""The salt_msgs interfaces: the user-facing contract field by field, and a real DDS round trip.
+
+Protects the salt_msgs contract a ROS user codes against, field by field, and a DDS round
+trip.
+"""
 
 import os
 import subprocess

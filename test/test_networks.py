@@ -1,4 +1,8 @@
-"""Policy and value networks: clipping, squashing, TorchScript round trips, the monitor."""
+"""Policy and value networks: clipping, squashing, TorchScript round trips, the monitor.
+
+Protects the shipped network modules: action clipping, value squashing and the bound
+projection, and that TorchScript files behave as the eager modules.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""The whole offline pipeline on a tiny config, into a temporary folder, as a user runs it."""
+"""The whole offline pipeline on a tiny config, into a temporary folder, as a user runs it.
+
+Protects the offline pipeline as a user runs it: every stage on a tiny config writes its
+models and manifest into a fresh folder.
+"""
 
 import json
 

@@ -1,4 +1,8 @@
-"""The rollout pool: real robosuite workers, episodes reproducible by seed, crash recovery."""
+"""The rollout pool: real robosuite workers, episodes reproducible by seed, crash recovery.
+
+Protects the rollout pool the manipulation results come from: episodes reproducible by seed
+and worker crashes retried, never dropped.
+"""
 
 import numpy as np
 import pytest

@@ -1,4 +1,8 @@
-"""The similarity experiment end to end, small: train SIRL, rank, score, write the report."""
+"""The similarity experiment end to end, small: train SIRL, rank, score, write the report.
+
+Protects the Fig. 5 experiment end to end on a small budget: training, ranking, scoring and
+the written report.
+"""
 
 import json
 

@@ -1,4 +1,8 @@
-"""The tabletop task: state layout, margins at constructed states, and the real simulation."""
+"""The tabletop task: state layout, margins at constructed states, and the real simulation.
+
+Protects the 20D manipulation task: state layout, margins at constructed states, and the real
+robosuite scene.
+"""
 
 import math
 

@@ -1,8 +1,8 @@
 """Tiny BC and value training runs on real robosuite episodes of the tabletop.
 
 Protects the tabletop's learning stages: exact labels of recorded episodes, the rarl target
-(equal to those labels when fed the exact next values at gamma = 1), and both value solvers'
-sign accuracy on held-out episodes, not only their output shapes.
+(equal to those labels when fed the exact next values at gamma = 1), and the rollout solver's
+sign accuracy on held-out episodes, not only output shapes.
 """
 
 import numpy as np

@@ -1,4 +1,9 @@
-"""Tiny behaviour-cloning and value-learning runs: they must learn the obvious things."""
+"""Tiny behaviour-cloning and value-learning runs: they must learn the obvious things.
+
+Protects the learners: BC fits a rule and keeps its best checkpoint; both value solvers learn
+the signs in walls and at goals, and carry the goal's value back to near-goal states outside
+the target (a target of max(l, h) alone fails here).
+"""
 
 from __future__ import annotations
 
