@@ -209,9 +209,13 @@ class GoalFilter:
         )
 
     def _register_id(self, request: Request) -> str | None:
-        """Assign an id if empty; return None if the id was seen before."""
-        rid = request.request_id or f"salt-{next(self._ids)}"
-        if rid in self._seen:
+        """Assign an id if empty (one never seen); return None if the id was seen before."""
+        rid = request.request_id
+        if not rid:
+            rid = f"salt-{next(self._ids)}"
+            while rid in self._seen:  # a client already used it
+                rid = f"salt-{next(self._ids)}"
+        elif rid in self._seen:
             return None
         self._seen[rid] = None
         while len(self._seen) > self.config.history:
@@ -327,6 +331,13 @@ class GoalFilter:
             v = float(self._evaluate(evaluate, goal.reshape(1, -1))[0])
         except EvaluatorUnavailableError as exc:
             return False, f"cannot re-check the proposed goal: {exc}; nothing executed", None
+        except Exception as exc:  # noqa: BLE001 - a bug below must not execute or crash
+            return (
+                False,
+                f"cannot re-check the proposed goal ({type(exc).__name__}: {exc}); "
+                "nothing executed",
+                None,
+            )
         if not v <= self.config.search.threshold:
             return False, f"proposed goal is no longer safe (V = {v:.4f}); nothing executed", None
         d = p.decision
