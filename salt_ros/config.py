@@ -1,9 +1,15 @@
-"""Loading of the offline YAML configs in ``params/``, with ``section.key=value`` overrides."""
+"""Loading of the offline YAML configs in ``params/``, with ``section.key=value`` overrides.
+
+An override may only set a key that the file already has (every settable key is listed in the
+config files, with its comment): a misspelt section or key is an error that names the nearest
+valid key, so that a run never differs silently from what its command line says.
+"""
 
 from __future__ import annotations
 
 import argparse
 import copy
+import difflib
 from pathlib import Path
 
 import yaml
@@ -27,8 +33,27 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> dict:
     return apply_overrides(cfg, overrides or [])
 
 
+def dotted_keys(cfg: dict, prefix: str = "") -> list[str]:
+    """Every key of a nested mapping, sections included, as ``a.b.c``."""
+    out = []
+    for k, v in cfg.items():
+        name = f"{prefix}{k}"
+        out.append(name)
+        if isinstance(v, dict):
+            out += dotted_keys(v, name + ".")
+    return out
+
+
+def _unknown(item: str, key: str, cfg: dict) -> ConfigError:
+    depth = key.count(".")
+    same = [k for k in dotted_keys(cfg) if k.count(".") == depth] or dotted_keys(cfg)
+    near = difflib.get_close_matches(key, same, n=1, cutoff=0.0)
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    return ConfigError(f"override {item!r}: unknown key {key!r}{hint}")
+
+
 def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
-    """Return a copy of cfg with each ``dotted.key=value`` override set."""
+    """Return a copy of cfg with each ``dotted.key=value`` override set (keys must exist)."""
     out = copy.deepcopy(cfg)
     for item in overrides:
         if "=" not in item:
@@ -36,11 +61,14 @@ def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
         key, raw = item.split("=", 1)
         parts = key.split(".")
         node = out
-        for part in parts[:-1]:
-            nxt = node.setdefault(part, {})
-            if not isinstance(nxt, dict):
+        for i, part in enumerate(parts[:-1]):
+            if part not in node:
+                raise _unknown(item, ".".join(parts[: i + 1]), cfg)
+            if not isinstance(node[part], dict):
                 raise ConfigError(f"override {item!r}: {part!r} is not a section")
-            node = nxt
+            node = node[part]
+        if parts[-1] not in node:
+            raise _unknown(item, key, cfg)
         try:
             node[parts[-1]] = yaml.safe_load(raw)
         except yaml.YAMLError as exc:
@@ -55,7 +83,14 @@ def stage_parser(doc: str | None) -> argparse.ArgumentParser:
     """Argument parser every offline stage shares: ``--config`` and ``--set`` overrides."""
     ap = argparse.ArgumentParser(description=(doc or "").strip().splitlines()[0])
     ap.add_argument("--config", default=DEFAULT_CONFIG, help="YAML config (params/)")
-    ap.add_argument("--set", nargs="*", default=[], help="overrides, section.key=value")
+    ap.add_argument(
+        "--set",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="KEY=VALUE",
+        help="overrides, section.key=value (repeatable; several after one --set)",
+    )
     return ap
 
 

@@ -42,24 +42,18 @@ def test_overrides_are_parsed_as_yaml(cfg_file):
     cfg = load_config(
         str(cfg_file),
         [
-            "a.b=3",
-            "a.ratio=1.0e-3",
-            "a.list=[1, 2.5, x]",
-            "a.flag=true",
+            "a.b=1.0e-3",
             "a.name=second=2",  # only the first '=' splits
             "bc.network.hidden=64",
-            "new.deep.key=null",
+            "bc.epochs=[1, 2.5, x]",
             "top=hello",
         ],
     )
-    assert cfg["a"]["b"] == 3 and isinstance(cfg["a"]["b"], int)
-    assert cfg["a"]["ratio"] == pytest.approx(1e-3) and isinstance(cfg["a"]["ratio"], float)
-    assert cfg["a"]["list"] == [1, 2.5, "x"]
-    assert cfg["a"]["flag"] is True
+    assert cfg["a"]["b"] == pytest.approx(1e-3) and isinstance(cfg["a"]["b"], float)
     assert cfg["a"]["name"] == "second=2"
-    assert cfg["bc"] == {"epochs": 500, "network": {"hidden": 64}}
-    assert cfg["new"] == {"deep": {"key": None}}
+    assert cfg["bc"] == {"epochs": [1, 2.5, "x"], "network": {"hidden": 64}}
     assert cfg["top"] == "hello"
+    assert load_config(cfg_file, ["a.b=true", "bc.epochs=null"])["a"]["b"] is True
     # and a stage config built from it sees the override
     assert BCConfig.from_dict(cfg["bc"]).network == {"hidden": 64}
 
@@ -98,6 +92,45 @@ def test_bad_overrides(cfg_file):
         load_config(cfg_file, ["a.b.c=1"])  # a.b is the scalar 1
     with pytest.raises(ConfigError, match="not a section"):
         load_config(cfg_file, ["top.x=1"])
+
+
+@pytest.mark.parametrize(
+    "item, near",
+    [
+        ("bcc.epochs=5", "did you mean 'bc'?"),  # an unknown section
+        ("bc.epochz=5", "'bc.epochs'"),
+        ("bc.network.hiden=5", "'bc.network.hidden'"),
+        ("a.bogus=1", "did you mean"),
+    ],
+)
+def test_unknown_sections_and_keys_are_errors_naming_the_nearest(cfg_file, item, near):
+    with pytest.raises(ConfigError, match="unknown key") as err:
+        load_config(cfg_file, [item])
+    assert near in str(err.value)
+
+
+def test_every_set_is_kept_repeated_or_several_at_once(cfg_file):
+    from salt_ros.config import stage_parser
+
+    ap = stage_parser("A stage.")
+    args = ap.parse_args(["--set", "a.b=2", "--set", "top=3", "bc.epochs=4", "--set", "a.name=x"])
+    assert args.set == ["a.b=2", "top=3", "bc.epochs=4", "a.name=x"]
+    cfg = load_config(cfg_file, args.set)
+    assert (cfg["a"]["b"], cfg["top"], cfg["bc"]["epochs"], cfg["a"]["name"]) == (2, 3, 4, "x")
+    assert ap.parse_args([]).set == []
+
+
+def test_the_shipped_configs_accept_their_documented_overrides():
+    with pytest.raises(ConfigError, match="did you mean 'table1'"):
+        load_config("params/manip_offline.yaml", ["tabel1.pairs=5"])
+    with pytest.raises(ConfigError, match="did you mean 'table1.pairs'"):
+        load_config("params/manip_offline.yaml", ["table1.pars=5"])
+    for path, item in [
+        ("params/nav_offline.yaml", "value.solver=rarl"),
+        ("params/manip_offline.yaml", "table1.seeds=10"),
+        ("params/manip_offline.yaml", "table1.first_seed=1"),
+    ]:
+        load_config(path, [item])
 
 
 def test_config_error_is_a_value_error():
