@@ -486,3 +486,53 @@ def test_notes_of_the_measure_are_appended_only_for_object_goals():
     g = GoalFilter(make_env("dubins"), FilterConfig(), similarity=notes)
     d = g.decide(req(2.0, "c"), band(1.0, 0.3))
     assert d.status == Status.ALTERNATIVE and "similarity" not in d.reason
+
+
+def test_generated_ids_count_from_one():
+    f = GoalFilter(make_env("dubins"), FilterConfig())
+    assert [f.decide(req(1.0), band(1.0, 0.3)).request_id for _ in range(2)] == [
+        "salt-1",
+        "salt-2",
+    ]
+
+
+def test_a_discrete_alternative_is_a_full_request():
+    f = GoalFilter(Tabletop(), FilterConfig(), similarity=similarity)
+    r = Request("obj", DISCRETE, (0.5, 0.25, 0.0), "red_mug", "soup")
+    d = f.decide(r, band(1.5, 0.6))  # brown bowl (1) and red bowl (2) are safe
+    assert d.proposed == Request("obj", DISCRETE, (0.5, 0.25, 0.0), "red_bowl", "soup")
+
+
+def test_a_continuous_alternative_keeps_the_object_id_it_was_given(filt):
+    d = filt.decide(Request("o", CONTINUOUS, (3.0, 2.0, 0.0), "label", ""), band(1.0, 0.3))
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "label"
+
+
+def test_refusals_from_inside_the_search_keep_the_request():
+    f = GoalFilter(Tabletop(), FilterConfig())
+    r = req(0, "ns", kind=DISCRETE, obj="red_mug")
+    d = f.decide(r, band(1.5, 0.6))
+    assert d.status == Status.INVALID and d.request_id == "ns" and d.requested == r
+    assert d.reason == "no similarity measure is configured for discrete goals"
+    g = GoalFilter(Tabletop(), FilterConfig(), similarity=Misbehaving(error=TypeError("boom")))
+    d = g.decide(r, band(1.5, 0.6))
+    assert d.status == Status.UNAVAILABLE and d.requested == r and d.request_id == "ns"
+
+
+def test_a_wrong_number_of_values_for_several_goals_is_named():
+    f = GoalFilter(Tabletop(), FilterConfig(), similarity=similarity)
+    d = f.decide(
+        req(0, "w3", kind=DISCRETE, obj="red_mug"), lambda g: Evaluation(torch.zeros(2), 0.0)
+    )
+    assert d.reason == "monitor returned 2 values for 3 goals, or non-finite"
+
+
+def test_a_recheck_that_raises_is_refused_with_its_error(filt):
+    filt.decide(req(2.0, "rx"), band(1.0, 0.3))
+
+    def broken(goals):
+        raise KeyError("lost")
+
+    ok, msg, run = filt.respond("rx", True, broken)
+    assert (ok, run) == (False, None)
+    assert msg == "cannot re-check the proposed goal (KeyError: 'lost'); nothing executed"

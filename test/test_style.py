@@ -37,3 +37,16 @@ def test_core_library_never_imports_rclpy():
         and imports.search(p.read_text())
     ]
     assert offenders == []
+
+
+def test_the_equivalent_mutants_file_names_mutated_modules_with_reasons():
+    import tomllib
+
+    import yaml
+
+    entries = yaml.safe_load((ROOT / "test/mutation_equivalent.yaml").read_text())
+    mutated = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]["only_mutate"]
+    modules = {m[: -len(".py")].replace("/", ".") for m in mutated}
+    for name, reason in entries.items():
+        assert any(name.startswith(m + ".") for m in modules), name
+        assert "__mutmut_" in name and isinstance(reason, str) and len(reason) > 10, name
