@@ -4,16 +4,16 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-manip demo-offline graph test mutate venv lint models manip-models manip-table1 report similarity bench lock clean
+.PHONY: demo demo-manip demo-offline graph test test-fast mutate venv lint models manip-models manip-table1 report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to bags/nav_session.mcap.
 demo: $(STAMP)
-	$(PY) -m salt_ros.session --bag bags/nav_session.mcap
+	$(PY) -m salt_ros.ros.session --bag bags/nav_session.mcap
 
 # The same on the robosuite tabletop: object requests, an alternative object, the lift.
 demo-manip: $(STAMP)
-	$(PY) -m salt_ros.session --task manip --bag bags/manip_session.mcap
+	$(PY) -m salt_ros.ros.session --task manip --bag bags/manip_session.mcap
 
 # The offline decisions and the Fig. 3 picture, without ROS.
 demo-offline: $(STAMP)
@@ -21,11 +21,15 @@ demo-offline: $(STAMP)
 
 # The graph for a person at the terminal (type `goal 2.0`, answer y / n).
 graph: $(STAMP)
-	$(PY) -m salt_ros.graph --params params/nav_graph.yaml
+	$(PY) -m salt_ros.ros.graph --params params/nav_graph.yaml
 
-# The test suite.
+# The test suite: everything (unit, simulator and graph tiers).
 test: $(STAMP)
 	$(PY) -m pytest -q test
+
+# The unit tier only (no robosuite episodes, no ROS processes): about a minute.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q test -m "not sim and not graph"
 
 # Mutation testing of the safety-critical core: the score and every survivor in docs/mutation.md
 # (about 10 minutes here; fails below 85 % killed).
@@ -58,7 +62,7 @@ report: $(STAMP)
 
 # Manipulation (issue 5): expert demonstrations -> BC policy -> both value solvers -> Table I.
 manip-models: $(STAMP)
-	$(PY) -m salt_ros.experts.tabletop_demos --config params/manip_offline.yaml
+	$(PY) -m salt_ros.learning.tabletop_demos --config params/manip_offline.yaml
 	$(PY) -m salt_ros.learning.tabletop_bc --config params/manip_offline.yaml
 	$(PY) -m salt_ros.learning.tabletop_value --config params/manip_offline.yaml
 	$(PY) -m salt_ros.evaluation.table1_manip --config params/manip_offline.yaml

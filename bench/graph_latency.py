@@ -44,8 +44,8 @@ def main() -> None:
     from salt_msgs.msg import GoalRequest
     from tqdm import tqdm
 
-    from salt_ros.graph import Graph
-    from salt_ros.nodes.client import GraphClient
+    from salt_ros.ros.client import GraphClient
+    from salt_ros.ros.graph import Graph
 
     echo = subprocess.Popen([sys.executable, "-c", ECHO])
     graph = Graph(

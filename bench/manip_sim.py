@@ -18,7 +18,7 @@ import torch
 from robosuite.controllers import load_composite_controller_config
 
 from salt_ros.envs.robosuite_tabletop import TabletopSim
-from salt_ros.evaluation.sim_pool import EpisodeTask, PolicySpec, RolloutPool
+from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
 
 
 def steps_per_second(step, reset, n: int, rng) -> float:

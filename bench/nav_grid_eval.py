@@ -12,10 +12,11 @@ import time
 
 import torch
 
+from salt_ros.core.batching import batched_forward
+from salt_ros.core.model_store import load_model, shipped_model_dir
 from salt_ros.envs import make_env
-from salt_ros.evaluation.rollout import batched_forward, rollout_outcomes
 from salt_ros.evaluation.table1 import dense_grid
-from salt_ros.model_store import load_model, shipped_model_dir
+from salt_ros.rollouts.batched import rollout_outcomes
 
 
 def main() -> None:

@@ -15,13 +15,13 @@ from pathlib import Path
 
 import torch
 
-from salt_ros.config import load_config
+from salt_ros.core.batching import batched_forward
+from salt_ros.core.config import load_config
+from salt_ros.core.metrics import value_confusion
+from salt_ros.core.model_store import load_model, sha256_of, shipped_model_dir
 from salt_ros.envs import make_env
-from salt_ros.evaluation.metrics import value_confusion
-from salt_ros.evaluation.rollout import batched_forward
 from salt_ros.evaluation.table1 import dense_grid, ground_truth
 from salt_ros.learning.value import ValidationSet, ValueConfig, train_value
-from salt_ros.model_store import load_model, sha256_of, shipped_model_dir
 
 
 def main() -> None:

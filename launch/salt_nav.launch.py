@@ -1,4 +1,4 @@
-"""ROS 2 launch file: the navigation graph, the same as ``python -m salt_ros.graph``."""
+"""ROS 2 launch file: the navigation graph, the same as ``python -m salt_ros.ros.graph``."""
 
 import os
 

@@ -1,5 +1,5 @@
 # Offline pipeline of the tabletop manipulation task (issue 5): robosuite Panda, three vessels.
-# Stages: python -m salt_ros.experts.tabletop_demos, python -m salt_ros.learning.tabletop_bc.
+# Stages: python -m salt_ros.learning.tabletop_demos, python -m salt_ros.learning.tabletop_bc.
 
 paths:
   demos: salt_ros/models/manip/demos.npz   # shipped: the BC data

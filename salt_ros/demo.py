@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from salt_ros.config import load_config
+from salt_ros.core.config import load_config
+from salt_ros.core.model_store import load_model, shipped_model_dir
 from salt_ros.envs import make_env
 from salt_ros.evaluation import figures
 from salt_ros.evaluation.suggestions import unsafe_requests
-from salt_ros.model_store import load_model, shipped_model_dir
 from salt_ros.safety.goal_search import REQUESTED, continuous_goal_search, search_config
 from salt_ros.safety.monitor import LearnedValueMonitor
 

@@ -6,7 +6,7 @@ Each stage is also its own command (see the README); this runs them in order.
 
 from __future__ import annotations
 
-from salt_ros.config import load_stage_config, stage_parser
+from salt_ros.core.config import load_stage_config, stage_parser
 
 STAGES = ("expert", "bc", "value_rollout", "value_rarl", "report")
 

@@ -20,7 +20,7 @@ salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_117: "getattr default 
 # float() parses case-insensitively: float("NAN") is nan, float("-INF") is -inf.
 salt_ros.safety.goal_search.x_search_goals__mutmut_126: "float(\"NAN\") is float(\"nan\")"
 salt_ros.safety.goal_search.x_enumerate_goals__mutmut_54: "float(\"NAN\") is float(\"nan\")"
-salt_ros.evaluation.metrics.x_calibrate_threshold__mutmut_38: "float(\"-INF\") is float(\"-inf\")"
+salt_ros.core.metrics.x_calibrate_threshold__mutmut_38: "float(\"-INF\") is float(\"-inf\")"
 
 # truncated_normal: u drawn in float32 instead of float64 is promoted to float64 at once; the
 # samples differ only below float32 resolution (2^-24 in probability), with the same law.

@@ -12,20 +12,15 @@ import math
 import pytest
 import torch
 
-from salt_ros.envs.base import Box, Environment
-from salt_ros.evaluation.rollout import (
-    FAILED,
-    REACHED,
-    TIMEOUT,
-    rollout_outcomes,
-    rollout_trajectories,
-)
-from salt_ros.learning.backup import (
+from salt_ros.core.backup import (
     discounted_backup,
     reach_avoid_backup,
     trajectory_values,
 )
+from salt_ros.core.outcome import Outcome
+from salt_ros.envs.base import Box, Environment
 from salt_ros.learning.networks import SymLog, build_policy
+from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
 
 # Columns are trajectories, rows the steps 0..T. Values computed by hand from
 # V_T = max(l_T, h_T), V_t = max(h_t, min(l_t, V_{t+1})).
@@ -210,7 +205,12 @@ def test_rollout_ground_truth_when_target_and_failure_overlap():
     out = rollout_outcomes(env, forward, s0, g0, horizon=6)
     # 0.0 reaches 0.5 at step 4 while x <= 0.8; 0.9 starts in target and failure: failed;
     # -1.0 is still at -0.25 after 6 steps: timeout; 1.9 starts failed.
-    assert out.outcome.tolist() == [REACHED, FAILED, TIMEOUT, FAILED]
+    assert out.outcome.tolist() == [
+        Outcome.REACHED,
+        Outcome.FAILED,
+        Outcome.TIMED_OUT,
+        Outcome.FAILED,
+    ]
     assert out.end_step.tolist() == [4, 0, 6, 0]
     traj = rollout_trajectories(env, forward, s0, g0, horizon=6)
     v = trajectory_values(traj.l, traj.h)

@@ -33,7 +33,7 @@ from salt_msgs.msg import (
 )
 from std_msgs.msg import Header
 
-from salt_ros.bags import SEPARATOR, BagWriter, bag_summary, message_definition, read_bag
+from salt_ros.ros.bags import SEPARATOR, BagWriter, bag_summary, message_definition, read_bag
 
 BAG = Path(__file__).parents[1] / "bags" / "nav_session.mcap"
 
@@ -310,6 +310,7 @@ def _spin_until(executor, done, what, deadline_s=30.0):
         executor.spin_once(timeout_sec=0.05)
 
 
+@pytest.mark.graph
 @pytest.mark.timeout(180)
 def test_the_recorder_node_records_what_was_published(tmp_path):
     """The real bag_recorder node, in this process on a domain of its own, records raw what a
@@ -318,7 +319,7 @@ def test_the_recorder_node_records_what_was_published(tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from salt_ros.nodes.bag_recorder import BagRecorder
+    from salt_ros.ros.nodes.bag_recorder import BagRecorder
 
     # A prefix of our own: the recorder ignores any other graph on the machine.
     prefix = f"/salt_bagtest_{uuid.uuid4().hex[:8]}/"
@@ -412,10 +413,11 @@ def test_write_then_read_back_is_byte_identical(tmp_path):
     assert bag_summary(path)["topics"] == {"/salt/goal_request": 5}
 
 
+@pytest.mark.graph
 def test_session_command_runs_the_graph_and_records(tmp_path):
     bag = tmp_path / "session.mcap"
     out = subprocess.run(
-        [sys.executable, "-m", "salt_ros.session", "--bag", str(bag)],
+        [sys.executable, "-m", "salt_ros.ros.session", "--bag", str(bag)],
         capture_output=True,
         text=True,
         timeout=180,
@@ -430,10 +432,11 @@ def test_session_command_runs_the_graph_and_records(tmp_path):
     assert bag_summary(bag)["topics"]["/salt/suggestion"] == 4
 
 
+@pytest.mark.graph
 def test_replaying_the_session_gives_the_same_decisions(tmp_path):
     out_json = tmp_path / "replay.json"
     out = subprocess.run(
-        [sys.executable, "-m", "salt_ros.replay", str(BAG), "--out", str(out_json)],
+        [sys.executable, "-m", "salt_ros.ros.replay", str(BAG), "--out", str(out_json)],
         capture_output=True,
         text=True,
         timeout=180,

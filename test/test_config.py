@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from salt_ros.config import ConfigError, apply_overrides, load_config
+from salt_ros.core.config import ConfigError, apply_overrides, load_config
 from salt_ros.learning.bc import BCConfig
 
 YAML = """\
@@ -110,7 +110,7 @@ def test_unknown_sections_and_keys_are_errors_naming_the_nearest(cfg_file, item,
 
 
 def test_every_set_is_kept_repeated_or_several_at_once(cfg_file):
-    from salt_ros.config import stage_parser
+    from salt_ros.core.config import stage_parser
 
     ap = stage_parser("A stage.")
     args = ap.parse_args(["--set", "a.b=2", "--set", "top=3", "bc.epochs=4", "--set", "a.name=x"])

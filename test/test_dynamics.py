@@ -11,8 +11,11 @@ import math
 import pytest
 import torch
 
+from salt_ros.core.outcome import Outcome
 from salt_ros.envs.dubins import TWO_PI, DubinsCorridor, DubinsParams
-from salt_ros.evaluation.rollout import FAILED, REACHED, TIMEOUT, rollout_outcomes
+from salt_ros.rollouts.batched import rollout_outcomes
+
+REACHED, FAILED, TIMEOUT = Outcome.REACHED, Outcome.FAILED, Outcome.TIMED_OUT
 
 
 def closed_form(x0, y0, phi0, w, t, v=1.0):

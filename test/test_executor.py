@@ -11,8 +11,8 @@ import math
 import pytest
 import torch
 
+from salt_ros.core.outcome import Outcome
 from salt_ros.safety.executor import ExecutionMachine
-from salt_ros.safety.goal_filter import Outcome
 
 GOAL = torch.tensor([0.0])  # (3, 0)
 FREE = torch.tensor([-3.0, 0.0, math.pi / 2])  # heading east, in free space
@@ -238,8 +238,8 @@ def test_a_non_finite_action_is_named(env, clock):
 def test_a_seven_dimensional_action_is_commanded_whole(clock):
     import numpy as np
 
+    from salt_ros.core.model_store import shipped_model_dir
     from salt_ros.envs.tabletop_spec import TabletopTask
-    from salt_ros.model_store import shipped_model_dir
 
     env = TabletopTask()
     with np.load(shipped_model_dir("robosuite") / "demos.npz") as d:

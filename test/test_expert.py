@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from salt_ros.core.outcome import Outcome
 from salt_ros.experts.grid_reach_avoid import ExpertConfig
 
 
@@ -80,7 +81,7 @@ def test_expert_rollouts_reach_without_collision(env, expert, expert_config):
     m = expert_config.macro_steps
     for start, rec in zip(STARTS, records, strict=True):
         st, ac = rec["states"], rec["actions"]
-        assert rec["outcome"] == 1
+        assert rec["outcome"] == Outcome.REACHED
         assert rec["goal_y"] == 0.0
         assert st.shape[0] == ac.shape[0] + 1 and ac.shape[0] > 0
         torch.testing.assert_close(st[0], torch.tensor(start))
@@ -101,7 +102,7 @@ def test_expert_rollouts_reach_without_collision(env, expert, expert_config):
 def test_expert_rollout_from_failed_or_reached_start(expert):
     exp, _ = expert
     recs = exp.rollout(torch.tensor([[0.0, 2.0, 0.0], [3.0, 0.1, 0.0]]), 0.0)
-    assert [r["outcome"] for r in recs] == [-1, 1]
+    assert [r["outcome"] for r in recs] == [Outcome.FAILED, Outcome.REACHED]
     assert [r["actions"].shape[0] for r in recs] == [0, 0]
     assert [r["states"].shape[0] for r in recs] == [1, 1]
 

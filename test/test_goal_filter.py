@@ -343,7 +343,8 @@ def test_what_the_measure_guessed_is_in_the_reason():
 
 # ------------------------------------------------- exact contents (what a person reads)
 def test_status_and_outcome_names():
-    from salt_ros.safety.goal_filter import Outcome, outcome_name, status_name
+    from salt_ros.core.outcome import Outcome, outcome_name
+    from salt_ros.safety.goal_filter import status_name
 
     assert [status_name(s) for s in range(5)] == [s.name for s in Status]
     assert status_name(Status.ALTERNATIVE) == "ALTERNATIVE"

@@ -12,7 +12,7 @@ import math
 import pytest
 import torch
 
-from salt_ros.envs.base import InvalidInputError
+from salt_ros.core.errors import InvalidInputError
 from salt_ros.safety.goal_search import (
     ALTERNATIVE,
     NO_SAFE_GOAL,

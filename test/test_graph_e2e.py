@@ -14,8 +14,10 @@ import rclpy
 from salt_msgs.msg import GoalSuggestion
 from salt_msgs.srv import RespondToSuggestion
 
-from salt_ros.graph import Graph
-from salt_ros.nodes.client import GraphClient
+from salt_ros.ros.client import GraphClient
+from salt_ros.ros.graph import Graph
+
+pytestmark = pytest.mark.graph
 
 NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter")
 SAFE_START = [-3.0, 0.0, 1.5707963]  # heading east; (3, 0) is safe from here

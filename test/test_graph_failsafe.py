@@ -13,6 +13,8 @@ import pytest
 from salt_msgs.msg import GoalSuggestion
 from test_graph_e2e import SAFE_START, running_graph
 
+pytestmark = pytest.mark.graph
+
 
 @pytest.fixture
 def graph():
@@ -62,7 +64,7 @@ def test_killed_monitor_gives_unavailable(graph):
 )
 def test_bad_parameters_are_refused_with_a_message(node, param, word):
     out = subprocess.run(
-        [sys.executable, "-m", f"salt_ros.nodes.{node}", "--ros-args", "-p", param],
+        [sys.executable, "-m", f"salt_ros.ros.nodes.{node}", "--ros-args", "-p", param],
         capture_output=True,
         text=True,
         timeout=60,

@@ -8,7 +8,9 @@ import pytest
 from salt_msgs.msg import GoalSuggestion
 from test_graph_e2e import running_graph
 
-from salt_ros.nodes.client import GraphClient
+from salt_ros.ros.client import GraphClient
+
+pytestmark = [pytest.mark.graph, pytest.mark.sim]
 
 ALL_SAFE_EPISODE = 0  # every object predicted safe at this start (V <= 0)
 REJECTED_EPISODE = 92  # the brown bowl is predicted unsafe here, the other two safe

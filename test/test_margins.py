@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import torch
 
-from salt_ros.envs import InvalidInputError, make_env
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.envs import make_env
 from salt_ros.envs.base import check_batch
 from salt_ros.envs.dubins import DubinsCorridor
 

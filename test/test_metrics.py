@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from salt_ros.evaluation.metrics import Confusion, confusion, value_confusion
+from salt_ros.core.metrics import Confusion, confusion, value_confusion
 
 T, F = True, False
 PRED = torch.tensor([T, T, T, F, F, F, T, F, T, F])
@@ -61,7 +61,7 @@ def test_confusion_errors():
 
 
 def test_calibrated_threshold_meets_the_fsr_budget_and_is_the_largest_that_does():
-    from salt_ros.evaluation.metrics import calibrate_threshold
+    from salt_ros.core.metrics import calibrate_threshold
 
     v = torch.tensor([-0.5, -0.3, -0.2, -0.1, 0.1, 0.2])
     ok = torch.tensor([True, False, True, False, False, True])
@@ -81,7 +81,7 @@ def test_confusion_of_nothing_is_refused_by_name():
 
 
 def test_calibrated_threshold_counts_the_allowed_false_successes_exactly():
-    from salt_ros.evaluation.metrics import calibrate_threshold
+    from salt_ros.core.metrics import calibrate_threshold
 
     # 100 points, 1 % allowed: exactly one false success may stay.
     v = torch.linspace(-1.0, 0.98, 100)

@@ -13,9 +13,7 @@ import shutil
 import pytest
 import torch
 
-from salt_ros.envs.dubins import DubinsCorridor, DubinsParams
-from salt_ros.learning.networks import build_policy
-from salt_ros.model_store import (
+from salt_ros.core.model_store import (
     MANIFEST,
     ModelError,
     load_model,
@@ -24,6 +22,8 @@ from salt_ros.model_store import (
     sha256_of,
     update_metrics,
 )
+from salt_ros.envs.dubins import DubinsCorridor, DubinsParams
+from salt_ros.learning.networks import build_policy
 
 
 @pytest.fixture

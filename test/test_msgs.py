@@ -79,6 +79,7 @@ SUB = textwrap.dedent(
 )
 
 
+@pytest.mark.graph
 def test_goal_request_crosses_processes_over_dds():
     import rclpy
     from rclpy.node import Node

@@ -9,9 +9,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from salt_ros.envs.base import InvalidInputError
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.model_store import load_model, save_model
 from salt_ros.learning.networks import PolicyNet, ValueNet, build_policy, build_value, mlp
-from salt_ros.model_store import load_model, save_model
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
 
 

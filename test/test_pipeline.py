@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from salt_ros import pipeline
-from salt_ros.model_store import load_model, read_manifest
+from salt_ros.core.model_store import load_model, read_manifest
 
 
 @pytest.fixture(scope="module")

@@ -33,8 +33,8 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from salt_ros.core.backup import discounted_backup, reach_avoid_backup, trajectory_values
 from salt_ros.envs import make_env
-from salt_ros.learning.backup import discounted_backup, reach_avoid_backup, trajectory_values
 from salt_ros.safety.goal_filter import (
     CONTINUOUS,
     DISCRETE,

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 import torch
 
-from salt_ros.config import load_config
+from salt_ros.core.config import load_config
+from salt_ros.core.metrics import value_confusion
+from salt_ros.core.model_store import load_model, read_manifest, sha256_of, shipped_model_dir
 from salt_ros.envs import make_env
-from salt_ros.evaluation.metrics import value_confusion
-from salt_ros.evaluation.rollout import rollout_outcomes
 from salt_ros.evaluation.suggestions import unsafe_requests
-from salt_ros.model_store import load_model, read_manifest, sha256_of, shipped_model_dir
+from salt_ros.rollouts.batched import rollout_outcomes
 from salt_ros.safety.goal_search import continuous_goal_search, search_config
 from salt_ros.safety.monitor import LearnedValueMonitor
 

@@ -8,15 +8,17 @@ import numpy as np
 import pytest
 import torch
 
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.outcome import Outcome
 from salt_ros.envs import make_env
-from salt_ros.envs.base import InvalidInputError
-from salt_ros.evaluation.sim_pool import (
-    REACHED,
+from salt_ros.rollouts.pool import (
     EpisodeTask,
     PolicySpec,
     RolloutError,
     RolloutPool,
 )
+
+pytestmark = pytest.mark.sim
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +32,7 @@ def test_expert_episodes_are_reproducible_and_recorded(pool):
     a = pool.run(tasks, PolicySpec("expert"), progress=False)
     b = pool.run(tasks[::-1], PolicySpec("expert"), progress=False)[::-1]  # other workers
     for ra, rb in zip(a, b, strict=True):
-        assert ra.outcome == REACHED and ra.steps == rb.steps
+        assert ra.outcome == Outcome.REACHED and ra.steps == rb.steps
         assert ra.scenes.shape == (ra.steps, 30) and ra.actions.shape == (ra.steps, 7)
         assert np.allclose(ra.scenes, rb.scenes) and np.allclose(ra.actions, rb.actions)
 
@@ -46,7 +48,7 @@ def test_a_crashed_worker_is_restarted_and_its_episode_run_again(pool):
     assert [r.seed for r in res] == [1, 2, 3]  # none dropped, in order
     assert res[1].attempts == 2 and res[0].attempts == 1
     assert pool.restarts == before + 1
-    assert all(r.outcome == REACHED for r in res)
+    assert all(r.outcome == Outcome.REACHED for r in res)
 
 
 def test_an_episode_that_always_crashes_is_an_error_and_leaves_the_pool_whole(pool):
@@ -86,7 +88,7 @@ def test_a_torchscript_policy_runs_and_a_doing_nothing_policy_times_out(pool):
         PolicySpec.of_module(Still(), "still"),
         progress=False,
     )
-    assert res[0].outcome == 0 and res[0].steps == 15  # TIMEOUT
+    assert res[0].outcome == Outcome.TIMED_OUT and res[0].steps == 15
 
 
 def test_the_task_behind_the_environment_interface():

@@ -17,14 +17,14 @@ import pytest
 import torch
 import yaml
 
-from salt_ros.envs import make_env
-from salt_ros.envs.base import InvalidInputError
-from salt_ros.evaluation.ranking import (
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.ranking import (
     rel_rank,
     rel_rank_of_rankings,
     top_rank,
     top_rank_of_rankings,
 )
+from salt_ros.envs import make_env
 from salt_ros.learning.sirl import (
     SirlConfig,
     labelled_triplets,
@@ -282,7 +282,7 @@ def test_sirl_refuses_unknown_or_empty_intents_and_objects(catalog):
 
 
 def test_sirl_refuses_a_tampered_or_mismatched_model(catalog, tmp_path):
-    from salt_ros.model_store import shipped_model_dir
+    from salt_ros.core.model_store import shipped_model_dir
 
     src = shipped_model_dir("kitchen")
     for f in ("sirl.pt", "manifest.json"):
@@ -301,7 +301,7 @@ def test_sirl_refuses_a_tampered_or_mismatched_model(catalog, tmp_path):
 
 
 def test_shipped_sirl_encoders_come_from_the_shipped_config():
-    from salt_ros.model_store import read_manifest, shipped_model_dir
+    from salt_ros.core.model_store import read_manifest, shipped_model_dir
 
     cfg = yaml.safe_load(open("params/kitchen_similarity.yaml"))["sirl"]
     models = read_manifest(shipped_model_dir("kitchen"))["models"]
@@ -405,9 +405,9 @@ def test_measure_for_env_checks_objects_against_the_catalog():
 
 def test_shipped_report_matches_a_fresh_scoring_of_the_shipped_encoders(catalog):
     """docs/similarity/results.json is what the shipped seeds score now, and it passes."""
+    from salt_ros.core.model_store import shipped_model_dir
     from salt_ros.evaluation.similarity import experiment_queries, score
-    from salt_ros.learning.sirl import sirl_filename
-    from salt_ros.model_store import shipped_model_dir
+    from salt_ros.similarity.sirl import sirl_filename
 
     data = json.loads(open("docs/similarity/results.json").read())
     queries = experiment_queries(catalog)

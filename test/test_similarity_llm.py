@@ -20,7 +20,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import pytest
 import torch
 
-from salt_ros.envs.base import InvalidInputError
+from salt_ros.core.errors import InvalidInputError
 from salt_ros.similarity import llm as llm_module
 from salt_ros.similarity.base import SimilarityConfigError, SimilarityUnavailableError
 from salt_ros.similarity.catalog import ObjectCatalog

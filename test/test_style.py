@@ -25,18 +25,69 @@ def test_ruff_format():
 
 
 def test_core_library_never_imports_rclpy():
-    # The ROS side is salt_ros/nodes/ and the session script; everything else is core.
+    # The ROS side is salt_ros/ros/; everything else is the core library.
     import re
 
     imports = re.compile(r"^\s*(import|from)\s+(rclpy|salt_msgs|std_msgs|diagnostic_msgs)\b", re.M)
     offenders = [
         str(p.relative_to(ROOT))
         for p in (ROOT / "salt_ros").rglob("*.py")
-        if "nodes" not in p.parts
-        and p.name not in ("session.py", "replay.py")
-        and imports.search(p.read_text())
+        if "ros" not in p.relative_to(ROOT / "salt_ros").parts and imports.search(p.read_text())
     ]
     assert offenders == []
+
+
+# The layers, bottom to top: a module may import its own layer and the layers below it only.
+LAYERS = [
+    "core",
+    "envs",
+    "experts",
+    "rollouts",
+    "similarity",
+    "learning",
+    "safety",
+    "evaluation",
+    "demo pipeline",  # offline commands
+    "ros",
+]
+RANK = {pkg: i for i, line in enumerate(LAYERS) for pkg in line.split()}
+
+
+def salt_imports(path):
+    """(line, imported salt_ros package) for every salt_ros import in a file, lazy ones too."""
+    import ast
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = []
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == "salt_ros" and len(parts) > 1:
+                yield node.lineno, parts[1]
+
+
+def test_every_module_belongs_to_a_layer_and_imports_point_down():
+    up = []
+    for path in sorted((ROOT / "salt_ros").rglob("*.py")):
+        rel = path.relative_to(ROOT / "salt_ros")
+        own = rel.parts[0] if len(rel.parts) > 1 else rel.stem
+        if own == "__init__":
+            continue
+        assert own in RANK, f"salt_ros/{rel} is in no layer of LAYERS"
+        for line, pkg in salt_imports(path):
+            assert pkg in RANK, f"salt_ros/{rel}:{line} imports salt_ros.{pkg}, in no layer"
+            if RANK[pkg] > RANK[own]:
+                up.append(f"salt_ros/{rel}:{line} ({own}) imports salt_ros.{pkg}")
+    assert up == [], "imports that point up:\n" + "\n".join(up)
+
+
+def test_the_layer_check_sees_an_upward_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from salt_ros.ros.client import GraphClient\n")
+    assert list(salt_imports(bad)) == [(2, "ros")] and RANK["ros"] > RANK["core"]
 
 
 def test_the_equivalent_mutants_file_names_mutated_modules_with_reasons():

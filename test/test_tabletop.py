@@ -98,6 +98,7 @@ def sim():
     s.close()
 
 
+@pytest.mark.sim
 def test_seeded_resets_repeat_and_objects_rest_on_the_table(sim):
     a = sim.reset(7)
     b = sim.reset(7)
@@ -112,6 +113,7 @@ def test_seeded_resets_repeat_and_objects_rest_on_the_table(sim):
     assert s[7:9].tolist() == [0.0, 0.0]  # fingers start open
 
 
+@pytest.mark.sim
 def test_closing_on_nothing_sets_both_flags(sim):
     sim.reset(3)
     for _ in range(15):
@@ -119,6 +121,7 @@ def test_closing_on_nothing_sets_both_flags(sim):
     assert s[7:9].tolist() == [1.0, 1.0]
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("goal", [0, 1, 2])
 def test_the_expert_lifts_each_object(sim, goal):
     from salt_ros.experts.tabletop_expert import TabletopExpert
@@ -137,9 +140,10 @@ def test_the_expert_lifts_each_object(sim, goal):
     pytest.fail(f"the expert did not lift {OBJECT_IDS[goal]} within 120 steps")
 
 
+@pytest.mark.sim
 def test_the_bridge_simulators():
+    from salt_ros.core.errors import InvalidInputError
     from salt_ros.envs import make_env
-    from salt_ros.envs.base import InvalidInputError
     from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator, make_simulator
 
     nav = make_simulator(make_env("dubins"), [-3.0, 0.0, 1.57])

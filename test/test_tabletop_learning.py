@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
+from salt_ros.core.metrics import value_confusion
+from salt_ros.core.outcome import Outcome
 from salt_ros.envs.tabletop_spec import TabletopTask
-from salt_ros.evaluation.metrics import value_confusion
-from salt_ros.evaluation.sim_pool import REACHED, EpisodeTask, PolicySpec, make_actor, run_episode
 from salt_ros.learning.bc import BCConfig, train_bc
 from salt_ros.learning.tabletop_value import (
     TabletopValueConfig,
@@ -19,6 +19,9 @@ from salt_ros.learning.tabletop_value import (
     rarl_target,
     train_value,
 )
+from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, make_actor, run_episode
+
+pytestmark = pytest.mark.sim
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +57,8 @@ def split(episodes):
 
 def test_episode_labels_match_outcomes(episodes):
     env = TabletopTask()
-    assert [r.outcome for r in episodes[:6]] == [REACHED] * 6
-    assert [r.outcome for r in episodes[6:]] == [-1, -1]  # FAILED: closed on nothing
+    assert [r.outcome for r in episodes[:6]] == [Outcome.REACHED] * 6
+    assert [r.outcome for r in episodes[6:]] == [Outcome.FAILED] * 2  # closed on nothing
     data = episode_data(env, episodes, [r.final_scene for r in episodes])
     starts = data.value[data.start]
     assert bool((starts[:6] <= 0).all()) and bool((starts[6:] > 0).all())

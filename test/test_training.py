@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import torch
 
-from salt_ros.evaluation.rollout import rollout_outcomes, rollout_trajectories
 from salt_ros.learning.bc import BCConfig, load_demonstrations, train_bc
 from salt_ros.learning.networks import ValueNet
 from salt_ros.learning.value import ValueConfig, train_value, value_filename
+from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
 
 # ---------------------------------------------------------------- behaviour cloning
 

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from salt_ros.envs.base import Box, Environment, InvalidInputError, check_batch
+from salt_ros.envs.base import Box, Environment, check_batch
 from salt_ros.envs.dubins import DubinsCorridor, DubinsParams
 
-__all__ = ["Box", "Environment", "InvalidInputError", "check_batch", "make_env", "DubinsCorridor"]
+__all__ = ["Box", "Environment", "check_batch", "make_env", "DubinsCorridor"]
 
 
 def make_env(cfg: dict | str) -> Environment:

@@ -13,9 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
-
-class InvalidInputError(ValueError):
-    """Raised when a state, goal or action handed to the core library is malformed."""
+from salt_ros.core.errors import InvalidInputError
 
 
 @dataclass(frozen=True)

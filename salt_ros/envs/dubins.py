@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-from salt_ros.envs.base import Box, Environment, InvalidInputError
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.envs.base import Box, Environment
 
 TWO_PI = 2.0 * math.pi
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import torch
 
-from salt_ros.envs.base import Environment, InvalidInputError
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.envs.base import Environment
 
 
 class VectorSimulator:

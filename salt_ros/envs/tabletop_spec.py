@@ -28,7 +28,8 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-from salt_ros.envs.base import Box, Environment, InvalidInputError
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.envs.base import Box, Environment
 
 TABLE_TOP_Z = 0.8  # m, robosuite's table_offset height
 LIFT_HEIGHT = 0.07  # m above the resting height: the paper's target height

@@ -13,8 +13,10 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
+from salt_ros.core.batching import batched_forward  # noqa: E402
+from salt_ros.core.outcome import Outcome  # noqa: E402
 from salt_ros.envs.dubins import DubinsCorridor  # noqa: E402
-from salt_ros.evaluation.rollout import batched_forward, rollout_outcomes  # noqa: E402
+from salt_ros.rollouts.batched import rollout_outcomes  # noqa: E402
 from salt_ros.safety.goal_search import (  # noqa: E402
     ALTERNATIVE,
     ContinuousSearchConfig,
@@ -62,20 +64,20 @@ def draw_goal(ax, env: DubinsCorridor, gy: float, colour: str, label: str | None
 
 
 def trajectory(env: DubinsCorridor, policy, s0: torch.Tensor, gy: float) -> tuple[np.ndarray, int]:
-    """Positions of one rollout up to its outcome, and the outcome (1, -1 or 0)."""
+    """Positions of one rollout up to its outcome, and the Outcome (TIMED_OUT if none)."""
     s = s0.reshape(1, 3).clone()
     g = torch.tensor([[gy]])
     pts = [s[0, :2].numpy().copy()]
-    outcome = 0
+    outcome = Outcome.TIMED_OUT
     with torch.inference_mode():
         for _ in range(env.horizon):
             s = env.step(s, policy(torch.cat([s, g], dim=1)))
             pts.append(s[0, :2].numpy().copy())
             if float(env.failure_margin(s)[0]) > 0:
-                outcome = -1
+                outcome = Outcome.FAILED
                 break
             if float(env.target_margin(s, g)[0]) <= 0:
-                outcome = 1
+                outcome = Outcome.REACHED
                 break
     return np.array(pts), outcome
 
@@ -98,7 +100,7 @@ def find_showcase_start(
     s = s[s[:, 0] < -1.5]
     out = rollout_outcomes(env, policy, s, torch.full((s.shape[0], 1), gy))
     v = monitor.values(s, torch.full((s.shape[0], 1), gy))
-    cands = torch.nonzero((out.outcome == -1) & (v > 0))[:, 0]
+    cands = torch.nonzero((out.outcome == Outcome.FAILED) & (v > 0))[:, 0]
     for i in cands[:200].tolist():
         res = continuous_goal_search(monitor, s[i], torch.tensor([gy]), search, gen)
         if res.status != ALTERNATIVE:

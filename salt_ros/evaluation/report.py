@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from salt_ros.core.model_store import load_model, read_manifest
 from salt_ros.evaluation import figures
 from salt_ros.evaluation.suggestions import suggestion_reliability
 from salt_ros.evaluation.table1 import evaluate, format_table
-from salt_ros.model_store import load_model, read_manifest
 from salt_ros.safety.goal_search import search_config
 from salt_ros.safety.monitor import LearnedValueMonitor
 
@@ -163,7 +163,7 @@ def build_report(cfg: dict, progress: bool = True) -> Path:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: rebuild the navigation report."""
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
 
     ap = stage_parser(__doc__)
     args = ap.parse_args(argv)

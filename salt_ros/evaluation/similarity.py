@@ -19,13 +19,13 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from salt_ros.evaluation.ranking import rel_rank, top_rank
-from salt_ros.learning.sirl import SirlConfig, sirl_filename, train_sirl
-from salt_ros.model_store import shipped_model_dir
+from salt_ros.core.model_store import shipped_model_dir
+from salt_ros.core.ranking import rel_rank, top_rank
+from salt_ros.learning.sirl import SirlConfig, train_sirl
 from salt_ros.similarity import SimilarityMeasure, make_measure
 from salt_ros.similarity.base import SimilarityConfigError, SimilarityUnavailableError, rank_by
 from salt_ros.similarity.catalog import ObjectCatalog
-from salt_ros.similarity.sirl import SirlSimilarity
+from salt_ros.similarity.sirl import SirlSimilarity, sirl_filename
 
 METHODS = ("sirl", "cosine", "cosine_no_intent", "llm", "euclidean")
 REQUIRED_TOP = 12  # SIRL TopRank of 15 that the issue requires
@@ -416,7 +416,7 @@ def build_report(cfg: dict, sirl_dir: Path | None = None, sweep_budgets=None) ->
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: run the similarity experiment and write its report."""
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/kitchen_similarity.yaml")

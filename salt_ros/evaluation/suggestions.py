@@ -14,7 +14,7 @@ import torch
 from tqdm import tqdm
 
 from salt_ros.envs.base import Environment
-from salt_ros.evaluation.rollout import rollout_outcomes
+from salt_ros.rollouts.batched import rollout_outcomes
 from salt_ros.safety.goal_search import ContinuousSearchConfig, continuous_goal_search
 from salt_ros.safety.monitor import Monitor
 

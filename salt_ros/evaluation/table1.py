@@ -16,11 +16,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from salt_ros.core.batching import batched_forward
+from salt_ros.core.metrics import calibrate_threshold, value_confusion
+from salt_ros.core.model_store import load_model, sha256_of, update_metrics
+from salt_ros.core.outcome import Outcome
 from salt_ros.envs.base import Environment
-from salt_ros.evaluation.metrics import calibrate_threshold, value_confusion
-from salt_ros.evaluation.rollout import batched_forward, rollout_outcomes
 from salt_ros.learning.value import ValidationSet
-from salt_ros.model_store import load_model, sha256_of, update_metrics
+from salt_ros.rollouts.batched import rollout_outcomes
 
 GRID_SHAPE = (50, 50, 20, 20)
 PAPER = {"tsr": 55.51, "tfr": 39.48, "fsr": 1.28, "ffr": 3.72, "f1": 0.96}
@@ -59,8 +61,8 @@ def ground_truth(
         "points": int(aug.shape[0]),
         "policy_rows": out.policy_rows,
         "success_pct": 100.0 * float(out.success.float().mean()),
-        "failed_pct": 100.0 * float((out.outcome == -1).float().mean()),
-        "timeout_pct": 100.0 * float((out.outcome == 0).float().mean()),
+        "failed_pct": 100.0 * float((out.outcome == Outcome.FAILED).float().mean()),
+        "timeout_pct": 100.0 * float((out.outcome == Outcome.TIMED_OUT).float().mean()),
     }
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
@@ -166,7 +168,7 @@ def format_table(result: dict) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: compute Table I on the dense grid and print it."""
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
 
     ap = stage_parser(__doc__)
     args = ap.parse_args(argv)

@@ -21,9 +21,9 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from salt_ros.core.metrics import value_confusion
 from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
-from salt_ros.evaluation.metrics import value_confusion
-from salt_ros.evaluation.sim_pool import EpisodeTask, PolicySpec, RolloutPool
+from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
 
 PAPER = {"tsr": 59.98, "tfr": 14.55, "fsr": 12.64, "ffr": 12.83, "f1": 0.82}
 
@@ -47,8 +47,8 @@ def near_boundary_starts(sim, value, n_candidates: int, n_pairs: int, seed: int)
 
 def run_table(cfg: dict, progress: bool = True) -> dict:
     """Every seed of the configured run; returns per-seed and aggregate rows."""
+    from salt_ros.core.model_store import load_model
     from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
-    from salt_ros.model_store import load_model
 
     env = TabletopTask()
     folder = Path(cfg["paths"]["models"])
@@ -111,8 +111,8 @@ def merge(old: list[dict], new: list[dict]) -> list[dict]:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: run Table I (manipulation) and write it to the artifacts and the report."""
-    from salt_ros.config import load_stage_config, stage_parser
-    from salt_ros.model_store import update_metrics
+    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.model_store import update_metrics
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/manip_offline.yaml")

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from salt_ros.core.outcome import Outcome
 from salt_ros.envs.dubins import TWO_PI, DubinsCorridor
 from salt_ros.experts.grid import Grid
 
@@ -192,13 +193,13 @@ class GridExpert:
         states = [s.clone()]
         actions = []
         done = torch.zeros(b, dtype=torch.bool)
-        outcome = torch.zeros(b, dtype=torch.long)  # 0 running/timeout, 1 reached, -1 failed
+        outcome = torch.full((b,), int(Outcome.TIMED_OUT), dtype=torch.long)  # until it ends
         end = torch.full((b,), env.horizon, dtype=torch.long)
         l0 = env.target_margin(s, goals)
         h0 = env.failure_margin(s)
-        outcome[h0 > 0] = -1
-        outcome[(h0 <= 0) & (l0 <= 0)] = 1
-        done |= outcome != 0
+        outcome[h0 > 0] = Outcome.FAILED
+        outcome[(h0 <= 0) & (l0 <= 0)] = Outcome.REACHED
+        done |= outcome != Outcome.TIMED_OUT
         end[done] = 0
         t = 0
         while t < env.horizon and not bool(done.all()):
@@ -214,8 +215,8 @@ class GridExpert:
                 hm = env.failure_margin(s)
                 fail = (~done) & (hm > 0)
                 reach = (~done) & (hm <= 0) & (lm <= 0)
-                outcome[fail] = -1
-                outcome[reach] = 1
+                outcome[fail] = Outcome.FAILED
+                outcome[reach] = Outcome.REACHED
                 end[fail | reach] = t
                 done |= fail | reach
         st = torch.stack(states, dim=1)
@@ -259,7 +260,7 @@ def collect_demonstrations(
             s0 = env.sample_free_states(64, gen, clearance=config.start_clearance)
             for rec in expert.rollout(s0, gy):
                 tried += 1
-                if rec["outcome"] != 1:
+                if rec["outcome"] != Outcome.REACHED:
                     continue
                 reached += 1
                 if kept >= config.demos_per_goal:
@@ -305,9 +306,9 @@ def build_expert(
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: solve the grid problem and write demonstrations to an .npz file."""
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.model_store import record_data
     from salt_ros.envs import make_env
-    from salt_ros.model_store import record_data
 
     ap = stage_parser(__doc__)
     ap.add_argument("--out", default=None, help="demonstrations .npz (default: from config)")

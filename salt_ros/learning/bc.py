@@ -143,7 +143,7 @@ def train_bc(
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: train the BC policy from the demonstrations and export it."""
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
     from salt_ros.envs import make_env
 
     ap = stage_parser(__doc__)
@@ -160,7 +160,7 @@ def export_policy(
     env: Environment, policy: PolicyNet, record: dict, cfg: dict, config: dict, **metrics
 ) -> Path:
     """Save ``policy.pt`` with its manifest entry and the training history (artifacts)."""
-    from salt_ros.model_store import save_model
+    from salt_ros.core.model_store import save_model
 
     out = save_model(
         policy,

@@ -25,8 +25,7 @@ from tqdm import tqdm
 
 from salt_ros.learning.networks import mlp
 from salt_ros.similarity.catalog import ObjectCatalog
-
-KIND = "sirl_encoder"
+from salt_ros.similarity.sirl import KIND, catalog_description, one_hot, sirl_filename
 
 
 class SirlEncoder(nn.Module):
@@ -84,22 +83,6 @@ class SirlConfig:
         if not (cfg.epochs > 0 and cfg.triplets_per_intent > 0 and cfg.seeds):
             raise ValueError("epochs and triplets_per_intent must be > 0, seeds non-empty")
         return cfg
-
-
-def catalog_description(catalog: ObjectCatalog) -> dict:
-    """What an encoder was trained for: a loaded one must see the same features and intents."""
-    return {
-        "features": catalog.feature_names,
-        "intents": catalog.intent_texts,
-    }
-
-
-def one_hot(catalog: ObjectCatalog, intent: str, rows: int = 1) -> torch.Tensor:
-    """One-hot [rows, k] of an intent in the catalog's order (InvalidInputError if unknown)."""
-    k = catalog.intent_texts.index(catalog.intent(intent).text)
-    out = torch.zeros(rows, len(catalog.intents))
-    out[:, k] = 1.0
-    return out
 
 
 def labelled_triplets(
@@ -189,16 +172,11 @@ def train_sirl(
     return enc, record
 
 
-def sirl_filename(seed: int) -> str:
-    """File name of the encoder trained with ``seed`` (seed 0 is the one the filter uses)."""
-    return "sirl.pt" if seed == 0 else f"sirl_seed{seed}.pt"
-
-
 def train_and_save(
     catalog: ObjectCatalog, cfg: SirlConfig, folder: Path, progress: bool = True
 ) -> list[dict]:
     """Train every configured seed and save each encoder with its manifest entry."""
-    from salt_ros.model_store import save_model
+    from salt_ros.core.model_store import save_model
 
     records = []
     for seed in tqdm(cfg.seeds, desc="SIRL seeds", disable=not progress):
@@ -220,8 +198,8 @@ def train_and_save(
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: train SIRL encoders on the catalog's simulated humans and export them."""
-    from salt_ros.config import load_stage_config, stage_parser
-    from salt_ros.model_store import shipped_model_dir
+    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.model_store import shipped_model_dir
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/kitchen_similarity.yaml")

@@ -16,10 +16,11 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
+from salt_ros.core.outcome import Outcome
 from salt_ros.envs.robosuite_tabletop import SimConfig
 from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
-from salt_ros.evaluation.sim_pool import EpisodeResult, EpisodeTask, PolicySpec, RolloutPool
 from salt_ros.learning.bc import BCConfig, export_policy, load_demonstrations, train_bc
+from salt_ros.rollouts.pool import EpisodeResult, EpisodeTask, PolicySpec, RolloutPool
 
 
 def eval_tasks(n: int, seed_base: int, max_steps: int) -> list[EpisodeTask]:
@@ -41,7 +42,7 @@ def per_object(results: list[EpisodeResult]) -> dict[str, dict]:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: train, select by rollouts, score per object, export."""
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/manip_offline.yaml")
@@ -69,9 +70,9 @@ def main(argv: list[str] | None = None) -> None:
         results = pool.run(final, PolicySpec.of_module(policy, "final"), desc="final evaluation")
     scores = per_object(results)
     outcomes = {
-        "reached": sum(r.outcome == 1 for r in results),
-        "failed": sum(r.outcome == -1 for r in results),
-        "timed_out": sum(r.outcome == 0 for r in results),
+        "reached": sum(r.outcome == Outcome.REACHED for r in results),
+        "failed": sum(r.outcome == Outcome.FAILED for r in results),
+        "timed_out": sum(r.outcome == Outcome.TIMED_OUT for r in results),
     }
     out = export_policy(
         env,

@@ -5,7 +5,7 @@ objects, up to the horizon or the outcome). Then:
 
 - ``rollout``: every recorded state gets the exact label of its own trajectory,
   V_t = max{h_t, min{l_t, V_{t+1}}} backwards from max{l, h} at the last state
-  (:func:`salt_ros.learning.backup.trajectory_values`), and a 3 x 512 tanh network regresses it.
+  (:func:`salt_ros.core.backup.trajectory_values`), and a 3 x 512 tanh network regresses it.
 - ``rarl``: the discounted backup V = gamma max{h, min{l, V(s+)}} + (1 - gamma) max{l, h} on
   the recorded transitions, with a target network and gamma annealed towards 1 (the paper's
   solver, on the policy's own transitions instead of an exploring simulator).
@@ -27,11 +27,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from salt_ros.core.backup import discounted_backup, trajectory_values
+from salt_ros.core.metrics import value_confusion
 from salt_ros.envs.tabletop_spec import TabletopTask
-from salt_ros.evaluation.metrics import value_confusion
-from salt_ros.evaluation.sim_pool import EpisodeResult, EpisodeTask
-from salt_ros.learning.backup import discounted_backup, trajectory_values
 from salt_ros.learning.networks import ValueNet, build_value
+from salt_ros.rollouts.pool import EpisodeResult, EpisodeTask
 
 
 @dataclass
@@ -194,10 +194,10 @@ def collect(pool, policy_spec, cfg: TabletopValueConfig, horizon: int, progress:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: record episodes of the shipped policy, train both solvers, export."""
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.model_store import load_model, save_model
     from salt_ros.envs.robosuite_tabletop import SimConfig
-    from salt_ros.evaluation.sim_pool import PolicySpec, RolloutPool
-    from salt_ros.model_store import load_model, save_model
+    from salt_ros.rollouts.pool import PolicySpec, RolloutPool
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/manip_offline.yaml")

@@ -6,10 +6,10 @@ gamma annealed from 0.9 towards 0.9999, and a warm-up that fits max(l, h) on uni
 
 ``rollout`` (ours): the policy is deterministic and the dynamics known, so roll the policy
 out from sampled (s, g) and label every visited state exactly with the undiscounted backup
-applied backwards along its trajectory (:func:`salt_ros.learning.backup.trajectory_values`),
+applied backwards along its trajectory (:func:`salt_ros.core.backup.trajectory_values`),
 then regress the same network on those labels, after the same margin warm-up.
 
-Both regress the SymLog-squashed value (see :class:`salt_ros.learning.backup.SymLog`) with a
+Both regress the SymLog-squashed value (see :class:`salt_ros.core.backup.SymLog`) with a
 Huber loss; the exported module returns V in margin units.
 """
 
@@ -24,16 +24,12 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from salt_ros.core.backup import discounted_backup, trajectory_values
+from salt_ros.core.batching import Policy, batched_forward
+from salt_ros.core.metrics import value_confusion
 from salt_ros.envs.base import Environment
-from salt_ros.evaluation.metrics import value_confusion
-from salt_ros.evaluation.rollout import (
-    Policy,
-    batched_forward,
-    rollout_outcomes,
-    rollout_trajectories,
-)
-from salt_ros.learning.backup import discounted_backup, trajectory_values
 from salt_ros.learning.networks import SymLog, ValueNet, build_value
+from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
 
 SOLVERS = ("rollout", "rarl")
 
@@ -352,9 +348,9 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: train a value network with the configured solver and export it."""
     import json
 
-    from salt_ros.config import load_stage_config, stage_parser
+    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.model_store import load_model, save_model
     from salt_ros.envs import make_env
-    from salt_ros.model_store import load_model, save_model
 
     ap = stage_parser(__doc__)
     args = ap.parse_args(argv)

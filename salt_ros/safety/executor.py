@@ -1,6 +1,6 @@
 """The policy executor's state machine, free of ROS: when to command, when to stop, and why.
 
-The ROS node (`salt_ros.nodes.policy_executor`) only converts messages and publishes what this
+The ROS node (`salt_ros.ros.nodes.policy_executor`) only converts messages and publishes what this
 machine returns. Rules, all enforced here:
 
 - one goal runs at a time; a new goal preempts the running one (PREEMPTED);
@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 
 import torch
 
-from salt_ros.envs.base import Environment, InvalidInputError
-from salt_ros.evaluation.rollout import FAILED, REACHED, step_outcome
-from salt_ros.safety.goal_filter import Outcome
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.outcome import Outcome, step_outcome
+from salt_ros.envs.base import Environment
 
 Policy = Callable[[torch.Tensor], torch.Tensor]
 
@@ -142,9 +142,9 @@ class ExecutionMachine:
             return self._end(run, Outcome.STOPPED, f"bad state: {exc}")
         g = run.goal.reshape(1, -1)
         now = int(step_outcome(self.env, s, g)[0])
-        if now == FAILED:
+        if now == Outcome.FAILED:
             return self._end(run, Outcome.FAILED, f"entered the failure set at step {step}")
-        if now == REACHED:
+        if now == Outcome.REACHED:
             return self._end(run, Outcome.REACHED, f"reached the goal at step {step}")
         if done or step >= self.env.horizon:
             return self._end(run, Outcome.TIMED_OUT, f"episode ended at step {step}")

@@ -1,6 +1,6 @@
 """The goal filter's decision logic, free of ROS: what to do with each goal request.
 
-The ROS node (`salt_ros.nodes.goal_filter`) only converts messages to these types and back.
+The ROS node (`salt_ros.ros.nodes.goal_filter`) only converts messages to these types and back.
 Fail-safe rules, all enforced here:
 
 - a request is approved only with a value computed for a state younger than ``state_timeout``;
@@ -24,7 +24,8 @@ from enum import IntEnum
 
 import torch
 
-from salt_ros.envs.base import Environment, InvalidInputError
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.envs.base import Environment
 from salt_ros.safety.goal_search import (
     ALTERNATIVE,
     REQUESTED,
@@ -45,24 +46,9 @@ class Status(IntEnum):
     UNAVAILABLE = 4
 
 
-class Outcome(IntEnum):
-    """How an execution ended; the same numbers as salt_msgs/ExecuteGoal result codes."""
-
-    REACHED = 0
-    FAILED = 1
-    TIMED_OUT = 2
-    PREEMPTED = 3
-    STOPPED = 4
-
-
 def status_name(code: int) -> str:
     """Name of a decision code (the number itself if unknown)."""
     return Status(code).name if code in Status._value2member_map_ else str(code)
-
-
-def outcome_name(code: int) -> str:
-    """Name of an outcome code (the number itself if unknown)."""
-    return Outcome(code).name if code in Outcome._value2member_map_ else str(code)
 
 
 CONTINUOUS, DISCRETE = 0, 1

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import torch
 
-from salt_ros.envs.base import Environment, InvalidInputError
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.envs.base import Environment
 from salt_ros.safety.monitor import Monitor
 from salt_ros.similarity.base import SimilarityUnavailableError
 from salt_ros.similarity.euclidean import euclidean

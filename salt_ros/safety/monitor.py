@@ -12,9 +12,10 @@ from pathlib import Path
 
 import torch
 
-from salt_ros.envs.base import Environment, InvalidInputError
-from salt_ros.evaluation.rollout import batched_forward
-from salt_ros.model_store import load_model, shipped_model_dir
+from salt_ros.core.batching import batched_forward
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.model_store import load_model, shipped_model_dir
+from salt_ros.envs.base import Environment
 
 
 class MonitorError(RuntimeError):

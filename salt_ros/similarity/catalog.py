@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 import yaml
 
-from salt_ros.envs.base import InvalidInputError
+from salt_ros.core.errors import InvalidInputError
 
 DEFAULT_CATALOG = Path(__file__).resolve().parent.parent / "data" / "kitchen.yaml"
 

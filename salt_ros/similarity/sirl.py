@@ -12,11 +12,33 @@ from pathlib import Path
 
 import torch
 
-from salt_ros.envs.base import InvalidInputError
-from salt_ros.learning.sirl import KIND, catalog_description, one_hot, sirl_filename
-from salt_ros.model_store import ModelError, load_model, shipped_model_dir
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.model_store import ModelError, load_model, shipped_model_dir
 from salt_ros.similarity.base import SimilarityConfigError, SimilarityMeasure
 from salt_ros.similarity.catalog import ObjectCatalog
+
+KIND = "sirl_encoder"
+
+
+def catalog_description(catalog: ObjectCatalog) -> dict:
+    """What an encoder was trained for: a loaded one must see the same features and intents."""
+    return {
+        "features": catalog.feature_names,
+        "intents": catalog.intent_texts,
+    }
+
+
+def one_hot(catalog: ObjectCatalog, intent: str, rows: int = 1) -> torch.Tensor:
+    """One-hot [rows, k] of an intent in the catalog's order (InvalidInputError if unknown)."""
+    k = catalog.intent_texts.index(catalog.intent(intent).text)
+    out = torch.zeros(rows, len(catalog.intents))
+    out[:, k] = 1.0
+    return out
+
+
+def sirl_filename(seed: int) -> str:
+    """File name of the encoder trained with ``seed`` (seed 0 is the one the filter uses)."""
+    return "sirl.pt" if seed == 0 else f"sirl_seed{seed}.pt"
 
 
 class SirlSimilarity(SimilarityMeasure):

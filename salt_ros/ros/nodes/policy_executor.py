@@ -16,10 +16,10 @@ from rclpy.task import Future
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
 
-from salt_ros.envs import InvalidInputError
-from salt_ros.model_store import ModelError, load_model, shipped_model_dir
-from salt_ros.nodes.common import ParameterError, declare, declare_env, positive, run
-from salt_ros.nodes.conversions import request_from_msg, state_tensor
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.model_store import ModelError, load_model, shipped_model_dir
+from salt_ros.ros.common import ParameterError, declare, declare_env, positive, run
+from salt_ros.ros.conversions import request_from_msg, state_tensor
 from salt_ros.safety.executor import Command, ExecutionMachine, Run
 from salt_ros.safety.goal_filter import goal_tensor
 

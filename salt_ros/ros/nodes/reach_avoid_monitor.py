@@ -19,10 +19,10 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
 from salt_msgs.srv import EvaluateGoals
 
-from salt_ros.envs import InvalidInputError
-from salt_ros.model_store import ModelError
-from salt_ros.nodes.common import ParameterError, declare, declare_env, diagnostics, positive, run
-from salt_ros.nodes.conversions import age_seconds, request_from_msg, state_tensor
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.model_store import ModelError
+from salt_ros.ros.common import ParameterError, declare, declare_env, diagnostics, positive, run
+from salt_ros.ros.conversions import age_seconds, request_from_msg, state_tensor
 from salt_ros.safety.goal_filter import goal_tensor
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
 

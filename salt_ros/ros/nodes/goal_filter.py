@@ -20,7 +20,7 @@ from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
 
-from salt_ros.nodes.common import (
+from salt_ros.ros.common import (
     ParameterError,
     declare,
     declare_env,
@@ -29,7 +29,7 @@ from salt_ros.nodes.common import (
     positive,
     run,
 )
-from salt_ros.nodes.conversions import decision_to_msg, request_from_msg, request_to_msg
+from salt_ros.ros.conversions import decision_to_msg, request_from_msg, request_to_msg
 from salt_ros.safety.goal_filter import (
     Decision,
     Evaluation,

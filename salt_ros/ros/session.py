@@ -5,7 +5,7 @@ safe, one out of distribution that the policy would collide on, one malformed), 
 human interface accept the suggestion in scripted mode, waits for each outcome, records
 everything to MCAP and stops the graph cleanly.
 
-    python -m salt_ros.session [--task nav|manip] [--bag bags/nav_session.mcap] [--rtf 4]
+    python -m salt_ros.ros.session [--task nav|manip] [--bag bags/nav_session.mcap] [--rtf 4]
 
 ``--task manip`` runs the robosuite tabletop instead: it finds, through the monitor's own
 evaluation service, an episode where one object is safe and one where the requested object is
@@ -21,7 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-from salt_ros.safety.goal_filter import outcome_name, status_name
+from salt_ros.core.outcome import Outcome, outcome_name
+from salt_ros.safety.goal_filter import status_name
 
 #: (label, start state, requested goal position): the Fig. 3 start for the unsafe request.
 REQUESTS = [
@@ -90,7 +91,7 @@ def run_manip(client, ok: bool) -> bool:
             out = client.outcome(rid, timeout=120)
             name = outcome_name(out.outcome) if out else "no outcome"
             print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
-            ok &= out is not None and out.outcome == 0
+            ok &= out is not None and out.outcome == Outcome.REACHED
     return ok
 
 
@@ -111,9 +112,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     import rclpy
 
-    from salt_ros.bags import bag_summary
-    from salt_ros.graph import NODES, Graph
-    from salt_ros.nodes.client import GraphClient
+    from salt_ros.ros.bags import bag_summary
+    from salt_ros.ros.client import GraphClient
+    from salt_ros.ros.graph import NODES, Graph
 
     bag = Path(args.bag)
     if bag.exists():
@@ -162,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
                 out = client.outcome(rid, timeout=60)
                 name = outcome_name(out.outcome) if out else "no outcome"
                 print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
-                ok &= out is not None and out.outcome == 0
+                ok &= out is not None and out.outcome == Outcome.REACHED
             else:
                 ok &= label == "malformed" and s.status == 3
     finally:

@@ -1,6 +1,6 @@
 """Start the salt_ros node graph as separate processes (for machines without ``ros2 launch``).
 
-    python -m salt_ros.graph --params params/nav_graph.yaml [--rtf 5] [--human accept]
+    python -m salt_ros.ros.graph --params params/nav_graph.yaml [--rtf 5] [--human accept]
 
 Each node runs in its own process with the params file; Ctrl-C or SIGTERM stops them all
 (SIGINT first, then SIGTERM, then SIGKILL). On a ROS 2 install, ``launch/salt_nav.launch.py``
@@ -36,7 +36,7 @@ class Graph:
             args = [
                 sys.executable,
                 "-m",
-                f"salt_ros.nodes.{name}",
+                f"salt_ros.ros.nodes.{name}",
                 "--ros-args",
                 "--params-file",
                 str(params),

@@ -4,7 +4,7 @@ Runs expert episodes (seeded starts, goals cycling over the objects) in the roll
 every object has ``demos.per_object`` successful ones, and writes them with the expert's own
 success rate to ``paths.demos`` (recorded in the model folder's manifest).
 
-    python -m salt_ros.experts.tabletop_demos [--config params/manip_offline.yaml]
+    python -m salt_ros.learning.tabletop_demos [--config params/manip_offline.yaml]
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import numpy as np
 
 from salt_ros.envs.robosuite_tabletop import SimConfig
 from salt_ros.envs.tabletop_spec import OBJECT_IDS
-from salt_ros.evaluation.sim_pool import EpisodeTask, PolicySpec, RolloutPool
 from salt_ros.experts.tabletop_expert import ExpertConfig
+from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
 
 
 def collect(cfg: dict, pool: RolloutPool, progress: bool = True) -> tuple[dict, dict]:
@@ -75,8 +75,8 @@ def collect(cfg: dict, pool: RolloutPool, progress: bool = True) -> tuple[dict, 
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: collect and save the demonstrations."""
-    from salt_ros.config import load_stage_config, stage_parser
-    from salt_ros.model_store import record_data
+    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.model_store import record_data
 
     ap = stage_parser(__doc__)
     ap.set_defaults(config="params/manip_offline.yaml")

@@ -7,8 +7,8 @@ its task (seed, goal, policy), so results do not depend on which worker ran it. 
 dies is restarted and its episode run again; an episode that kills workers ``max_attempts``
 times raises :class:`RolloutError`. Nothing is dropped silently.
 
-Ground truth per step is :func:`salt_ros.evaluation.rollout.step_outcome` on the 20D state:
-REACHED when the goal object is lifted with no failure before, FAILED when h > 0, TIMEOUT at
+Ground truth per step is :func:`salt_ros.rollouts.batched.step_outcome` on the 20D state:
+REACHED when the goal object is lifted with no failure before, FAILED when h > 0, TIMED_OUT at
 ``max_steps``.
 """
 
@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from salt_ros.evaluation.rollout import FAILED, REACHED, TIMEOUT, step_outcome
+from salt_ros.core.outcome import Outcome, step_outcome
 
 
 class RolloutError(RuntimeError):
@@ -67,7 +67,7 @@ class EpisodeResult:
 
     seed: int
     goal: int
-    outcome: int  # REACHED, FAILED or TIMEOUT
+    outcome: int  # Outcome.REACHED, FAILED or TIMED_OUT
     steps: int
     attempts: int = 1
     scenes: np.ndarray | None = None  # [T, 30] scene states before each action
@@ -77,7 +77,7 @@ class EpisodeResult:
     @property
     def success(self) -> bool:
         """Whether the goal object was lifted without a failure first."""
-        return self.outcome == REACHED
+        return self.outcome == Outcome.REACHED
 
 
 def run_episode(sim, act, task: EpisodeTask, env=None) -> EpisodeResult:
@@ -88,11 +88,11 @@ def run_episode(sim, act, task: EpisodeTask, env=None) -> EpisodeResult:
     goal = torch.tensor([[float(task.goal)]])
     scene = sim.reset(task.seed)
     scenes, actions = [], []
-    outcome, steps = TIMEOUT, task.max_steps
+    outcome, steps = Outcome.TIMED_OUT, task.max_steps
     for k in range(task.max_steps):
         s = torch.as_tensor(scene, dtype=torch.float32).unsqueeze(0)
         code = int(step_outcome(env, s, goal)[0])
-        if code != 0:
+        if code != Outcome.RUNNING:
             outcome, steps = code, k
             break
         a = np.asarray(act(env.augment(s, goal)[0]), dtype=float)
@@ -103,7 +103,7 @@ def run_episode(sim, act, task: EpisodeTask, env=None) -> EpisodeResult:
     else:
         s = torch.as_tensor(scene, dtype=torch.float32).unsqueeze(0)
         code = int(step_outcome(env, s, goal)[0])
-        if code != 0:
+        if code != Outcome.RUNNING:
             outcome = code
     res = EpisodeResult(task.seed, task.goal, outcome, steps)
     if task.record:
@@ -300,4 +300,4 @@ class RolloutPool:
         self.close()
 
 
-__all__ = ["FAILED", "REACHED", "TIMEOUT", "EpisodeResult", "EpisodeTask", "PolicySpec"]
+__all__ = ["EpisodeResult", "EpisodeTask", "PolicySpec"]

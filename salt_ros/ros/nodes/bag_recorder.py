@@ -14,8 +14,8 @@ import threading
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from salt_ros.bags import BagWriter
-from salt_ros.nodes.common import declare, positive, run
+from salt_ros.ros.bags import BagWriter
+from salt_ros.ros.common import declare, positive, run
 
 #: Latched topics are recorded with a transient-local subscription so their last value is kept.
 LATCHED_TOPICS = ("/salt/active_goal",)

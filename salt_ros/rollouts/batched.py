@@ -1,51 +1,25 @@
 """Batched policy rollouts: ground-truth outcomes and full trajectories.
 
-Ground truth of a rollout (shared with the value's definition): success if some step tau has
-``l <= 0`` while ``h <= 0`` at every step up to and including tau; failure if ``h > 0`` comes
-first; a timeout if neither happens within the horizon. Timeouts count as failures.
+Outcomes follow the one ground-truth rule, ``salt_ros.core.outcome.step_outcome``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 from tqdm import tqdm
 
+from salt_ros.core.batching import Policy, batched_forward
+from salt_ros.core.outcome import Outcome, step_outcome
 from salt_ros.envs.base import Environment
-
-REACHED, FAILED, TIMEOUT = 1, -1, 0
-
-Policy = Callable[[torch.Tensor], torch.Tensor]
-
-
-def step_outcome(env: Environment, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
-    """Outcome decided at these states, int8 [N]: the one definition of the ground-truth rule.
-
-    FAILED where h > 0, REACHED where l <= 0 with h <= 0, and 0 where neither (still running).
-    """
-    h = env.failure_margin(states, goals)
-    lm = env.target_margin(states, goals)
-    out = torch.zeros(states.shape[0], dtype=torch.int8)
-    out[h > 0] = FAILED
-    out[(h <= 0) & (lm <= 0)] = REACHED
-    return out
-
-
-def batched_forward(fn: Policy, x: torch.Tensor, chunk: int = 65536) -> torch.Tensor:
-    """Apply ``fn`` to ``x`` in chunks of at most ``chunk`` rows (cache-friendly, same result)."""
-    with torch.inference_mode():
-        if x.shape[0] <= chunk:
-            return fn(x)
-        return torch.cat([fn(c) for c in x.split(chunk)])
 
 
 @dataclass
 class Outcomes:
     """Result of :func:`rollout_outcomes`: per start, the outcome code and the step it ended."""
 
-    outcome: torch.Tensor  # int8 [N]: REACHED, FAILED or TIMEOUT
+    outcome: torch.Tensor  # int8 [N]: Outcome.REACHED, FAILED or TIMED_OUT
     end_step: torch.Tensor  # int32 [N]: step of the outcome (horizon for a timeout)
     policy_rows: int  # total rows passed through the policy (for benchmarks)
     batch_sizes: list[int]  # rows per policy call, in order (for benchmarks)
@@ -53,7 +27,7 @@ class Outcomes:
     @property
     def success(self) -> torch.Tensor:
         """Boolean [N]: reached the target without failing first."""
-        return self.outcome == REACHED
+        return self.outcome == Outcome.REACHED
 
 
 def rollout_outcomes(
@@ -73,7 +47,7 @@ def rollout_outcomes(
     """
     horizon = env.horizon if horizon is None else int(horizon)
     n = states.shape[0]
-    outcome = torch.full((n,), TIMEOUT, dtype=torch.int8)
+    outcome = torch.full((n,), int(Outcome.TIMED_OUT), dtype=torch.int8)
     end_step = torch.full((n,), horizon, dtype=torch.int32)
     idx = torch.arange(n)
     s, g = states.clone(), goals.clone()
@@ -89,12 +63,12 @@ def rollout_outcomes(
             s = env.step(s, a)
             bar.update(1)
         now = step_outcome(env, s, g)
-        fail = live & (now == FAILED)
-        reach = live & (now == REACHED)
+        fail = live & (now == Outcome.FAILED)
+        reach = live & (now == Outcome.REACHED)
         ended = fail | reach
         if bool(ended.any()):
-            outcome[idx[fail]] = FAILED
-            outcome[idx[reach]] = REACHED
+            outcome[idx[fail]] = Outcome.FAILED
+            outcome[idx[reach]] = Outcome.REACHED
             end_step[idx[ended]] = t
             live &= ~ended
         n_dead = live.numel() - int(live.sum())
@@ -140,3 +114,6 @@ def rollout_trajectories(
     lm = env.target_margin(flat, g_rep).reshape(horizon + 1, -1)
     h = env.failure_margin(flat, g_rep).reshape(horizon + 1, -1)
     return Trajectories(states=traj, goals=goals, l=lm, h=h)
+
+
+__all__ = ["Outcomes", "Policy", "Trajectories", "rollout_outcomes", "rollout_trajectories"]

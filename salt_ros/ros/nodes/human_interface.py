@@ -20,8 +20,9 @@ from rclpy.node import Node
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion
 from salt_msgs.srv import RespondToSuggestion
 
-from salt_ros.nodes.common import ParameterError, declare, run
-from salt_ros.safety.goal_filter import outcome_name, status_name
+from salt_ros.core.outcome import outcome_name
+from salt_ros.ros.common import ParameterError, declare, run
+from salt_ros.safety.goal_filter import status_name
 
 MODES = ("interactive", "accept", "reject", "file")
 

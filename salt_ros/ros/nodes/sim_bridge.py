@@ -23,9 +23,9 @@ from rclpy.time import Time
 from salt_msgs.msg import ActionStamped, StateStamped
 from salt_msgs.srv import ResetState
 
-from salt_ros.envs import InvalidInputError
+from salt_ros.core.errors import InvalidInputError
 from salt_ros.envs.simulators import make_simulator
-from salt_ros.nodes.common import ParameterError, declare, declare_env, positive, run
+from salt_ros.ros.common import ParameterError, declare, declare_env, positive, run
 
 
 class SimBridge(Node):

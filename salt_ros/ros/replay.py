@@ -6,7 +6,7 @@ person did (accepted if the recording has an outcome for it, else rejected), and
 decision and outcome are compared with the recorded ones. Writes a JSON evaluation: agreement
 of statuses and proposals, status and outcome rates, and request-to-decision latency.
 
-    python -m salt_ros.replay bags/nav_session.mcap [--timing fast|recorded] [--out eval.json]
+    python -m salt_ros.ros.replay bags/nav_session.mcap [--timing fast|recorded] [--out eval.json]
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from salt_ros.safety.goal_filter import Status, outcome_name, status_name
+from salt_ros.core.outcome import outcome_name
+from salt_ros.safety.goal_filter import Status, status_name
 
 
 def load_session(path: str | Path) -> dict:
@@ -28,7 +29,7 @@ def load_session(path: str | Path) -> dict:
     from rclpy.serialization import deserialize_message
     from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
 
-    from salt_ros.bags import read_bag
+    from salt_ros.ros.bags import read_bag
 
     types = {
         "/salt/goal_request": GoalRequest,
@@ -123,8 +124,8 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 80 + 100)
     import rclpy
 
-    from salt_ros.graph import Graph
-    from salt_ros.nodes.client import GraphClient
+    from salt_ros.ros.client import GraphClient
+    from salt_ros.ros.graph import Graph
 
     session = load_session(args.bag)
     graph = None

@@ -1,0 +1,5 @@
+"""Errors that every layer shares."""
+
+
+class InvalidInputError(ValueError):
+    """Raised when a state, goal or action handed to the core library is malformed."""

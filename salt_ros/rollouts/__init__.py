@@ -1,0 +1,1 @@
+"""Rollouts of a policy: batched analytic rollouts, and the robosuite episode pool."""
