@@ -8,7 +8,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
+from salt_ros.ros.interfaces import NAMESPACE, NODES
 
 
 def generate_launch_description():
@@ -20,6 +20,7 @@ def generate_launch_description():
             package="salt_ros",
             executable=name,
             name=name,
+            namespace=NAMESPACE.strip("/"),
             parameters=[params],
             output="screen",
             emulate_tty=name == "human_interface",

@@ -537,3 +537,24 @@ def test_a_recheck_that_raises_is_refused_with_its_error(filt):
     ok, msg, run = filt.respond("rx", True, broken)
     assert (ok, run) == (False, None)
     assert msg == "cannot re-check the proposed goal (KeyError: 'lost'); nothing executed"
+
+
+def test_peers_down_give_unavailable_naming_them_and_bad_input_stays_invalid(filt):
+    d = filt.unavailable(req(1.0, "pd1"), ["policy_executor"])
+    assert d.status == Status.UNAVAILABLE and d.request_id == "pd1"
+    assert d.reason == "policy_executor is not available; nothing executed"
+    d = filt.unavailable(req(1.0, "pd2"), ["reach_avoid_monitor", "policy_executor"])
+    assert (
+        d.reason == "reach_avoid_monitor and policy_executor are not available; nothing executed"
+    )
+    d = filt.unavailable(req(math.nan, "pd3"), ["policy_executor"])
+    assert d.status == Status.INVALID and "not finite" in d.reason
+
+
+def test_a_failed_hand_over_is_a_new_unavailable_decision(filt):
+    d = filt.decide(req(1.0, "ho"), band(1.0, 0.3))
+    failed = filt.handover_failed(d, "policy_executor did not take the goal within 1.0 s")
+    assert d.status == Status.APPROVED  # the core's own record is not edited
+    assert failed.status == Status.UNAVAILABLE and failed.request_id == "ho"
+    assert failed.reason == "policy_executor did not take the goal within 1.0 s; nothing executed"
+    assert failed.proposed == d.proposed and failed.requested_value == d.requested_value

@@ -14,12 +14,13 @@ import rclpy
 from salt_msgs.msg import GoalSuggestion
 from salt_msgs.srv import RespondToSuggestion
 
+from salt_ros.ros import interfaces
 from salt_ros.ros.client import GraphClient
 from salt_ros.ros.graph import Graph
 
 pytestmark = pytest.mark.graph
 
-NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter")
+NODES = tuple(n for n in interfaces.NODES if n != "human_interface")  # the test is the human
 SAFE_START = [-3.0, 0.0, 1.5707963]  # heading east; (3, 0) is safe from here
 OOD_START = [-1.604, 0.639, 5.718]  # the Fig. 3 start: asked for (3, 2) the policy collides
 

@@ -18,7 +18,9 @@ pytestmark = pytest.mark.graph
 
 @pytest.fixture
 def graph():
-    with running_graph(60, check_exit=False) as gc:  # real time, 10 Hz; nodes get killed
+    # Real time, 10 Hz, in lockstep (a loaded machine slows the car, never skips its commands);
+    # nodes get killed, so their exit codes are not checked.
+    with running_graph(60, {"sim_bridge": ["lockstep:=true"]}, check_exit=False) as gc:
         yield gc
 
 

@@ -14,26 +14,28 @@ from rclpy.node import Node
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
 from salt_msgs.srv import EvaluateGoals, ResetState, RespondToSuggestion
 
+from salt_ros.ros import interfaces as names
+
 
 class GraphClient:
     """Publishes goal requests and collects what the graph answers."""
 
-    def __init__(self, name: str = "salt_client"):
-        self.node = Node(name)
-        self.pub = self.node.create_publisher(GoalRequest, "/salt/goal_request", 10)
+    def __init__(self, name: str = "salt_client", namespace: str = names.NAMESPACE):
+        self.node = Node(name, namespace=namespace)
+        self.pub = self.node.create_publisher(GoalRequest, names.GOAL_REQUEST, 10)
         self.suggestions: list[GoalSuggestion] = []
         self.outcomes: list[ExecutionOutcome] = []
         self.states: list[StateStamped] = []
         self.node.create_subscription(
-            GoalSuggestion, "/salt/suggestion", self.suggestions.append, 100
+            GoalSuggestion, names.SUGGESTION, self.suggestions.append, 100
         )
-        self.node.create_subscription(ExecutionOutcome, "/salt/outcome", self.outcomes.append, 10)
-        self.node.create_subscription(StateStamped, "/salt/state", self.states.append, 10)
-        self.reset_cli = self.node.create_client(ResetState, "/salt/reset")
-        self.respond_cli = self.node.create_client(RespondToSuggestion, "/salt/respond")
-        self.eval_cli = self.node.create_client(EvaluateGoals, "/salt/evaluate_goals")
+        self.node.create_subscription(ExecutionOutcome, names.OUTCOME, self.outcomes.append, 10)
+        self.node.create_subscription(StateStamped, names.STATE, self.states.append, 10)
+        self.reset_cli = self.node.create_client(ResetState, names.RESET)
+        self.respond_cli = self.node.create_client(RespondToSuggestion, names.RESPOND)
+        self.eval_cli = self.node.create_client(EvaluateGoals, names.EVALUATE_GOALS)
         self.diagnostics: dict[str, dict[str, str]] = {}  # latest key/values per status name
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, 10)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for st in msg.status:

@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
+from salt_ros.ros.interfaces import NAMESPACE, NODES
 
 
 class Graph:
@@ -27,6 +27,7 @@ class Graph:
         self,
         params: str | Path,
         nodes: tuple[str, ...] = NODES,
+        namespace: str = NAMESPACE,
         overrides: dict[str, list[str]] | None = None,
         env: dict | None = None,
         stdout=None,
@@ -40,6 +41,8 @@ class Graph:
                 "--ros-args",
                 "--params-file",
                 str(params),
+                "-r",
+                f"__ns:={namespace}",
             ]
             for item in (overrides or {}).get(name, []):
                 args += ["-p", item]

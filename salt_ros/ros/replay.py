@@ -29,23 +29,27 @@ def load_session(path: str | Path) -> dict:
     from rclpy.serialization import deserialize_message
     from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
 
+    from salt_ros.ros import interfaces as names
     from salt_ros.ros.bags import read_bag
 
+    def topic(name: str) -> str:  # as recorded under the graph's default namespace
+        return f"{names.NAMESPACE}/{name}"
+
     types = {
-        "/salt/goal_request": GoalRequest,
-        "/salt/suggestion": GoalSuggestion,
-        "/salt/outcome": ExecutionOutcome,
-        "/salt/state": StateStamped,
+        topic(names.GOAL_REQUEST): GoalRequest,
+        topic(names.SUGGESTION): GoalSuggestion,
+        topic(names.OUTCOME): ExecutionOutcome,
+        topic(names.STATE): StateStamped,
     }
     requests, decisions, outcomes = [], {}, {}
     last_state = None
     for m in read_bag(path, topics=list(types)):
         msg = deserialize_message(m.cdr, types[m.topic])
-        if m.topic == "/salt/state":
+        if m.topic == topic(names.STATE):
             last_state = list(msg.state)
-        elif m.topic == "/salt/goal_request":
+        elif m.topic == topic(names.GOAL_REQUEST):
             requests.append((m.log_time_ns, msg, last_state))
-        elif m.topic == "/salt/suggestion":
+        elif m.topic == topic(names.SUGGESTION):
             decisions.setdefault(msg.request_id, msg)  # the first answer to each request
         else:
             outcomes[msg.request_id] = msg

@@ -114,7 +114,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from salt_ros.ros.bags import bag_summary
     from salt_ros.ros.client import GraphClient
-    from salt_ros.ros.graph import NODES, Graph
+    from salt_ros.ros.graph import Graph
+    from salt_ros.ros.interfaces import NODES, RECORDER
 
     bag = Path(args.bag)
     if bag.exists():
@@ -122,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.monotonic()
     graph = Graph(
         args.params,
-        nodes=(*NODES, "bag_recorder"),
+        nodes=(*NODES, RECORDER),
         overrides={
             "sim_bridge": [f"real_time_factor:={args.rtf}"],
             "human_interface": ["mode:=accept"],

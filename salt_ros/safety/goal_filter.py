@@ -14,6 +14,7 @@ Fail-safe rules, all enforced here:
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -286,6 +287,25 @@ class GoalFilter:
             self._expire()
             self._pending[rid] = _Pending(d, self.clock() + self.config.suggestion_ttl)
         return d
+
+    def unavailable(self, request: Request, missing: list[str]) -> Decision:
+        """Answer a request while peers are down: INVALID if it is bad, else UNAVAILABLE.
+
+        The reason names the missing peers; nothing is evaluated or approved.
+        """
+        verb = "is" if len(missing) == 1 else "are"
+        why = f"{' and '.join(missing)} {verb} not available; nothing executed"
+
+        def down(goals: torch.Tensor) -> Evaluation:
+            raise EvaluatorUnavailableError(why)
+
+        return self.decide(request, down)
+
+    def handover_failed(self, decision: Decision, why: str) -> Decision:
+        """The decision to publish when an approved goal could not be handed to the executor."""
+        return dataclasses.replace(
+            decision, status=Status.UNAVAILABLE, reason=f"{why}; nothing executed"
+        )
 
     # ---------------------------------------------------------------- answers
     def _expire(self) -> None:

@@ -1,7 +1,8 @@
-"""bag_recorder: records every /salt/* topic and /diagnostics to an MCAP bag (rosbag2 layout).
+"""bag_recorder: records every topic of its namespace and /diagnostics to an MCAP bag.
 
 Topics are discovered as they appear (every ``discovery_period`` s) and recorded as the CDR
-bytes DDS delivered, so the file is what ``ros2 bag record -s mcap`` would write.
+bytes DDS delivered, in the rosbag2 layout, so the file is what ``ros2 bag record -s mcap``
+would write. With no ``topic_prefixes`` it records the graph's namespace (``/salt/`` by default).
 """
 
 from __future__ import annotations
@@ -14,11 +15,9 @@ import threading
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from salt_ros.ros import interfaces as names
 from salt_ros.ros.bags import BagWriter
 from salt_ros.ros.common import declare, positive, run
-
-#: Latched topics are recorded with a transient-local subscription so their last value is kept.
-LATCHED_TOPICS = ("/salt/active_goal",)
 
 
 def message_class(type_name: str):
@@ -31,12 +30,16 @@ class BagRecorder(Node):
     """The recorder node."""
 
     def __init__(self):
-        super().__init__("bag_recorder")
+        super().__init__("bag_recorder", namespace=names.NAMESPACE)
         stamp = dt.datetime.now().strftime("%Y%m%d_%H%M%S")
         self.path = declare(self, "output", f"bags/session_{stamp}.mcap", "MCAP file to write")
+        ns = self.get_namespace().rstrip("/") + "/"
         self.prefixes = declare(
-            self, "topic_prefixes", ["/salt/", "/diagnostics"], "record topics starting so"
+            self, "topic_prefixes", [""], "record topics starting so ('' = the namespace)"
         )
+        self.prefixes = [p or ns for p in self.prefixes] + [names.DIAGNOSTICS]
+        # Latched topics get a transient-local subscription so their last value is kept.
+        self.latched = {ns + t for t in names.LATCHED_TOPICS}
         period = declare(self, "discovery_period", 0.2, "s between topic scans", positive)
         self.writer = BagWriter(self.path)
         self.lock = threading.Lock()
@@ -60,7 +63,7 @@ class BagRecorder(Node):
                 self.subs[topic] = None
                 continue
             qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-            if topic in LATCHED_TOPICS:
+            if topic in self.latched:
                 qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
             self.subs[topic] = self.create_subscription(
                 cls,

@@ -20,6 +20,7 @@ from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
 
+from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
     ParameterError,
     declare,
@@ -79,7 +80,7 @@ class GoalFilterNode(Node):
     """The goal filter node."""
 
     def __init__(self):
-        super().__init__("goal_filter")
+        super().__init__("goal_filter", namespace=names.NAMESPACE)
         env = declare_env(self)
         try:
             search = ContinuousSearchConfig(
@@ -107,16 +108,16 @@ class GoalFilterNode(Node):
         self.serial = MutuallyExclusiveCallbackGroup()  # one decision at a time
         io = ReentrantCallbackGroup()
         self.eval_client = self.create_client(
-            EvaluateGoals, "/salt/evaluate_goals", callback_group=io
+            EvaluateGoals, names.EVALUATE_GOALS, callback_group=io
         )
-        self.exec_client = ActionClient(self, ExecuteGoal, "/salt/execute_goal", callback_group=io)
-        self.pub = self.create_publisher(GoalSuggestion, "/salt/suggestion", 10)
-        self.diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.exec_client = ActionClient(self, ExecuteGoal, names.EXECUTE_GOAL, callback_group=io)
+        self.pub = self.create_publisher(GoalSuggestion, names.SUGGESTION, 10)
+        self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
         self.create_subscription(
-            GoalRequest, "/salt/goal_request", self.on_request, 10, callback_group=self.serial
+            GoalRequest, names.GOAL_REQUEST, self.on_request, 10, callback_group=self.serial
         )
         self.create_service(
-            RespondToSuggestion, "/salt/respond", self.on_respond, callback_group=self.serial
+            RespondToSuggestion, names.RESPOND, self.on_respond, callback_group=self.serial
         )
         self.create_timer(1.0, self.publish_diagnostics, callback_group=io)
         self.decisions = 0
@@ -152,21 +153,18 @@ class GoalFilterNode(Node):
     def on_request(self, msg: GoalRequest) -> None:
         """Decide on one request; never raises on its content."""
         t0 = time.perf_counter()
+        request = request_from_msg(msg)
         if not self.exec_client.wait_for_server(timeout_sec=self.service_timeout):
             # Never approve what nobody can execute: the suggestion would promise motion.
-            decision = self.core.decide(request_from_msg(msg), None)  # INVALID or UNAVAILABLE
-            if decision.status == Status.UNAVAILABLE:
-                missing = ["policy_executor"]
-                if not self.eval_client.service_is_ready():
-                    missing.insert(0, "reach_avoid_monitor")
-                verb = "is" if len(missing) == 1 else "are"
-                decision.reason = f"{' and '.join(missing)} {verb} not available; nothing executed"
-            self.publish(decision)
+            missing = ["policy_executor"]
+            if not self.eval_client.service_is_ready():
+                missing.insert(0, "reach_avoid_monitor")
+            self.publish(self.core.unavailable(request, missing))
             return
-        decision = self.core.decide(request_from_msg(msg), self.evaluate)
+        decision = self.core.decide(request, self.evaluate)
         if decision.status == Status.APPROVED:
             # APPROVED promises execution: publish it only once the executor took the goal.
-            self.hand_over(decision)
+            decision = self.hand_over(decision)
         self.publish(decision)
         self.last_ms = 1e3 * (time.perf_counter() - t0)
 
@@ -174,7 +172,7 @@ class GoalFilterNode(Node):
         """The person's answer: re-check, then execute or stay idle."""
         ok, message, run_ = self.core.respond(req.request_id, bool(req.accept), self.evaluate)
         if run_ is not None:
-            self.hand_over(run_)
+            run_ = self.hand_over(run_)
             self.publish(run_)
             if run_.status != Status.APPROVED:
                 ok, message = False, run_.reason
@@ -187,8 +185,8 @@ class GoalFilterNode(Node):
         self.pub.publish(decision_to_msg(d, self.get_clock().now().to_msg()))
         self.get_logger().info(f"{d.request_id}: {Status(d.status).name} ({d.reason})")
 
-    def hand_over(self, d: Decision) -> None:
-        """Hand a checked goal to the executor; turn the decision UNAVAILABLE if not taken."""
+    def hand_over(self, d: Decision) -> Decision:
+        """Hand a checked goal to the executor; returns the decision to publish."""
         goal = ExecuteGoal.Goal(
             goal=request_to_msg(d.proposed, self.get_clock().now().to_msg()),
             approved_value=float(d.proposed_value),
@@ -198,11 +196,9 @@ class GoalFilterNode(Node):
         future.add_done_callback(lambda _: done.set())
         handle = future.result() if done.wait(self.service_timeout) else None
         if handle is None or not handle.accepted:
-            d.status = Status.UNAVAILABLE
-            d.reason = (
-                f"policy_executor did not take the goal within {self.service_timeout} s; "
-                "nothing executed"
-            )
+            why = f"policy_executor did not take the goal within {self.service_timeout} s"
+            return self.core.handover_failed(d, why)
+        return d
 
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time, state age and peer readiness, once a second."""

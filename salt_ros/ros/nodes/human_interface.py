@@ -21,6 +21,7 @@ from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion
 from salt_msgs.srv import RespondToSuggestion
 
 from salt_ros.core.outcome import outcome_name
+from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import ParameterError, declare, run
 from salt_ros.safety.goal_filter import status_name
 
@@ -31,7 +32,7 @@ class HumanInterface(Node):
     """The human interface node."""
 
     def __init__(self):
-        super().__init__("human_interface")
+        super().__init__("human_interface", namespace=names.NAMESPACE)
         self.mode = declare(
             self,
             "mode",
@@ -49,10 +50,10 @@ class HumanInterface(Node):
                     raise ParameterError(f"answers_file: {line!r} is not accept or reject")
                 self.answers.append(line == "accept")
         io = ReentrantCallbackGroup()
-        self.client = self.create_client(RespondToSuggestion, "/salt/respond", callback_group=io)
-        self.pub = self.create_publisher(GoalRequest, "/salt/goal_request", 10)
-        self.create_subscription(GoalSuggestion, "/salt/suggestion", self.on_suggestion, 10)
-        self.create_subscription(ExecutionOutcome, "/salt/outcome", self.on_outcome, 10)
+        self.client = self.create_client(RespondToSuggestion, names.RESPOND, callback_group=io)
+        self.pub = self.create_publisher(GoalRequest, names.GOAL_REQUEST, 10)
+        self.create_subscription(GoalSuggestion, names.SUGGESTION, self.on_suggestion, 10)
+        self.create_subscription(ExecutionOutcome, names.OUTCOME, self.on_outcome, 10)
         self.pending: str | None = None
         if self.mode == "interactive":
             threading.Thread(target=self.read_terminal, daemon=True).start()

@@ -11,19 +11,18 @@ from __future__ import annotations
 import torch
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError, load_model, shipped_model_dir
+from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import ParameterError, declare, declare_env, positive, run
 from salt_ros.ros.conversions import request_from_msg, state_tensor
 from salt_ros.safety.executor import Command, ExecutionMachine, Run
 from salt_ros.safety.goal_filter import goal_tensor
 
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 R = ExecuteGoal.Result
 
 
@@ -31,7 +30,7 @@ class PolicyExecutor(Node):
     """The executor node."""
 
     def __init__(self):
-        super().__init__("policy_executor")
+        super().__init__("policy_executor", namespace=names.NAMESPACE)
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "policy.pt", "policy file in model_dir")
         self.state_timeout = declare(
@@ -52,16 +51,16 @@ class PolicyExecutor(Node):
                 self.policy(torch.zeros(1, self.env.aug_dim))
         self.machine = ExecutionMachine(self.env, self.policy, self.state_timeout)
         group = None  # one thread: execute() is a coroutine that awaits the run's outcome
-        self.action_pub = self.create_publisher(ActionStamped, "/salt/action", 10)
-        self.active_pub = self.create_publisher(GoalRequest, "/salt/active_goal", LATCHED)
-        self.outcome_pub = self.create_publisher(ExecutionOutcome, "/salt/outcome", 10)
+        self.action_pub = self.create_publisher(ActionStamped, names.ACTION, 10)
+        self.active_pub = self.create_publisher(GoalRequest, names.ACTIVE_GOAL, names.LATCHED)
+        self.outcome_pub = self.create_publisher(ExecutionOutcome, names.OUTCOME, 10)
         self.create_subscription(
-            StateStamped, "/salt/state", self.on_state, 10, callback_group=group
+            StateStamped, names.STATE, self.on_state, 10, callback_group=group
         )
         self.server = ActionServer(
             self,
             ExecuteGoal,
-            "/salt/execute_goal",
+            names.EXECUTE_GOAL,
             execute_callback=self.execute,
             goal_callback=lambda _: GoalResponse.ACCEPT,
             cancel_callback=self.on_cancel,

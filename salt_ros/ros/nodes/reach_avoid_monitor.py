@@ -15,25 +15,23 @@ import time
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
 from salt_msgs.srv import EvaluateGoals
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
+from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import ParameterError, declare, declare_env, diagnostics, positive, run
 from salt_ros.ros.conversions import age_seconds, request_from_msg, state_tensor
 from salt_ros.safety.goal_filter import goal_tensor
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
-
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class ReachAvoidMonitor(Node):
     """The monitor node."""
 
     def __init__(self):
-        super().__init__("reach_avoid_monitor")
+        super().__init__("reach_avoid_monitor", namespace=names.NAMESPACE)
         kind = declare(self, "monitor", "salt", "monitor implementation (salt)")
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
@@ -57,11 +55,11 @@ class ReachAvoidMonitor(Node):
         self.goal_msg: GoalRequest | None = None
         self.goal: torch.Tensor | None = None
         self.loop_ms = math.nan
-        self.pub = self.create_publisher(MonitorStatus, "/salt/monitor", 10)
-        self.diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(StateStamped, "/salt/state", self.on_state, 10)
-        self.create_subscription(GoalRequest, "/salt/active_goal", self.on_goal, LATCHED)
-        self.create_service(EvaluateGoals, "/salt/evaluate_goals", self.on_evaluate)
+        self.pub = self.create_publisher(MonitorStatus, names.MONITOR, 10)
+        self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
+        self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
+        self.create_subscription(GoalRequest, names.ACTIVE_GOAL, self.on_goal, names.LATCHED)
+        self.create_service(EvaluateGoals, names.EVALUATE_GOALS, self.on_evaluate)
         self.create_timer(1.0, self.publish_diagnostics)
 
     def on_goal(self, msg: GoalRequest) -> None:

@@ -25,6 +25,7 @@ from salt_msgs.srv import ResetState
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.envs.simulators import make_simulator
+from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import ParameterError, declare, declare_env, positive, run
 
 
@@ -32,7 +33,7 @@ class SimBridge(Node):
     """The simulator bridge node."""
 
     def __init__(self):
-        super().__init__("sim_bridge")
+        super().__init__("sim_bridge", namespace=names.NAMESPACE)
         self.env = declare_env(self)
         self.env_name = self.env.name
         rate = declare(
@@ -62,9 +63,9 @@ class SimBridge(Node):
         self.action_wall = -math.inf
         self.action_for = 0  # ns: stamp of the state the held command was computed for
         self.state_since = 0  # ns: stamp of the first publication of the current state
-        self.pub = self.create_publisher(StateStamped, "/salt/state", 10)
-        self.create_subscription(ActionStamped, "/salt/action", self.on_action, 10)
-        self.create_service(ResetState, "/salt/reset", self.on_reset)
+        self.pub = self.create_publisher(StateStamped, names.STATE, 10)
+        self.create_subscription(ActionStamped, names.ACTION, self.on_action, 10)
+        self.create_service(ResetState, names.RESET, self.on_reset)
         self.period = 1.0 / (rate * self.rtf)
         self.create_timer(self.period, self.tick)
 

@@ -1,0 +1,38 @@
+"""The graph's wiring in one place: node names, topic, service and action names, QoS.
+
+Names are relative: each node resolves them under its namespace, which the graph launcher and
+the launch files set to ``NAMESPACE`` by default, so ``--ros-args -r __ns:=/robot1`` (or another
+``namespace`` for the launcher) moves the whole graph. ``/diagnostics`` stays absolute: it is
+the ROS-wide topic that diagnostic aggregators read.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, QoSProfile
+
+#: The graph's default namespace.
+NAMESPACE = "/salt"
+
+#: The nodes of a graph, in start order; the recorder is optional.
+NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
+RECORDER = "bag_recorder"
+
+# Topics.
+STATE = "state"  # salt_msgs/StateStamped, sim_bridge -> everyone, at the control rate
+ACTION = "action"  # salt_msgs/ActionStamped, policy_executor -> sim_bridge
+GOAL_REQUEST = "goal_request"  # salt_msgs/GoalRequest, anyone -> goal_filter
+SUGGESTION = "suggestion"  # salt_msgs/GoalSuggestion, goal_filter -> anyone
+ACTIVE_GOAL = "active_goal"  # salt_msgs/GoalRequest, latched, policy_executor -> monitor
+OUTCOME = "outcome"  # salt_msgs/ExecutionOutcome, policy_executor -> anyone
+MONITOR = "monitor"  # salt_msgs/MonitorStatus, reach_avoid_monitor -> anyone
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, absolute on purpose
+
+# Services and the action.
+EVALUATE_GOALS = "evaluate_goals"  # salt_msgs/EvaluateGoals, served by reach_avoid_monitor
+RESET = "reset"  # salt_msgs/ResetState, served by sim_bridge
+RESPOND = "respond"  # salt_msgs/RespondToSuggestion, served by goal_filter
+EXECUTE_GOAL = "execute_goal"  # salt_msgs/ExecuteGoal action, served by policy_executor
+
+#: Latched: a late subscriber still gets the last message (the active goal, or none).
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_TOPICS = (ACTIVE_GOAL,)
