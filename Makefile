@@ -55,17 +55,14 @@ lint: $(STAMP)
 
 # Offline pipeline: expert -> demos -> BC -> both value solvers -> export -> Table I -> report.
 models: $(STAMP)
-	$(PY) -m salt_ros.pipeline --config params/nav_offline.yaml
+	$(PY) -m salt_ros.pipeline --task nav
 
 report: $(STAMP)
 	$(PY) -m salt_ros.evaluation.report --config params/nav_offline.yaml
 
-# Manipulation (issue 5): expert demonstrations -> BC policy -> both value solvers -> Table I.
+# Manipulation: expert demonstrations -> BC policy -> both value solvers -> Table I.
 manip-models: $(STAMP)
-	$(PY) -m salt_ros.learning.tabletop_demos --config params/manip_offline.yaml
-	$(PY) -m salt_ros.learning.tabletop_bc --config params/manip_offline.yaml
-	$(PY) -m salt_ros.learning.tabletop_value --config params/manip_offline.yaml
-	$(PY) -m salt_ros.evaluation.table1_manip --config params/manip_offline.yaml
+	$(PY) -m salt_ros.pipeline --task manip
 
 # The paper's full Table I run: 1,000 pairs x 10 seeds (hours on 2 cores).
 manip-table1: $(STAMP)

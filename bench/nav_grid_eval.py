@@ -13,10 +13,11 @@ import time
 import torch
 
 from salt_ros.core.batching import batched_forward
-from salt_ros.core.model_store import load_model, shipped_model_dir
+from salt_ros.core.model_store import load_model
 from salt_ros.envs import make_env
 from salt_ros.evaluation.table1 import dense_grid
 from salt_ros.rollouts.batched import rollout_outcomes
+from salt_ros.tasks import get_task
 
 
 def main() -> None:
@@ -27,7 +28,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     env = make_env("dubins")
-    folder = shipped_model_dir("dubins")
+    folder = get_task("nav").model_dir
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     aug = dense_grid(env)
     if args.fraction < 1.0:

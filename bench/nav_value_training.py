@@ -18,10 +18,11 @@ import torch
 from salt_ros.core.batching import batched_forward
 from salt_ros.core.config import load_config
 from salt_ros.core.metrics import value_confusion
-from salt_ros.core.model_store import load_model, sha256_of, shipped_model_dir
+from salt_ros.core.model_store import load_model, sha256_of
 from salt_ros.envs import make_env
 from salt_ros.evaluation.table1 import dense_grid, ground_truth
 from salt_ros.learning.value import ValidationSet, ValueConfig, train_value
+from salt_ros.tasks import get_task
 
 
 def main() -> None:
@@ -34,7 +35,7 @@ def main() -> None:
     cfg = load_config(args.config)
     torch.set_num_threads(int(cfg.get("threads", 2)))
     env = make_env(cfg["env"])
-    folder = shipped_model_dir("dubins")
+    folder = get_task("nav").model_dir
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     aug = dense_grid(env)
     truth, _ = ground_truth(

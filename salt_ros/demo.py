@@ -16,12 +16,13 @@ import numpy as np
 import torch
 
 from salt_ros.core.config import load_config
-from salt_ros.core.model_store import load_model, shipped_model_dir
+from salt_ros.core.model_store import load_model
 from salt_ros.envs import make_env
 from salt_ros.evaluation import figures
 from salt_ros.evaluation.suggestions import unsafe_requests
 from salt_ros.safety.goal_search import REQUESTED, continuous_goal_search, search_config
 from salt_ros.safety.monitor import LearnedValueMonitor
+from salt_ros.tasks import get_task
 
 CASES = [
     # (x, y, phi, requested g_y): free starts, heading east into the passage or not.
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     torch.manual_seed(args.seed)
     env = make_env("dubins")
-    folder = Path(args.models) if args.models else shipped_model_dir(env.name)
+    folder = Path(args.models) if args.models else get_task(env.name).model_dir
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     monitor = LearnedValueMonitor.from_folder(env, folder)
     gen = torch.Generator().manual_seed(args.seed)

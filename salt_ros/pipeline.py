@@ -1,40 +1,44 @@
-"""The whole offline SALT pipeline for navigation, stage by stage, from one config.
+"""The whole offline SALT pipeline of a task, stage by stage, from one config.
 
-expert grid solve -> demonstrations -> BC policy -> value (both solvers) -> Table I -> report.
-Each stage is also its own command (see the README); this runs them in order.
+    python -m salt_ros.pipeline [--task nav|manip] [--stages ...] [--config ...] [--set k=v ...]
+
+nav: expert grid solve -> demonstrations -> BC policy -> value (both solvers) -> Table I -> report.
+manip: expert demonstrations -> BC policy -> value (both solvers) -> Table I.
+Each stage is also its own command (docs/nav/README.md, docs/manip/README.md); this runs the
+task's stages (``salt_ros.tasks``) in order. The config defaults to the task's own.
 """
 
 from __future__ import annotations
 
-from salt_ros.core.config import load_stage_config, stage_parser
+import importlib
 
-STAGES = ("expert", "bc", "value_rollout", "value_rarl", "report")
+from salt_ros.core.config import load_stage_config, stage_parser
+from salt_ros.tasks import TASKS, get_task
+
+#: Extra overrides of a stage that runs one module with a fixed setting.
+STAGE_SETS = {"value_rollout": ["value.solver=rollout"], "value_rarl": ["value.solver=rarl"]}
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command line: run the selected stages (default: all) in order."""
-    from salt_ros.evaluation import report
-    from salt_ros.experts import grid_reach_avoid
-    from salt_ros.learning import bc, value
-
+    """Command line: run the selected stages of a task (default: all) in order."""
     ap = stage_parser(__doc__)
-    ap.add_argument("--stages", nargs="*", default=list(STAGES), choices=STAGES)
+    ap.add_argument("--task", choices=sorted(TASKS), default="nav")
+    ap.add_argument("--stages", nargs="*", default=None, help="default: all of the task's")
+    ap.set_defaults(config=None)
     args = ap.parse_args(argv)
+    task = get_task(args.task)
+    stages = dict(task.stages)
+    chosen = args.stages if args.stages is not None else list(stages)
+    unknown = [s for s in chosen if s not in stages]
+    if unknown:
+        ap.error(f"task {task.name} has no stage {unknown}; its stages: {list(stages)}")
+    args.config = args.config or task.offline_config
     load_stage_config(args)  # fail early on a bad config; also sets threads
-    common = ["--config", args.config]
-    sets = ["--set", *args.set] if args.set else []
-    for stage in args.stages:
-        print(f"== stage {stage}", flush=True)
-        if stage == "expert":
-            grid_reach_avoid.main(common + sets)
-        elif stage == "bc":
-            bc.main(common + sets)
-        elif stage == "value_rollout":
-            value.main(common + ["--set", *args.set, "value.solver=rollout"])
-        elif stage == "value_rarl":
-            value.main(common + ["--set", *args.set, "value.solver=rarl"])
-        elif stage == "report":
-            report.main(common + sets)
+    for stage in chosen:
+        print(f"== {task.name} stage {stage}", flush=True)
+        sets = args.set + STAGE_SETS.get(stage, [])
+        module = importlib.import_module(stages[stage])
+        module.main(["--config", args.config] + (["--set", *sets] if sets else []))
 
 
 if __name__ == "__main__":

@@ -140,3 +140,41 @@ def test_config_error_is_a_value_error():
 def test_unparseable_override_value_raises_config_error(cfg_file):
     with pytest.raises(ConfigError):
         load_config(cfg_file, ["a.b=[1,"])
+
+
+def test_the_task_registry_names_each_task_once():
+    from salt_ros.tasks import TASKS, get_task
+
+    assert sorted(TASKS) == ["manip", "nav"]
+    for name, task in TASKS.items():
+        assert get_task(name) is task and get_task(task.env_name) is task
+        assert task.make_env().name == task.env_name
+        assert (task.model_dir / "manifest.json").is_file()
+        for path in (task.offline_config, task.graph_config):
+            assert load_config(path), path
+    assert get_task("nav").goals == "continuous" and get_task("manip").goals == "discrete"
+    with pytest.raises(ValueError, match="unknown task 'moon'"):
+        get_task("moon")
+
+
+def test_the_pipeline_refuses_a_stage_its_task_lacks(capsys):
+    from salt_ros import pipeline
+
+    with pytest.raises(SystemExit):
+        pipeline.main(["--task", "manip", "--stages", "expert"])
+    assert "task manip has no stage ['expert']" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path", ["params/nav_graph.yaml", "params/manip_graph.yaml"])
+def test_shared_graph_parameters_have_one_home(path):
+    import yaml
+
+    cfg = yaml.safe_load(open(path))
+    shared = cfg["/**"]["ros__parameters"]
+    assert {"env", "threshold", "state_timeout"} <= set(shared)
+    for node, section in cfg.items():
+        if node != "/**":
+            assert node.startswith("/**/"), node  # matches the node in any namespace
+            own = section["ros__parameters"]
+            assert not {"env", "threshold", "state_timeout"} & set(own), node
+            assert "threshold" not in own.get("search", {}), node

@@ -238,11 +238,11 @@ def test_a_non_finite_action_is_named(env, clock):
 def test_a_seven_dimensional_action_is_commanded_whole(clock):
     import numpy as np
 
-    from salt_ros.core.model_store import shipped_model_dir
     from salt_ros.envs.tabletop_spec import TabletopTask
+    from salt_ros.tasks import get_task
 
     env = TabletopTask()
-    with np.load(shipped_model_dir("robosuite") / "demos.npz") as d:
+    with np.load(get_task("manip").model_dir / "demos.npz") as d:
         state = torch.as_tensor(d["states"][0], dtype=torch.float32)
         goal = torch.as_tensor(d["goals"][0], dtype=torch.float32)
 

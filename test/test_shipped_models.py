@@ -13,14 +13,15 @@ import torch
 
 from salt_ros.core.config import load_config
 from salt_ros.core.metrics import value_confusion
-from salt_ros.core.model_store import load_model, read_manifest, sha256_of, shipped_model_dir
+from salt_ros.core.model_store import load_model, read_manifest, sha256_of
 from salt_ros.envs import make_env
 from salt_ros.evaluation.suggestions import unsafe_requests
 from salt_ros.rollouts.batched import rollout_outcomes
 from salt_ros.safety.goal_search import continuous_goal_search, search_config
 from salt_ros.safety.monitor import LearnedValueMonitor
+from salt_ros.tasks import get_task
 
-FOLDER = shipped_model_dir("dubins")
+FOLDER = get_task("nav").model_dir
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +123,7 @@ def test_demo_command_runs_on_the_shipped_models(tmp_path):
 def test_manipulation_table1_rows_belong_to_the_shipped_value_and_meet_the_requirement():
     # README: required F1 >= 0.82 (the paper's) on every seed, FSR below the paper's 12.64 %;
     # each row records the sha256 of the network it measured.
-    folder = shipped_model_dir("robosuite")
+    folder = get_task("manip").model_dir
     manifest = read_manifest(folder)
     entry = manifest["models"]["value.pt"]
     assert sha256_of(folder / "value.pt") == entry["sha256"]

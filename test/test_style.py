@@ -43,6 +43,7 @@ LAYERS = [
     "envs",
     "experts",
     "rollouts",
+    "tasks",  # the task registry
     "similarity",
     "learning",
     "safety",

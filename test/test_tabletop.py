@@ -144,14 +144,15 @@ def test_the_expert_lifts_each_object(sim, goal):
 def test_the_bridge_simulators():
     from salt_ros.core.errors import InvalidInputError
     from salt_ros.envs import make_env
-    from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator, make_simulator
+    from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator
+    from salt_ros.tasks import get_task
 
-    nav = make_simulator(make_env("dubins"), [-3.0, 0.0, 1.57])
+    nav = get_task("nav").make_simulator(make_env("dubins"), [-3.0, 0.0, 1.57])
     assert isinstance(nav, VectorSimulator) and nav.settable
     assert nav.reset([-2.0, 0.0, 0.0]).tolist() == [[-2.0, 0.0, 0.0]]
     with pytest.raises(InvalidInputError):
         nav.reset([float("nan"), 0.0, 0.0])
-    table = make_simulator(make_env("robosuite"), [], seed=4)
+    table = get_task("manip").make_simulator(make_env("robosuite"), [], seed=4)
     try:
         assert isinstance(table, RobosuiteSimulator) and not table.settable
         first = table.state.clone()

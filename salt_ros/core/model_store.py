@@ -23,9 +23,11 @@ class ModelError(RuntimeError):
     """A model file or its manifest is missing, corrupt, or does not match what is asked for."""
 
 
-def shipped_model_dir(env_name: str) -> Path:
-    """Folder of the models shipped inside the installed package for an environment."""
-    folder = {"dubins": "nav", "robosuite": "manip"}.get(env_name, env_name)
+def shipped_model_dir(folder: str) -> Path:
+    """A folder of models shipped inside the installed package (a task's name, or ``kitchen``).
+
+    A task's folder is ``salt_ros.tasks.get_task(name).model_dir``.
+    """
     return Path(str(resources.files("salt_ros") / "models" / folder))
 
 

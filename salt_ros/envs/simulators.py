@@ -90,10 +90,3 @@ class RobosuiteSimulator:
     def close(self) -> None:
         """Release MuJoCo."""
         self.sim.close()
-
-
-def make_simulator(env: Environment, initial_state: list[float], seed: int = 0):
-    """The simulator for an environment."""
-    if env.name == "robosuite":
-        return RobosuiteSimulator(env, seed)
-    return VectorSimulator(env, initial_state)

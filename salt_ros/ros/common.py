@@ -57,11 +57,27 @@ def declare_env(node: Node):
     """The ``env`` parameter, and the environment it names (ParameterError if unknown)."""
     from salt_ros.envs import make_env
 
-    name = declare(node, "env", "dubins", "environment (dubins)")
+    name = declare(node, "env", "dubins", "environment: dubins or robosuite (shared)")
     try:
         return make_env(name)
     except ValueError as exc:
         raise ParameterError(f"parameter 'env': {exc}") from exc
+
+
+def declare_threshold(node: Node) -> float:
+    """The shared ``threshold`` parameter (monitor and filter read the same one)."""
+    return declare(node, "threshold", -0.1, "V <= threshold counts as safe (shared)")
+
+
+def declare_state_timeout(node: Node) -> float:
+    """The shared ``state_timeout`` parameter, s (filter, monitor and executor)."""
+    return declare(
+        node,
+        "state_timeout",
+        0.5,
+        "s: an older state approves nothing and stops an execution (shared)",
+        positive,
+    )
 
 
 def positive(value) -> str | None:

@@ -14,8 +14,11 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 from salt_ros.ros.interfaces import NAMESPACE, NODES
 
@@ -27,12 +30,13 @@ class Graph:
         self,
         params: str | Path,
         nodes: tuple[str, ...] = NODES,
-        namespace: str = NAMESPACE,
         overrides: dict[str, list[str]] | None = None,
         env: dict | None = None,
         stdout=None,
+        namespace: str = NAMESPACE,
     ):
         self.procs: dict[str, subprocess.Popen] = {}
+        self._tmp = tempfile.TemporaryDirectory(prefix="salt_graph_")
         for name in nodes:
             args = [
                 sys.executable,
@@ -44,8 +48,9 @@ class Graph:
                 "-r",
                 f"__ns:={namespace}",
             ]
-            for item in (overrides or {}).get(name, []):
-                args += ["-p", item]
+            items = (overrides or {}).get(name, [])
+            if items:
+                args += ["--params-file", self._override_file(name, items)]
             self.procs[name] = subprocess.Popen(
                 args,
                 env=env or os.environ.copy(),
@@ -54,6 +59,25 @@ class Graph:
                 stdin=subprocess.DEVNULL if name != "human_interface" else None,
                 text=True,
             )
+
+    def _override_file(self, name: str, items: list[str]) -> str:
+        """A params file of ``key:=value`` overrides for one node, read after the main one.
+
+        A ``-p`` override would lose to the main file's own section for the node (rcl applies
+        the more specific ``/**/name`` entry after the ``/**`` one that ``-p`` joins); a later
+        file's entry for the same node replaces the values instead.
+        """
+        params: dict = {}
+        for item in items:
+            key, _, raw = item.partition(":=")
+            *sections, leaf = key.split(".")
+            node = params
+            for sec in sections:
+                node = node.setdefault(sec, {})
+            node[leaf] = yaml.safe_load(raw)
+        path = Path(self._tmp.name) / f"{name}.yaml"
+        path.write_text(yaml.safe_dump({f"/**/{name}": {"ros__parameters": params}}))
+        return str(path)
 
     def alive(self) -> dict[str, bool]:
         """Which processes are still running."""
@@ -86,7 +110,9 @@ class Graph:
                 p.poll() is None for p in self.procs.values()
             ):
                 time.sleep(0.05)
-        return {n: p.wait() for n, p in self.procs.items()}
+        codes = {n: p.wait() for n, p in self.procs.items()}
+        self._tmp.cleanup()
+        return codes
 
 
 def main(argv: list[str] | None = None) -> None:

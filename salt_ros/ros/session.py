@@ -23,6 +23,7 @@ from pathlib import Path
 
 from salt_ros.core.outcome import Outcome, outcome_name
 from salt_ros.safety.goal_filter import status_name
+from salt_ros.tasks import TASKS, get_task
 
 #: (label, start state, requested goal position): the Fig. 3 start for the unsafe request.
 REQUESTS = [
@@ -98,15 +99,16 @@ def run_manip(client, ok: bool) -> bool:
 def main(argv: list[str] | None = None) -> int:
     """Run the session; returns 0 when every request got its expected kind of answer."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--task", choices=("nav", "manip"), default="nav")
+    ap.add_argument("--task", choices=sorted(TASKS), default="nav")
     ap.add_argument("--params", default=None, help="default: params/<task>_graph.yaml")
     ap.add_argument("--bag", default=None, help="default: bags/<task>_session.mcap")
     ap.add_argument("--rtf", type=float, default=None, help="simulated s per wall s")
     ap.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: own)")
     args = ap.parse_args(argv)
-    args.params = args.params or f"params/{args.task}_graph.yaml"
-    args.bag = args.bag or f"bags/{args.task}_session.mcap"
-    args.rtf = args.rtf or (4.0 if args.task == "nav" else 1.0)  # robosuite: real time
+    task = get_task(args.task)
+    args.params = args.params or task.graph_config
+    args.bag = args.bag or task.session_bag
+    args.rtf = args.rtf or task.session_rtf
     os.environ["ROS_DOMAIN_ID"] = str(
         args.domain if args.domain is not None else os.getpid() % 100 + 100
     )

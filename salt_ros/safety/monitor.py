@@ -14,8 +14,9 @@ import torch
 
 from salt_ros.core.batching import batched_forward
 from salt_ros.core.errors import InvalidInputError
-from salt_ros.core.model_store import load_model, shipped_model_dir
+from salt_ros.core.model_store import load_model
 from salt_ros.envs.base import Environment
+from salt_ros.tasks import get_task
 
 
 class MonitorError(RuntimeError):
@@ -71,7 +72,7 @@ class LearnedValueMonitor(Monitor):
         cls, env: Environment, folder: Path | None = None, filename: str = "value.pt"
     ) -> LearnedValueMonitor:
         """Load ``filename`` from ``folder`` (default: the models shipped for ``env``)."""
-        folder = Path(folder) if folder is not None else shipped_model_dir(env.name)
+        folder = Path(folder) if folder is not None else get_task(env.name).model_dir
         module, entry = load_model(folder, filename, kind="value", env_description=env.describe())
         return cls(env, module, entry)
 

@@ -25,6 +25,8 @@ from salt_ros.ros.common import (
     ParameterError,
     declare,
     declare_env,
+    declare_state_timeout,
+    declare_threshold,
     diagnostics,
     non_negative,
     positive,
@@ -87,10 +89,10 @@ class GoalFilterNode(Node):
                 samples=declare(self, "search.samples", 100, "candidates per round", positive),
                 sigma2=declare(self, "search.sigma2", 0.1, "initial variance, m^2", positive),
                 max_rounds=declare(self, "search.max_rounds", 6, "variance doublings", positive),
-                threshold=declare(self, "search.threshold", -0.1, "V <= threshold is safe"),
+                threshold=declare_threshold(self),
             )
             cfg = FilterConfig(
-                state_timeout=declare(self, "state_timeout", 0.5, "max state age, s", positive),
+                state_timeout=declare_state_timeout(self),
                 suggestion_ttl=declare(
                     self, "suggestion_ttl", 30.0, "s a suggestion awaits an answer", positive
                 ),

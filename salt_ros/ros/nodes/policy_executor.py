@@ -16,12 +16,19 @@ from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
 
 from salt_ros.core.errors import InvalidInputError
-from salt_ros.core.model_store import ModelError, load_model, shipped_model_dir
+from salt_ros.core.model_store import ModelError, load_model
 from salt_ros.ros import interfaces as names
-from salt_ros.ros.common import ParameterError, declare, declare_env, positive, run
+from salt_ros.ros.common import (
+    ParameterError,
+    declare,
+    declare_env,
+    declare_state_timeout,
+    run,
+)
 from salt_ros.ros.conversions import request_from_msg, state_tensor
 from salt_ros.safety.executor import Command, ExecutionMachine, Run
 from salt_ros.safety.goal_filter import goal_tensor
+from salt_ros.tasks import get_task
 
 R = ExecuteGoal.Result
 
@@ -33,11 +40,9 @@ class PolicyExecutor(Node):
         super().__init__("policy_executor", namespace=names.NAMESPACE)
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "policy.pt", "policy file in model_dir")
-        self.state_timeout = declare(
-            self, "state_timeout", 0.5, "wall s without state before a safe stop", positive
-        )
+        self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
-        folder = model_dir or shipped_model_dir(self.env.name)
+        folder = model_dir or get_task(self.env.name).model_dir
         try:
             self.policy, _ = load_model(
                 folder, model_file, kind="policy", env_description=self.env.describe()

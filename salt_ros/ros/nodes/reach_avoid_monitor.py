@@ -21,7 +21,15 @@ from salt_msgs.srv import EvaluateGoals
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
 from salt_ros.ros import interfaces as names
-from salt_ros.ros.common import ParameterError, declare, declare_env, diagnostics, positive, run
+from salt_ros.ros.common import (
+    ParameterError,
+    declare,
+    declare_env,
+    declare_state_timeout,
+    declare_threshold,
+    diagnostics,
+    run,
+)
 from salt_ros.ros.conversions import age_seconds, request_from_msg, state_tensor
 from salt_ros.safety.goal_filter import goal_tensor
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
@@ -35,10 +43,8 @@ class ReachAvoidMonitor(Node):
         kind = declare(self, "monitor", "salt", "monitor implementation (salt)")
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
-        self.threshold = declare(self, "threshold", -0.1, "V <= threshold is predicted safe")
-        self.state_timeout = declare(
-            self, "state_timeout", 0.5, "s after which the state counts as stale", positive
-        )
+        self.threshold = declare_threshold(self)
+        self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
         if kind != "salt":
             raise ParameterError(f"parameter 'monitor': unknown monitor {kind!r}; known: salt")

@@ -24,9 +24,9 @@ from salt_msgs.msg import ActionStamped, StateStamped
 from salt_msgs.srv import ResetState
 
 from salt_ros.core.errors import InvalidInputError
-from salt_ros.envs.simulators import make_simulator
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import ParameterError, declare, declare_env, positive, run
+from salt_ros.tasks import get_task
 
 
 class SimBridge(Node):
@@ -53,7 +53,7 @@ class SimBridge(Node):
         init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
         seed = declare(self, "seed", 0, "first episode seed (robosuite)")
         try:
-            self.sim = make_simulator(self.env, init, seed)
+            self.sim = get_task(self.env.name).make_simulator(self.env, init, seed)
         except InvalidInputError as exc:
             raise ParameterError(f"parameter 'initial_state': {exc}") from exc
         self.state = self.sim.state

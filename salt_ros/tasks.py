@@ -1,0 +1,103 @@
+"""The task registry: what differs between the tasks, declared once and taken by name.
+
+A task has one name everywhere (``nav``, ``manip``): its shipped model folder
+(``salt_ros/models/<name>``), its parameter files (``params/<name>_offline.yaml``,
+``params/<name>_graph.yaml``), its session bag and the ``--task`` of the commands. Its
+environment keeps its own name (``dubins``, ``robosuite``), which the manifests record;
+:func:`get_task` accepts either.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from salt_ros.core.model_store import shipped_model_dir
+from salt_ros.envs import Environment, make_env
+from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator
+
+
+@dataclass(frozen=True)
+class Task:
+    """One task: its environment, simulator, goals, Table I protocol and offline stages."""
+
+    name: str
+    env_name: str  # the environment's own name (envs.make_env, manifests, ROS ``env`` param)
+    goals: str  # "continuous" (positions, Gaussian search) or "discrete" (objects, enumerated)
+    table1: str  # Table I protocol: "dense_grid" or "near_boundary"
+    stages: tuple[tuple[str, str], ...]  # (stage, module with a main(argv)), in pipeline order
+    simulator: Callable[[Environment, list[float], int], object]  # (env, initial_state, seed)
+    session_rtf: float  # real-time factor of the scripted session
+
+    @property
+    def model_dir(self) -> Path:
+        """The folder of the models shipped for this task."""
+        return shipped_model_dir(self.name)
+
+    @property
+    def offline_config(self) -> str:
+        """The offline pipeline's config."""
+        return f"params/{self.name}_offline.yaml"
+
+    @property
+    def graph_config(self) -> str:
+        """The node graph's parameters."""
+        return f"params/{self.name}_graph.yaml"
+
+    @property
+    def session_bag(self) -> str:
+        """Where the scripted session records."""
+        return f"bags/{self.name}_session.mcap"
+
+    def make_env(self) -> Environment:
+        """The task's environment."""
+        return make_env(self.env_name)
+
+    def make_simulator(self, env: Environment, initial_state: list[float], seed: int = 0):
+        """The simulator the sim_bridge steps for this task."""
+        return self.simulator(env, initial_state, seed)
+
+
+TASKS = {
+    "nav": Task(
+        name="nav",
+        env_name="dubins",
+        goals="continuous",
+        table1="dense_grid",
+        stages=(
+            ("expert", "salt_ros.experts.grid_reach_avoid"),
+            ("bc", "salt_ros.learning.bc"),
+            ("value_rollout", "salt_ros.learning.value"),
+            ("value_rarl", "salt_ros.learning.value"),
+            ("report", "salt_ros.evaluation.report"),
+        ),
+        simulator=lambda env, init, seed: VectorSimulator(env, init),
+        session_rtf=4.0,
+    ),
+    "manip": Task(
+        name="manip",
+        env_name="robosuite",
+        goals="discrete",
+        table1="near_boundary",
+        stages=(
+            ("demos", "salt_ros.learning.tabletop_demos"),
+            ("bc", "salt_ros.learning.tabletop_bc"),
+            ("value", "salt_ros.learning.tabletop_value"),
+            ("table1", "salt_ros.evaluation.table1_manip"),
+        ),
+        simulator=lambda env, init, seed: RobosuiteSimulator(env, seed),
+        session_rtf=1.0,  # robosuite in real time
+    ),
+}
+
+
+def get_task(name: str) -> Task:
+    """The task called ``name`` (or whose environment is called so); ValueError if none."""
+    if name in TASKS:
+        return TASKS[name]
+    for task in TASKS.values():
+        if task.env_name == name:
+            return task
+    known = sorted(TASKS) + sorted(t.env_name for t in TASKS.values())
+    raise ValueError(f"unknown task {name!r}; known: {known}")
