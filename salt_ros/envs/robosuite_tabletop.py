@@ -25,7 +25,7 @@ from robosuite.models.objects import CompositeObject
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import add_to_dict
 
-from salt_ros.envs.tabletop_spec import OBJECTS, SCENE_DIM, TABLE_TOP_Z, VesselSpec
+from salt_ros.envs.tabletop_spec import OBJECTS, SCENE_DIM, TABLE_TOP_Z, TabletopTask, VesselSpec
 
 # robosuite warns about every controller part a Panda lacks, on every environment it builds.
 logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
@@ -150,7 +150,7 @@ class SimConfig:
     """Settings of the simulation (the ``sim`` section of params/manip_offline.yaml)."""
 
     control_freq: float = 10.0  # Hz: one step is 0.1 s
-    horizon: int = 500
+    horizon: int = TabletopTask.horizon  # one home: the task
     position_noise: float = 0.03  # m: uniform +- around each object's home spot
     joint_noise: float = 0.02  # rad: Gaussian noise on the Panda's initial joints
     lite_physics: bool = True

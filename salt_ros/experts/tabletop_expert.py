@@ -25,7 +25,7 @@ APPROACH, DESCEND, GRASP, LIFT = range(4)
 
 
 @dataclass
-class ExpertConfig:
+class ScriptedExpertConfig:
     """Noise and gains of the scripted expert (the ``expert`` section of the config)."""
 
     action_noise: float = 0.05  # std of Gaussian noise added to every action component
@@ -92,8 +92,8 @@ def grasp_plan(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class TabletopExpert:
     """Scripted expert policy; call :meth:`reset` at the start of each episode."""
 
-    def __init__(self, config: ExpertConfig | None = None):
-        self.config = config or ExpertConfig()
+    def __init__(self, config: ScriptedExpertConfig | None = None):
+        self.config = config or ScriptedExpertConfig()
         self.rng = np.random.default_rng(self.config.seed)
         self.ep = _Episode()
 

@@ -16,14 +16,14 @@ import numpy as np
 
 from salt_ros.envs.robosuite_tabletop import SimConfig
 from salt_ros.envs.tabletop_spec import OBJECT_IDS
-from salt_ros.experts.tabletop_expert import ExpertConfig
+from salt_ros.experts.tabletop_expert import ScriptedExpertConfig
 from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
 
 
-def collect(cfg: dict, pool: RolloutPool, progress: bool = True) -> tuple[dict, dict]:
+def collect_expert_demos(cfg: dict, pool: RolloutPool, progress: bool = True) -> tuple[dict, dict]:
     """Successful expert episodes, per_object of each object; returns (arrays, info)."""
     per = int(cfg["demos"]["per_object"])
-    expert = PolicySpec("expert", expert=asdict(ExpertConfig(**cfg["expert"])))
+    expert = PolicySpec("expert", expert=asdict(ScriptedExpertConfig(**cfg["expert"])))
     kept: dict[int, list] = {g: [] for g in range(len(OBJECT_IDS))}
     tried = {g: 0 for g in kept}
     succeeded = {g: 0 for g in kept}
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
     with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
-        arrays, info = collect(cfg, pool)
+        arrays, info = collect_expert_demos(cfg, pool)
     path = Path(cfg["paths"]["demos"])
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, **arrays)

@@ -183,7 +183,9 @@ def train_value(
     return net, record
 
 
-def collect(pool, policy_spec, cfg: TabletopValueConfig, horizon: int, progress: bool = True):
+def record_policy_episodes(
+    pool, policy_spec, cfg: TabletopValueConfig, horizon: int, progress: bool = True
+):
     """Record ``cfg.episodes`` episodes of the policy (seeded starts, goals cycling)."""
     tasks = [
         EpisodeTask(cfg.seed_base + i, i % 3, horizon, record=True) for i in range(cfg.episodes)
@@ -210,7 +212,7 @@ def main(argv: list[str] | None = None) -> None:
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
         spec = PolicySpec.of_module(policy, "shipped")
-        results = collect(pool, spec, vcfg, int(cfg["sim"]["horizon"]))
+        results = record_policy_episodes(pool, spec, vcfg, int(cfg["sim"]["horizon"]))
     finals = [final_scene(r) for r in results]
     if not 0 < vcfg.held_out < len(results):
         raise ValueError(f"held_out must be between 1 and {len(results) - 1}")

@@ -37,7 +37,7 @@ class PolicySpec:
     """Which policy a worker runs: the scripted expert, or a TorchScript policy (its bytes)."""
 
     kind: str  # "expert" or "torchscript"
-    expert: dict = field(default_factory=dict)  # ExpertConfig fields
+    expert: dict = field(default_factory=dict)  # ScriptedExpertConfig fields
     module: bytes = b""  # torch.jit.save of the policy
     version: str = ""  # cache key for ``module`` inside the workers
 
@@ -119,9 +119,9 @@ def make_actor(spec: PolicySpec, cache: dict, noise_seed: int = 0):
     TorchScript modules are cached by version; the expert starts a new episode's noise.
     """
     if spec.kind == "expert":
-        from salt_ros.experts.tabletop_expert import ExpertConfig, TabletopExpert
+        from salt_ros.experts.tabletop_expert import ScriptedExpertConfig, TabletopExpert
 
-        expert = TabletopExpert(ExpertConfig(**spec.expert))
+        expert = TabletopExpert(ScriptedExpertConfig(**spec.expert))
         expert.reset(noise_seed)
         return lambda x: expert(x.double().numpy())
     if spec.kind == "torchscript":
