@@ -417,7 +417,9 @@ def test_write_then_read_back_is_byte_identical(tmp_path):
 def test_session_command_runs_the_graph_and_records(tmp_path):
     bag = tmp_path / "session.mcap"
     out = subprocess.run(
-        [sys.executable, "-m", "salt_ros.ros.session", "--bag", str(bag)],
+        # 2x real time: the executor stops a car whose state is 0.5 s old, and a starved
+        # 2-core machine can delay the bridge that long at 4x.
+        [sys.executable, "-m", "salt_ros.ros.session", "--bag", str(bag), "--rtf", "2.0"],
         capture_output=True,
         text=True,
         timeout=180,

@@ -127,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
         args.params,
         nodes=(*NODES, RECORDER),
         overrides={
-            "sim_bridge": [f"real_time_factor:={args.rtf}"],
+            # Lockstep: the car waits for each command, so a slow machine slows the session
+            # down instead of changing it.
+            "sim_bridge": [f"real_time_factor:={args.rtf}", "lockstep:=true"],
             "human_interface": ["mode:=accept"],
             "bag_recorder": [f"output:={bag}"],
         },
