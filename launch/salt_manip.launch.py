@@ -1,30 +1,8 @@
-"""ROS 2 launch file: the manipulation (robosuite tabletop) graph, as ``salt_nav.launch.py``."""
+"""ROS 2 launch file: the tabletop graph (`ros2 launch salt_ros salt_manip.launch.py`)."""
 
-import os
-
-from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
-
-from salt_ros.ros.interfaces import NAMESPACE, NODES
+from salt_ros.ros.launching import graph_launch_description
 
 
 def generate_launch_description():
-    """Five nodes, one params file."""
-    default = os.path.join(get_package_share_directory("salt_ros"), "params", "manip_graph.yaml")
-    params = LaunchConfiguration("params")
-    nodes = [
-        Node(
-            package="salt_ros",
-            executable=name,
-            name=name,
-            namespace=NAMESPACE.strip("/"),
-            parameters=[params],
-            output="screen",
-            emulate_tty=name == "human_interface",
-        )
-        for name in NODES
-    ]
-    return LaunchDescription([DeclareLaunchArgument("params", default_value=default), *nodes])
+    """The five nodes with params/manip_graph.yaml."""
+    return graph_launch_description("manip_graph.yaml")
