@@ -119,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     from salt_ros.ros.graph import Graph
     from salt_ros.ros.interfaces import NODES, RECORDER
 
+    LOCKSTEP_TIMEOUT_NODES = ("reach_avoid_monitor", "policy_executor", "goal_filter")
     bag = Path(args.bag)
     if bag.exists():
         bag.unlink()
@@ -130,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
             # Lockstep: the car waits for each command, so a slow machine slows the session
             # down instead of changing it.
             "sim_bridge": [f"real_time_factor:={args.rtf}", "lockstep:=true"],
+            # In lockstep the world does not move while a node waits, so a late state is still
+            # the true one: a 2 s limit keeps a starved machine (CI) from stopping the demo.
+            **{n: ["state_timeout:=2.0"] for n in LOCKSTEP_TIMEOUT_NODES},
             "human_interface": ["mode:=accept"],
             "bag_recorder": [f"output:={bag}"],
         },
