@@ -40,7 +40,6 @@ setup(
             "salt_replay = salt_ros.ros.replay:main",
             "salt_manip_demos = salt_ros.learning.tabletop_demos:main",
             "salt_manip_bc = salt_ros.learning.tabletop_bc:main",
-            "salt_manip_value = salt_ros.learning.tabletop_value:main",
             "salt_eval_manip = salt_ros.evaluation.table1_manip:main",
             "bag_recorder = salt_ros.ros.nodes.bag_recorder:main",
             "sim_bridge = salt_ros.ros.nodes.sim_bridge:main",

@@ -21,7 +21,8 @@ from salt_ros.core.metrics import value_confusion
 from salt_ros.core.model_store import load_model, sha256_of
 from salt_ros.envs import make_env
 from salt_ros.evaluation.table1 import dense_grid, ground_truth
-from salt_ros.learning.value import ValidationSet, ValueConfig, train_value
+from salt_ros.learning.trajectories import ValidationSet
+from salt_ros.learning.value import ValueConfig, rollout_source, train_value
 from salt_ros.tasks import get_task
 
 
@@ -46,16 +47,17 @@ def main() -> None:
         sha256_of(folder / "policy.pt"),
     )
     vcfg = dict(cfg["value"])
-    val = ValidationSet.make(env, policy, vcfg["validation_points"], vcfg.get("seed", 0))
+    val = ValidationSet.make(env, policy, vcfg["validation"], vcfg.get("seed", 0))
     results = {}
     for solver in ("rollout", "rarl"):
         d = json.loads(json.dumps(vcfg))
-        d["solver"] = solver
         d["warmup_steps"] = max(1, int(d["warmup_steps"] * args.scale))
         d["rollout"]["steps"] = max(1, int(d["rollout"]["steps"] * args.scale))
-        d["rarl"]["iterations"] = max(1, int(d["rarl"]["iterations"] * args.scale))
+        d["rarl"]["steps"] = max(1, int(d["rarl"]["steps"] * args.scale))
         d["rarl"]["gamma_period"] = max(1, int(d["rarl"]["gamma_period"] * args.scale))
-        net, info = train_value(env, policy, ValueConfig.from_dict(d), val)
+        c = ValueConfig.from_dict(d).for_solver(solver)
+        fit = train_value(env, c, rollout_source(env, policy, c), val)
+        net, info = fit.net, {**fit.info, "curve": fit.curve}
         conf = value_confusion(batched_forward(net, aug), truth).as_dict()
         hit = next((p["seconds"] for p in info["curve"] if p["val_f1"] >= args.target), None)
         results[solver] = {

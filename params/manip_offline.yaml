@@ -3,7 +3,7 @@
 
 paths:
   demos: salt_ros/models/manip/demos.npz   # shipped: the BC data
-  models: salt_ros/models/manip             # policy.pt (value.pt later), manifest.json
+  models: salt_ros/models/manip             # policy.pt, value.pt, value_rarl.pt, manifest.json
   artifacts: artifacts/manip                # not shipped: training logs
 
 env:
@@ -51,19 +51,26 @@ bc_eval:
   final_rollouts: 210       # per-object success of the kept policy (70 per object)
   final_seed_base: 3000000
 
-value:                      # salt_ros.learning.tabletop_value.TabletopValueConfig
-  episodes: 400             # recorded policy episodes (the last held_out only score F1)
-  held_out: 100
+value:                      # salt_ros.learning.value.ValueConfig (same schema as nav)
+  chosen: rollout           # exported as value.pt; rarl as value_rarl.pt
+  trajectories: 300         # recorded policy episodes for training (seeds seed_base + i)
+  validation: 100           # the next 100 episodes: their starts score F1
   seed_base: 4000000
   steps: 8000
   batch_size: 512
+  optimizer: adam
   lr: 1.0e-3
   min_lr: 1.0e-5
-  start_weight: 0.5
+  lr_schedule: cosine_to_last
+  huber_beta: 0.01
+  warmup_steps: 0           # the tabletop cannot sample uniform scenes
+  sign_weight: 0.0
+  start_fraction: 0.5
+  eval_every: 500
   gamma_start: 0.9
-  gamma_end: 0.9999          # episodes end as l crosses 0: anything less and the (1 - gamma)
+  gamma_max: 0.9999         # episodes end as l crosses 0: anything less and the (1 - gamma)
                             # max{l, h} terms outweigh the target's tiny negative margin
-  gamma_every: 500
+  gamma_period: 500
   tau: 0.01
   seed: 0
   network: {hidden: 512, layers: 3, activation: tanh, value_scale: 0.0, structured: true}

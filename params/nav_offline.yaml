@@ -31,33 +31,40 @@ bc:
   seed: 0
   network: {hidden: 128, layers: 3, activation: relu}
 
-value:
-  solver: rollout             # rollout (ours) | rarl (the paper's); pipeline trains both
+value:                        # salt_ros.learning.value.ValueConfig (rollout: / rarl: override)
   chosen: rollout             # exported as value.pt; the other solver's net is value_<solver>.pt
   seed: 0
   # value_scale: SymLog scale (m^2); structured: project onto h <= V <= max(l, h) (ValueNet)
   network: {hidden: 512, layers: 3, activation: tanh, value_scale: 1.0, structured: true}
   batch_size: 1000
+  optimizer: adamw
   lr: 1.0e-3
   weight_decay: 1.0e-4
+  huber_beta: 1.0
   warmup_steps: 1000          # fit max(l, h) on uniform samples first (both solvers)
   sign_weight: 1.0            # logistic term on the label's sign, temperature below
   sign_temperature: 0.02
-  validation_points: 20000    # held-out uniform (s, g) with rollout truth, for the curves
+  validation: 20000           # held-out uniform (s, g) with rollout truth, for the curves
   eval_every: 1000
   rollout:
-    starts: 50000             # uniform (s, g) rolled out 400 steps, every state labelled
+    trajectories: 50000       # uniform (s, g) rolled out 400 steps, kept up to the outcome
+    truncate: true
     steps: 20000
     start_fraction: 0.5       # share of each batch drawn from the start states
+    lr_schedule: cosine
     min_lr: 1.0e-5
   rarl:
-    iterations: 60000         # the paper's schedule scaled 4x down: see the README
-    gamma_period: 5000        # gamma = 1 - 0.1 * 0.5^k, k = iteration // period, <= 0.9999
+    trajectories: 10000       # the replay buffer: 10,000 policy rollouts of 50 steps,
+    length: 50                # 500,000 transitions, every state kept
+    truncate: false
+    start_fraction: 0.0       # draw transitions only
+    steps: 60000              # the paper's schedule scaled 4x down: see docs/nav/README.md
+    gamma_start: 0.9
+    gamma_period: 5000        # gamma = 1 - 0.1 * 0.5^k, k = step // period, <= 0.9999
     gamma_max: 0.9999
+    lr_schedule: step
     lr_decay: 0.8             # learning rate x0.8 every period
     tau: 0.01                 # soft target update
-    buffer_size: 500000
-    buffer_rollout_len: 50    # transitions from 10,000 policy rollouts of 50 steps
     # Faithful to the paper: plain Huber regression, no sign term, no bound projection.
     sign_weight: 0.0
     network: {structured: false}

@@ -15,8 +15,9 @@ import importlib
 from salt_ros.core.config import load_stage_config, stage_parser
 from salt_ros.tasks import TASKS, get_task
 
-#: Extra overrides of a stage that runs one module with a fixed setting.
-STAGE_SETS = {"value_rollout": ["value.solver=rollout"], "value_rarl": ["value.solver=rarl"]}
+#: Extra arguments of a stage that runs a module with a fixed setting (navigation trains each
+#: value solver on its own rollouts, so each is a stage; the tabletop's share one recording).
+STAGE_ARGS = {"value_rollout": ["--solvers", "rollout"], "value_rarl": ["--solvers", "rarl"]}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -36,9 +37,9 @@ def main(argv: list[str] | None = None) -> None:
     load_stage_config(args)  # fail early on a bad config; also sets threads
     for stage in chosen:
         print(f"== {task.name} stage {stage}", flush=True)
-        sets = args.set + STAGE_SETS.get(stage, [])
         module = importlib.import_module(stages[stage])
-        module.main(["--config", args.config] + (["--set", *sets] if sets else []))
+        extra = STAGE_ARGS.get(stage, []) + (["--set", *args.set] if args.set else [])
+        module.main(["--config", args.config, *extra])
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ class Task:
     env_name: str  # the environment's own name (envs.make_env, manifests, ROS ``env`` param)
     goals: str  # "continuous" (positions, Gaussian search) or "discrete" (objects, enumerated)
     table1: str  # Table I protocol: "dense_grid" or "near_boundary"
+    rollouts: str  # "batched" (tensor dynamics, many at once) or "pool" (simulator processes)
     stages: tuple[tuple[str, str], ...]  # (stage, module with a main(argv)), in pipeline order
     simulator: Callable[[Environment, list[float], int], object]  # (env, initial_state, seed)
     session_rtf: float  # real-time factor of the scripted session
@@ -65,6 +66,7 @@ TASKS = {
         env_name="dubins",
         goals="continuous",
         table1="dense_grid",
+        rollouts="batched",
         stages=(
             ("expert", "salt_ros.experts.grid_reach_avoid"),
             ("bc", "salt_ros.learning.bc"),
@@ -80,10 +82,11 @@ TASKS = {
         env_name="robosuite",
         goals="discrete",
         table1="near_boundary",
+        rollouts="pool",
         stages=(
             ("demos", "salt_ros.learning.tabletop_demos"),
             ("bc", "salt_ros.learning.tabletop_bc"),
-            ("value", "salt_ros.learning.tabletop_value"),
+            ("value", "salt_ros.learning.value"),
             ("table1", "salt_ros.evaluation.table1_manip"),
         ),
         simulator=lambda env, init, seed: RobosuiteSimulator(env, seed),

@@ -126,7 +126,7 @@ def test_the_shipped_configs_accept_their_documented_overrides():
     with pytest.raises(ConfigError, match="did you mean 'table1.pairs'"):
         load_config("params/manip_offline.yaml", ["table1.pars=5"])
     for path, item in [
-        ("params/nav_offline.yaml", "value.solver=rarl"),
+        ("params/nav_offline.yaml", "value.rarl.steps=100"),
         ("params/manip_offline.yaml", "table1.seeds=10"),
         ("params/manip_offline.yaml", "table1.first_seed=1"),
     ]:

@@ -26,10 +26,10 @@ def tiny_run(tmp_path_factory):
     }
     cfg["expert"].update(grid=[41, 41, 24], train_goals=[-3.0, 3.0], demos_per_goal=4)
     cfg["bc"].update(epochs=15, patience=5)
-    cfg["value"].update(warmup_steps=50, validation_points=300, eval_every=20)
+    cfg["value"].update(warmup_steps=50, validation=300, eval_every=20)
     cfg["value"]["network"].update(hidden=32)
-    cfg["value"]["rollout"].update(starts=300, steps=40)
-    cfg["value"]["rarl"].update(iterations=40, gamma_period=10, buffer_size=3000)
+    cfg["value"]["rollout"].update(trajectories=300, steps=40)
+    cfg["value"]["rarl"].update(trajectories=60, steps=40, gamma_period=10)
     cfg["eval"] = {"grid": [6, 6, 4, 3]}
     cfg["threads"] = 1
     path = root / "tiny.yaml"

@@ -13,12 +13,8 @@ from salt_ros.core.metrics import value_confusion
 from salt_ros.core.outcome import Outcome
 from salt_ros.envs.tabletop_spec import TabletopTask
 from salt_ros.learning.bc import BCConfig, train_bc
-from salt_ros.learning.tabletop_value import (
-    TabletopValueConfig,
-    episode_data,
-    rarl_target,
-    train_value,
-)
+from salt_ros.learning.trajectories import TrajectoryBatch, ValidationSet
+from salt_ros.learning.value import ValueConfig, rarl_target, train_value
 from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, make_actor, run_episode
 
 pytestmark = pytest.mark.sim
@@ -41,6 +37,20 @@ def episodes():
         out.append(run_episode(sim, lambda x: rise, task, env))
     sim.close()
     return out  # 0-5 expert (reached), 6-7 rise (failed)
+
+
+def episode_data(env, results, finals):
+    return TrajectoryBatch.from_episodes(env, results, finals)
+
+
+# The tabletop's settings in params/manip_offline.yaml, at a small size.
+TABLETOP = {
+    "optimizer": "adam",
+    "huber_beta": 0.01,
+    "warmup_steps": 0,
+    "lr_schedule": "cosine_to_last",
+    "eval_every": 10**9,
+}
 
 
 def split(episodes):
@@ -101,31 +111,36 @@ def test_rollout_solver_is_accurate_on_held_out_episodes(episodes):
     lm, h = env.margin_module()(held.x)
     no_future = float(((torch.maximum(lm, h) <= 0) == (held.value <= 0)).float().mean())
     network = {"hidden": 64, "layers": 2, "activation": "tanh", "value_scale": 0.0}
-    cfg = TabletopValueConfig(
-        steps=1500, batch_size=256, seed=0, network={**network, "structured": True}
+    cfg = ValueConfig.from_dict(
+        {**TABLETOP, "steps": 1500, "batch_size": 256, "network": {**network, "structured": True}}
     )
-    net, rec = train_value("rollout", data, held, cfg, env, progress=False)
+    fit = train_value(env, cfg, data, ValidationSet.from_starts(held), progress=False)
+    net, val = fit.net, fit.metrics()["validation"]
     acc = sign_accuracy(net, held)
-    assert acc >= 0.9 and no_future < 0.2, (acc, no_future, rec["held_out"])
+    assert acc >= 0.9 and no_future < 0.2, (acc, no_future, val)
     with torch.no_grad():
         f1 = value_confusion(net(held.x[held.start]), held.value[held.start] <= 0).f1
-    assert rec["held_out"]["f1"] == pytest.approx(f1)
+    assert val["val_f1"] == pytest.approx(f1)
 
 
 @pytest.mark.parametrize("solver", ["rollout", "rarl"])
 def test_value_solvers_train_and_score(episodes, solver):
     env = TabletopTask()
     data = episode_data(env, episodes, [r.final_scene for r in episodes])
-    cfg = TabletopValueConfig(
-        steps=30, batch_size=64, gamma_every=10, network={"hidden": 32, "layers": 2}
-    )
-    net, rec = train_value(solver, data, data, cfg, env, progress=False)
-    assert set(rec["held_out"]) >= {"tsr", "tfr", "fsr", "ffr", "f1"}
-    v = net(data.x)
+    cfg = ValueConfig.from_dict(
+        {**TABLETOP, "steps": 30, "batch_size": 64, "gamma_period": 10}
+    ).for_solver(solver)
+    cfg.network = {"hidden": 32, "layers": 2}
+    fit = train_value(env, cfg, data, ValidationSet.from_starts(data), progress=False)
+    rates = {"val_tsr", "val_tfr", "val_fsr", "val_ffr", "val_f1"}
+    assert set(fit.metrics()["validation"]) >= rates
+    # 30 steps, 1 - gamma halving every 10: the last step runs at 1 - 0.1 / 4.
+    assert fit.info["final_gamma"] == (pytest.approx(0.975) if solver == "rarl" else None)
+    v = fit.net(data.x)
     assert v.shape == (data.x.shape[0],) and bool(torch.isfinite(v).all())
-    assert torch.jit.script(net)(data.x[:3]).shape == (3,)
-    with pytest.raises(ValueError, match="unknown solver"):
-        train_value("magic", data, data, cfg, env, progress=False)
+    assert torch.jit.script(fit.net)(data.x[:3]).shape == (3,)
+    with pytest.raises(ValueError, match="cannot sample uniform states"):
+        train_value(env, cfg.__class__(**{**cfg.__dict__, "warmup_steps": 5}), data, None, False)
 
 
 def test_bc_keeps_the_checkpoint_with_the_best_evaluation(episodes):

@@ -15,7 +15,14 @@ import torch
 
 from salt_ros.learning.bc import BCConfig, load_demonstrations, train_bc
 from salt_ros.learning.networks import ValueNet
-from salt_ros.learning.value import ValueConfig, train_value, value_filename
+from salt_ros.learning.value import (
+    ValueConfig,
+    gamma_at,
+    lr_at,
+    rollout_source,
+    train_value,
+    value_filename,
+)
 from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
 
 # ---------------------------------------------------------------- behaviour cloning
@@ -127,9 +134,24 @@ VALUE_SMALL = {
     "batch_size": 256,
     "network": {"hidden": 64, "layers": 3, "value_scale": 1.0},
     "eval_every": 10**9,
-    "rollout": {"starts": 2000, "steps": 600},
-    "rarl": {"iterations": 300, "gamma_period": 100, "buffer_size": 20000},
+    "rollout": {"trajectories": 2000, "steps": 600},
+    # The replay buffer of the navigation config: 50-step rollouts, every transition kept.
+    "rarl": {
+        "trajectories": 400,
+        "length": 50,
+        "truncate": False,
+        "start_fraction": 0.0,
+        "steps": 300,
+        "gamma_period": 100,
+        "lr_schedule": "step",
+    },
 }
+
+
+def fit_value(env, policy, cfg, solver):
+    """Train ``solver`` on rollouts of ``policy``, as the value command does for navigation."""
+    c = cfg.for_solver(solver)
+    return train_value(env, c, rollout_source(env, policy, c, progress=False), progress=False)
 
 
 def test_exact_values_on_probe_states(env):
@@ -141,8 +163,9 @@ def test_exact_values_on_probe_states(env):
 
 
 def test_value_rollout_solver_learns_signs(env, pursuit):
-    cfg = ValueConfig.from_dict({**VALUE_SMALL, "solver": "rollout", "warmup_steps": 200})
-    net, info = train_value(env, pursuit, cfg, progress=False)
+    cfg = ValueConfig.from_dict({**VALUE_SMALL, "warmup_steps": 200})
+    fit = fit_value(env, pursuit, cfg, "rollout")
+    net, info = fit.net, fit.info
     assert isinstance(net, ValueNet) and not net.training
     assert info["solver"] == "rollout"
     assert info["optimizer_steps"] == 200 + 600
@@ -178,14 +201,13 @@ def test_near_goal_probes_succeed_outside_the_target(env, pursuit):
 
 
 def test_value_rarl_solver_learns_signs(env, pursuit):
-    rarl = {"iterations": 1000, "gamma_period": 250, "buffer_size": 20000}
-    cfg = ValueConfig.from_dict(
-        {**VALUE_SMALL, "rarl": rarl, "solver": "rarl", "warmup_steps": 1000}
-    )
-    net, info = train_value(env, pursuit, cfg, progress=False)
+    rarl = {**VALUE_SMALL["rarl"], "steps": 1000, "gamma_period": 250}
+    cfg = ValueConfig.from_dict({**VALUE_SMALL, "rarl": rarl, "warmup_steps": 1000})
+    fit = fit_value(env, pursuit, cfg, "rarl")
+    net, info = fit.net, fit.info
     assert info["solver"] == "rarl"
     assert info["optimizer_steps"] == 1000 + 1000
-    assert info["buffer_transitions"] == 20000
+    assert info["labelled_states"] == 400 * 51 and info["trajectories"] == 400
     assert info["final_gamma"] == pytest.approx(1 - 0.1 * 0.5**3)
     s, g = near_goal_probes(env, pursuit)
     with torch.no_grad():
@@ -198,11 +220,59 @@ def test_value_rarl_solver_learns_signs(env, pursuit):
 def test_value_config_validation():
     with pytest.raises(ValueError, match="unknown value solver"):
         ValueConfig.from_dict({"solver": "td3"})
+    with pytest.raises(ValueError, match="unknown value solver"):
+        ValueConfig().for_solver("td3")
     with pytest.raises(TypeError):
         ValueConfig.from_dict({"solver": "rollout", "learning_rate": 1e-3})
-    assert ValueConfig.from_dict({"solver": "rarl"}).solver == "rarl"
+    with pytest.raises(TypeError, match=r"value.rarl: unknown key\(s\) \['iterations'\]"):
+        ValueConfig.from_dict({"rarl": {"iterations": 10}})
+    with pytest.raises(ValueError, match="unknown value lr_schedule"):
+        ValueConfig.from_dict({"rollout": {"lr_schedule": "linear"}})
+    cfg = ValueConfig.from_dict(
+        {"steps": 7, "network": {"hidden": 8, "layers": 2}, "rarl": {"network": {"layers": 4}}}
+    )
+    rarl = cfg.for_solver("rarl")
+    assert rarl.solver == "rarl" and rarl.steps == 7
+    assert rarl.network == {"hidden": 8, "layers": 4}  # merged over the shared network
+    assert cfg.for_solver("rollout").network == {"hidden": 8, "layers": 2}
     assert value_filename("rollout", "rollout") == "value.pt"
+    assert value_filename("rollout", "rarl") == "value_rollout.pt"
     assert value_filename("rarl", "rollout") == "value_rarl.pt"
+
+
+def test_value_schedules():
+    cfg = ValueConfig(lr=1e-3, min_lr=1e-5, steps=100, gamma_period=10, lr_decay=0.5)
+    assert lr_at(0, cfg) == pytest.approx(1e-3)
+    assert lr_at(50, cfg) == pytest.approx(0.5 * (1e-3 + 1e-5))
+    assert lr_at(99, cfg) > 1e-5  # cosine over steps: the last update is above min_lr
+    last = ValueConfig(**{**cfg.__dict__, "lr_schedule": "cosine_to_last"})
+    assert lr_at(99, last) == pytest.approx(1e-5)
+    step = ValueConfig(**{**cfg.__dict__, "lr_schedule": "step"})
+    assert [lr_at(i, step) for i in (0, 9, 10, 25)] == pytest.approx([1e-3, 1e-3, 5e-4, 2.5e-4])
+    assert [gamma_at(i, cfg) for i in (0, 9, 10, 20)] == pytest.approx([0.9, 0.9, 0.95, 0.975])
+    assert gamma_at(10**6, cfg) == cfg.gamma_max
+
+
+def test_rollout_batches_keep_trajectories_up_to_their_outcome(env, pursuit):
+    from salt_ros.learning.trajectories import TrajectoryBatch
+
+    gen = torch.Generator().manual_seed(0)
+    s0, g0 = env.sample_states(50, gen), env.sample_goals(50, gen)
+    traj = rollout_trajectories(env, pursuit, s0, g0, horizon=60)
+    full = TrajectoryBatch.from_rollouts(traj, truncate=False)
+    assert len(full) == 61 * 50 and int(full.final.sum()) == 50
+    assert torch.equal(full.pool, ~full.final)
+    i = 3 * 50 + 7  # step 3 of trajectory 7 -> step 4
+    assert int(full.next_index[i]) == i + 50 and int(full.trajectory[i]) == 7
+    cut = TrajectoryBatch.from_rollouts(traj, truncate=True)
+    assert torch.equal(cut.pool, ~cut.start) and int(cut.start.sum()) == 50
+    # Every kept row is at or before its outcome: only the last kept one may have ended.
+    ended = (cut.h > 0) | (cut.l <= 0)
+    assert not bool((ended & ~cut.final).any())
+    # Labels along a kept trajectory follow the undiscounted backup exactly.
+    nxt = cut.value[cut.next_index]
+    back = torch.maximum(cut.h, torch.minimum(cut.l, nxt))
+    assert torch.allclose(cut.value[~cut.final], back[~cut.final])
 
 
 def test_bc_single_trajectory_is_rejected_clearly(env, rule_demos):

@@ -21,7 +21,7 @@ from salt_ros.core.metrics import calibrate_threshold, value_confusion
 from salt_ros.core.model_store import load_model, sha256_of, update_metrics
 from salt_ros.core.outcome import Outcome
 from salt_ros.envs.base import Environment
-from salt_ros.learning.value import ValidationSet
+from salt_ros.learning.trajectories import ValidationSet
 from salt_ros.rollouts.batched import rollout_outcomes
 
 GRID_SHAPE = (50, 50, 20, 20)
@@ -117,7 +117,7 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     max_fsr = float(cfg.get("eval", {}).get("calibrate_fsr_pct", 0.5))
     vcfg = cfg.get("value", {})
     val = ValidationSet.make(
-        env, policy, int(vcfg.get("validation_points", 20000)), int(vcfg.get("seed", 0))
+        env, policy, int(vcfg.get("validation", 20000)), int(vcfg.get("seed", 0))
     )
     net, entry = load_model(models, "value.pt", kind="value", env_description=env.describe())
     tau = calibrate_threshold(batched_forward(net, val.aug), val.success, max_fsr)

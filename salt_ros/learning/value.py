@@ -1,124 +1,198 @@
-"""Learning the goal- and policy-conditioned reach-avoid value V(s; g), two solvers, one switch.
+"""Learning the goal- and policy-conditioned reach-avoid value V(s; g): one learner, two solvers.
 
-``rarl`` (faithful to the paper): policy evaluation with the discounted reach-avoid backup,
-a target network with soft updates, a replay buffer of transitions made by the fixed policy,
-gamma annealed from 0.9 towards 0.9999, and a warm-up that fits max(l, h) on uniform samples.
+Both tasks train through :func:`train_value` on a :class:`TrajectoryBatch` (from tensor
+rollouts for navigation, from robosuite episodes for the tabletop), with one config schema
+(:class:`ValueConfig`, the ``value`` section of ``params/<task>_offline.yaml``):
 
-``rollout`` (ours): the policy is deterministic and the dynamics known, so roll the policy
-out from sampled (s, g) and label every visited state exactly with the undiscounted backup
-applied backwards along its trajectory (:func:`salt_ros.core.backup.trajectory_values`),
-then regress the same network on those labels, after the same margin warm-up.
+``rarl`` (faithful to the paper): policy evaluation with the discounted reach-avoid backup
+V = gamma max{h, min{l, V(s+)}} + (1 - gamma) max{l, h} through the next row of the batch,
+a target network with soft updates, gamma annealed from ``gamma_start`` towards ``gamma_max``
+(1 - gamma halves every ``gamma_period`` steps).
 
-Both regress the SymLog-squashed value (see :class:`salt_ros.core.backup.SymLog`) with a
+``rollout`` (ours): the policy is deterministic, so every kept state of a trajectory has an
+exact label, the undiscounted backup applied backwards along it
+(:func:`salt_ros.core.backup.trajectory_values`); the network regresses those labels.
+
+Either may start with a warm-up that fits max(l, h) on uniform samples (navigation), and
+regresses the SymLog-squashed value (see :class:`salt_ros.learning.networks.SymLog`) with a
 Huber loss; the exported module returns V in margin units.
+
+    python -m salt_ros.learning.value --config params/nav_offline.yaml [--solvers rarl]
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 from tqdm import tqdm
 
-from salt_ros.core.backup import discounted_backup, trajectory_values
-from salt_ros.core.batching import Policy, batched_forward
-from salt_ros.core.metrics import value_confusion
-from salt_ros.envs.base import Environment
+from salt_ros.core.backup import discounted_backup
 from salt_ros.learning.networks import SymLog, ValueNet, build_value
-from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
+from salt_ros.learning.trajectories import TrajectoryBatch, ValidationSet
 
 SOLVERS = ("rollout", "rarl")
+OPTIMIZERS = ("adamw", "adam")
+LR_SCHEDULES = ("cosine", "cosine_to_last", "step")
 
 
 @dataclass
 class ValueConfig:
-    """The ``value`` section of the offline config (per-solver settings in sub-mappings)."""
+    """The ``value`` section of an offline config; ``rollout:`` / ``rarl:`` override any key.
 
-    solver: str = "rollout"
+    Data: ``trajectories`` rolled out (navigation) or recorded (tabletop) for training, of
+    ``length`` steps (None: the task's horizon), plus ``validation`` held-out ones whose starts
+    score the sign. Optimisation: ``steps`` updates on batches of ``batch_size`` rows, a share
+    ``start_fraction`` of them trajectory starts.
+    """
+
+    solver: str = "rollout"  # the solver these settings are for (set by ``for_solver``)
     chosen: str = "rollout"  # the solver whose network ships as value.pt
     seed: int = 0
     network: dict = field(default_factory=dict)
+    trajectories: int = 50000
+    length: int | None = None
+    truncate: bool = True  # keep rollouts only up to their outcome (exact labels)
+    validation: int = 20000
+    seed_base: int = 4000000  # recorded episodes: seeds seed_base, seed_base + 1, ...
+    steps: int = 6000
     batch_size: int = 1000
+    start_fraction: float = 0.5
+    optimizer: str = "adamw"
     lr: float = 1e-3
-    weight_decay: float = 1e-4
+    min_lr: float = 1e-5
+    lr_schedule: str = "cosine"  # cosine | cosine_to_last (min_lr at the last step) | step
+    lr_decay: float = 0.8  # step schedule: x lr_decay every gamma_period
+    weight_decay: float = 1e-4  # adamw only
+    huber_beta: float = 1.0
     warmup_steps: int = 1000
     sign_weight: float = 0.0
     sign_temperature: float = 0.02
-    validation_points: int = 20000
     eval_every: int = 500
+    gamma_start: float = 0.9
+    gamma_max: float = 0.9999
+    gamma_period: int = 4000
+    tau: float = 0.01
     rollout: dict = field(default_factory=dict)
     rarl: dict = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: dict) -> ValueConfig:
-        """Build from a config mapping; an unknown solver or key raises ValueError/TypeError."""
+        """Build from a config mapping; an unknown key, solver or choice raises an error."""
         cfg = cls(**d)
-        if cfg.solver not in SOLVERS:
-            raise ValueError(f"unknown value solver {cfg.solver!r}; choose from {SOLVERS}")
-        return cfg
+        for name in SOLVERS:
+            cfg._override(getattr(cfg, name), name)._check()  # validate the sub-mappings now
+        return cfg._check()
 
-    def resolved(self) -> ValueConfig:
-        """Return this config with the active solver's own ``network`` / ``sign_weight`` applied.
-
-        A solver's sub-mapping may override the shared network settings and the sign term, so
-        that the paper-faithful ``rarl`` can run without our additions.
-        """
-        own = getattr(self, self.solver)
+    def _override(self, own: dict, where: str) -> ValueConfig:
+        known = {f.name for f in dataclasses.fields(self)} - {"solver", "rollout", "rarl"}
+        bad = sorted(set(own) - known)
+        if bad:
+            raise TypeError(f"value.{where}: unknown key(s) {bad}; known: {sorted(known)}")
         out = copy.deepcopy(self)
-        out.network = {**self.network, **own.get("network", {})}
-        out.sign_weight = float(own.get("sign_weight", self.sign_weight))
+        for key, val in own.items():
+            setattr(out, key, {**self.network, **val} if key == "network" else val)
         return out
+
+    def _check(self) -> ValueConfig:
+        for key, allowed in (
+            ("solver", SOLVERS),
+            ("chosen", SOLVERS),
+            ("optimizer", OPTIMIZERS),
+            ("lr_schedule", LR_SCHEDULES),
+        ):
+            if getattr(self, key) not in allowed:
+                raise ValueError(
+                    f"unknown value {key} {getattr(self, key)!r}; choose from {allowed}"
+                )
+        return self
+
+    def for_solver(self, solver: str) -> ValueConfig:
+        """These settings with ``solver``'s own sub-mapping applied over the shared keys."""
+        if solver not in SOLVERS:
+            raise ValueError(f"unknown value solver {solver!r}; choose from {SOLVERS}")
+        out = self._override(getattr(self, solver), solver)
+        out.solver = solver
+        return out._check()
 
 
 @dataclass
-class ValidationSet:
-    """Uniform (s, g) points with rollout ground truth, to draw learning curves."""
+class ValueFit:
+    """A trained value network and what its training measured."""
 
-    aug: torch.Tensor
-    success: torch.Tensor
+    net: ValueNet
+    solver: str
+    curve: list[dict]  # learning-curve points (step, seconds, loss, val_* confusion)
+    info: dict  # wall and data seconds, rows, optimizer steps, final gamma, settings
 
-    @classmethod
-    def make(cls, env: Environment, policy: Policy, n: int, seed: int) -> ValidationSet:
-        """Sample ``n`` points (seeded apart from training) and roll the policy out from each."""
-        gen = torch.Generator().manual_seed(10_000 + seed)
-        s, g = env.sample_states(n, gen), env.sample_goals(n, gen)
-        out = rollout_outcomes(env, policy, s, g)
-        return cls(aug=torch.cat([s, g], dim=1), success=out.success)
+    def metrics(self) -> dict:
+        """What the manifest records: ``info`` without settings, with the last curve point."""
+        out = {k: v for k, v in self.info.items() if k != "settings"}
+        out["validation"] = self.curve[-1] if self.curve else {}
+        return out
 
-    def f1(self, net: ValueNet) -> dict:
-        """Confusion of the net's sign on this set."""
-        v = batched_forward(net.squashed, self.aug)
-        return value_confusion(v, self.success).as_dict()
+
+def rarl_target(
+    lm: torch.Tensor, h: torch.Tensor, final: torch.Tensor, v_next: torch.Tensor, gamma: float
+) -> torch.Tensor:
+    """The rarl regression target: the discounted backup through V(s+), max(l, h) at a final row.
+
+    A final row has no recorded future, so its value is the one with no future.
+    """
+    y = discounted_backup(lm, h, v_next, gamma)
+    return torch.where(final, torch.maximum(lm, h), y)
+
+
+def gamma_at(step: int, cfg: ValueConfig) -> float:
+    """The discount 1 - (1 - gamma_start) 0.5^k, k = step // gamma_period, at most gamma_max."""
+    k = step // cfg.gamma_period
+    return min(1.0 - (1.0 - cfg.gamma_start) * 0.5**k, cfg.gamma_max)
+
+
+def lr_at(step: int, cfg: ValueConfig) -> float:
+    """The learning rate of an update under ``cfg.lr_schedule``."""
+    if cfg.lr_schedule == "step":
+        return cfg.lr * cfg.lr_decay ** (step // cfg.gamma_period)
+    if cfg.lr_schedule == "cosine":
+        c = math.cos(math.pi * step / cfg.steps)
+    else:  # cosine_to_last: the last update runs at min_lr
+        c = math.cos(math.pi * (step / max(cfg.steps - 1, 1)))
+    return cfg.min_lr + 0.5 * (cfg.lr - cfg.min_lr) * (1 + c)
 
 
 class _Trainer:
-    """Shared optimisation loop pieces: optimiser, curves, timing."""
+    """Optimiser, loss, warm-up and learning curve of one training run."""
 
-    def __init__(self, env: Environment, cfg: ValueConfig, val: ValidationSet | None):
+    def __init__(self, env, cfg: ValueConfig, val: ValidationSet | None):
         torch.manual_seed(cfg.seed)
         self.env, self.cfg, self.val = env, cfg, val
         self.net = build_value(env, cfg.network)
         self.squash = SymLog(float(cfg.network.get("value_scale", 0.0)))
-        self.opt = torch.optim.AdamW(
-            self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
-        )
+        if cfg.optimizer == "adamw":
+            self.opt = torch.optim.AdamW(
+                self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
+            )
+        else:
+            self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
         self.gen = torch.Generator().manual_seed(cfg.seed)
         self.curve: list[dict] = []
         self.t0 = time.perf_counter()
         self.step_count = 0
 
     def fit(self, aug: torch.Tensor, target: torch.Tensor) -> float:
-        """One optimiser step of Huber regression of the squashed value on ``target``.
+        """One optimiser step of Huber regression of the MLP's estimate on ``target``.
 
         With ``sign_weight > 0`` a logistic term on the sign of the target is added, which
         concentrates the fit on the zero level set (the only thing the filter reads).
         """
         pred = self.net.raw(aug)
-        loss = torch.nn.functional.smooth_l1_loss(pred, target)
+        loss = torch.nn.functional.smooth_l1_loss(pred, target, beta=self.cfg.huber_beta)
         if self.cfg.sign_weight > 0:
             k = self.cfg.sign_temperature
             sign = torch.where(target > 0, 1.0, -1.0)
@@ -132,37 +206,36 @@ class _Trainer:
         self.step_count += 1
         return float(loss.detach())
 
-    def margins(self, aug: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Squashed l and h at augmented states."""
-        s, g = self.env.split(aug)
-        return self.squash(self.env.target_margin(s, g)), self.squash(
-            self.env.failure_margin(s, g)
-        )
-
-    def uniform(self, n: int) -> torch.Tensor:
-        """Uniform augmented states."""
-        s = self.env.sample_states(n, self.gen)
-        return torch.cat([s, self.env.sample_goals(n, self.gen)], dim=1)
-
-    def warmup(self, steps: int, progress: bool) -> None:
+    def warmup(self, progress: bool) -> None:
         """Fit max(l, h) on fresh uniform samples: the value with no future."""
+        steps = self.cfg.warmup_steps
         for _ in tqdm(range(steps), desc="value warm-up", disable=not progress, leave=False):
-            aug = self.uniform(self.cfg.batch_size)
-            lm, h = self.margins(aug)
+            n = self.cfg.batch_size
+            try:
+                s = self.env.sample_states(n, self.gen)
+                aug = torch.cat([s, self.env.sample_goals(n, self.gen)], dim=1)
+                s, g = self.env.split(aug)
+            except (AttributeError, NotImplementedError, ValueError) as exc:
+                raise ValueError(
+                    f"value.warmup_steps = {steps}, but the {self.env.name} task cannot sample "
+                    f"uniform states ({exc}); set it to 0"
+                ) from exc
+            lm = self.squash(self.env.target_margin(s, g))
+            h = self.squash(self.env.failure_margin(s, g))
             self.fit(aug, torch.maximum(lm, h))
 
-    def record(self, phase: str, loss: float, **extra) -> None:
-        """Append a learning-curve point, with validation F1 when a validation set is given."""
+    def record(self, loss: float, **extra) -> None:
+        """Append a learning-curve point, with validation confusion when a set is given."""
         point = {
             "step": self.step_count,
             "seconds": round(time.perf_counter() - self.t0, 2),
-            "phase": phase,
+            "phase": self.cfg.solver,
             "loss": loss,
             **extra,
         }
         if self.val is not None:
             self.net.eval()
-            point.update({f"val_{k}": v for k, v in self.val.f1(self.net).items() if k != "n"})
+            point.update({f"val_{k}": v for k, v in self.val.score(self.net).items() if k != "n"})
             self.net.train()
         self.curve.append(point)
 
@@ -172,171 +245,77 @@ class _Trainer:
             group["lr"] = lr
 
 
-def _settings(cfg: ValueConfig, defaults: dict) -> tuple[ValueConfig, dict]:
-    """The config resolved for its solver, and that solver's own settings over ``defaults``."""
-    own = {
-        k: v for k, v in getattr(cfg, cfg.solver).items() if k not in ("network", "sign_weight")
-    }
-    return cfg.resolved(), {**defaults, **own}
-
-
-def train_rollout(
-    env: Environment,
-    policy: Policy,
-    cfg: ValueConfig,
-    val: ValidationSet | None = None,
-    progress: bool = True,
-) -> tuple[ValueNet, dict]:
-    """The ``rollout`` solver: exact trajectory labels, then regression."""
-    cfg, rc = _settings(
-        cfg, {"starts": 50000, "steps": 6000, "start_fraction": 0.5, "min_lr": 1e-5}
-    )
-    tr = _Trainer(env, cfg, val)
-    tr.warmup(cfg.warmup_steps, progress)
-    t_data = time.perf_counter()
-    n = int(rc["starts"])
-    s0, g0 = env.sample_states(n, tr.gen), env.sample_goals(n, tr.gen)
-    traj = rollout_trajectories(env, policy, s0, g0, progress=progress)
-    values = trajectory_values(traj.l, traj.h)
-    # Keep each trajectory up to its outcome step (first failure or first reach): from those
-    # states the outcome happens within the horizon, so their labels are exact T-step labels.
-    ended = (traj.h > 0) | (traj.l <= 0)
-    first = torch.where(ended.any(0), ended.float().argmax(0), torch.tensor(env.horizon))
-    t_idx = torch.arange(env.horizon + 1).unsqueeze(1)
-    keep = t_idx <= first.unsqueeze(0)
-    keep[0] = False  # starts are sampled separately below
-    vis_aug = torch.cat(
-        [traj.states[keep], g0.unsqueeze(0).expand(env.horizon + 1, -1, -1)[keep]], dim=1
-    )
-    vis_target = tr.squash(values[keep])
-    start_aug = torch.cat([s0, g0], dim=1)
-    start_target = tr.squash(values[0])
-    data_seconds = time.perf_counter() - t_data
-    del traj, values, ended, keep
-
-    steps = int(rc["steps"])
-    b_start = int(round(cfg.batch_size * float(rc["start_fraction"])))
-    b_vis = cfg.batch_size - b_start
-    bar = tqdm(range(steps), desc="value (rollout)", disable=not progress)
-    loss = float("nan")
-    for i in bar:
-        # Cosine decay of the learning rate to min_lr.
-        tr.set_lr(
-            rc["min_lr"] + 0.5 * (cfg.lr - rc["min_lr"]) * (1 + math.cos(math.pi * i / steps))
-        )
-        ia = torch.randint(0, start_aug.shape[0], (b_start,), generator=tr.gen)
-        ib = torch.randint(0, vis_aug.shape[0], (b_vis,), generator=tr.gen)
-        aug = torch.cat([start_aug[ia], vis_aug[ib]])
-        target = torch.cat([start_target[ia], vis_target[ib]])
-        loss = tr.fit(aug, target)
-        if (i + 1) % cfg.eval_every == 0 or i + 1 == steps:
-            tr.record("rollout", loss)
-            bar.set_postfix(
-                loss=f"{loss:.4f}", f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}"
-            )
-    tr.net.eval()
-    info = {
-        "solver": "rollout",
-        "wall_seconds": round(time.perf_counter() - tr.t0, 2),
-        "data_seconds": round(data_seconds, 2),
-        "labelled_states": int(vis_aug.shape[0] + start_aug.shape[0]),
-        "optimizer_steps": tr.step_count,
-        "curve": tr.curve,
-        "settings": rc,
-    }
-    return tr.net, info
-
-
-def _gamma(k: int, gamma_max: float) -> float:
-    return min(1.0 - 0.1 * 0.5**k, gamma_max)
-
-
-def train_rarl(
-    env: Environment,
-    policy: Policy,
-    cfg: ValueConfig,
-    val: ValidationSet | None = None,
-    progress: bool = True,
-) -> tuple[ValueNet, dict]:
-    """The ``rarl`` solver: discounted reach-avoid policy evaluation with a target network."""
-    cfg, rc = _settings(
-        cfg,
-        {
-            "iterations": 44000,
-            "gamma_period": 4000,
-            "gamma_max": 0.9999,
-            "lr_decay": 0.8,
-            "tau": 0.01,
-            "buffer_size": 500000,
-            "buffer_rollout_len": 50,
-        },
-    )
-    tr = _Trainer(env, cfg, val)
-    tr.warmup(cfg.warmup_steps, progress)
-    # Replay buffer: transitions (s, g) -> (s+, g) made by the fixed policy from uniform starts.
-    t_data = time.perf_counter()
-    length = int(rc["buffer_rollout_len"])
-    n_starts = max(1, int(rc["buffer_size"]) // length)
-    s0, g0 = env.sample_states(n_starts, tr.gen), env.sample_goals(n_starts, tr.gen)
-    traj = rollout_trajectories(env, policy, s0, g0, horizon=length, progress=progress)
-    g_rep = g0.unsqueeze(0).expand(length, -1, -1).reshape(-1, g0.shape[1])
-    aug = torch.cat([traj.states[:-1].reshape(-1, s0.shape[1]), g_rep], dim=1)
-    aug_next = torch.cat([traj.states[1:].reshape(-1, s0.shape[1]), g_rep], dim=1)
-    buf_l = tr.squash(traj.l[:-1].reshape(-1))
-    buf_h = tr.squash(traj.h[:-1].reshape(-1))
-    data_seconds = time.perf_counter() - t_data
-    del traj
-
-    target_net = copy.deepcopy(tr.net).eval()
-    for p in target_net.parameters():
-        p.requires_grad_(False)
-    iters, period = int(rc["iterations"]), int(rc["gamma_period"])
-    bar = tqdm(range(iters), desc="value (rarl)", disable=not progress)
-    loss = float("nan")
-    for i in bar:
-        k = i // period
-        gamma = _gamma(k, float(rc["gamma_max"]))
-        if i % period == 0:
-            tr.set_lr(cfg.lr * float(rc["lr_decay"]) ** k)
-        idx = torch.randint(0, aug.shape[0], (cfg.batch_size,), generator=tr.gen)
-        with torch.no_grad():
-            v_next = target_net.squashed(aug_next[idx])
-            y = discounted_backup(buf_l[idx], buf_h[idx], v_next, gamma)
-        loss = tr.fit(aug[idx], y)
-        with torch.no_grad():
-            for pt, po in zip(target_net.parameters(), tr.net.parameters(), strict=True):
-                pt.mul_(1.0 - rc["tau"]).add_(po, alpha=rc["tau"])
-        if (i + 1) % cfg.eval_every == 0 or i + 1 == iters:
-            tr.record("rarl", loss, gamma=gamma)
-            bar.set_postfix(
-                loss=f"{loss:.4f}",
-                gamma=gamma,
-                f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}",
-            )
-    tr.net.eval()
-    info = {
-        "solver": "rarl",
-        "wall_seconds": round(time.perf_counter() - tr.t0, 2),
-        "data_seconds": round(data_seconds, 2),
-        "buffer_transitions": int(aug.shape[0]),
-        "optimizer_steps": tr.step_count,
-        "final_gamma": _gamma((iters - 1) // period, float(rc["gamma_max"])),
-        "curve": tr.curve,
-        "settings": rc,
-    }
-    return tr.net, info
-
-
 def train_value(
-    env: Environment,
-    policy: Policy,
+    env,
     cfg: ValueConfig,
+    data: TrajectoryBatch | Callable[[torch.Generator], TrajectoryBatch],
     val: ValidationSet | None = None,
     progress: bool = True,
-) -> tuple[ValueNet, dict]:
-    """Dispatch to the configured solver."""
-    solver = {"rollout": train_rollout, "rarl": train_rarl}[cfg.solver]
-    return solver(env, policy, cfg, val, progress)
+) -> ValueFit:
+    """Train ``cfg.solver`` on ``data`` (a batch, or a function of the run's generator).
+
+    A function is called after the warm-up with the run's seeded generator, so that sampling
+    the training starts is part of the seeded run.
+    """
+    cfg = cfg._check()
+    tr = _Trainer(env, cfg, val)
+    tr.warmup(progress)
+    t_data = time.perf_counter()
+    batch = data(tr.gen) if callable(data) else data
+    data_seconds = time.perf_counter() - t_data
+    sl, sh, sv = tr.squash(batch.l), tr.squash(batch.h), tr.squash(batch.value)
+    start_rows = torch.nonzero(batch.start)[:, 0]
+    pool_rows = torch.nonzero(batch.pool)[:, 0]
+    b_start = int(round(cfg.batch_size * cfg.start_fraction))
+    if (b_start and not len(start_rows)) or (cfg.batch_size > b_start and not len(pool_rows)):
+        raise ValueError("value training data has no start or no pool rows to draw from")
+    target_net = None
+    if cfg.solver == "rarl":
+        target_net = copy.deepcopy(tr.net).eval()
+        for p in target_net.parameters():
+            p.requires_grad_(False)
+    bar = tqdm(range(cfg.steps), desc=f"value ({cfg.solver})", disable=not progress)
+    loss, gamma = float("nan"), None
+    for i in bar:
+        tr.set_lr(lr_at(i, cfg))
+        parts = []
+        if b_start:
+            draw = torch.randint(0, len(start_rows), (b_start,), generator=tr.gen)
+            parts.append(start_rows[draw])
+        if cfg.batch_size > b_start:
+            draw = torch.randint(0, len(pool_rows), (cfg.batch_size - b_start,), generator=tr.gen)
+            parts.append(pool_rows[draw])
+        idx = torch.cat(parts)
+        if target_net is None:
+            y = sv[idx]
+        else:
+            gamma = gamma_at(i, cfg)
+            with torch.no_grad():
+                v_next = target_net.squashed(batch.x[batch.next_index[idx]])
+                y = rarl_target(sl[idx], sh[idx], batch.final[idx], v_next, gamma)
+        loss = tr.fit(batch.x[idx], y)
+        if target_net is not None:
+            with torch.no_grad():
+                for pt, po in zip(target_net.parameters(), tr.net.parameters(), strict=True):
+                    pt.mul_(1.0 - cfg.tau).add_(po, alpha=cfg.tau)
+        if (i + 1) % cfg.eval_every == 0 or i + 1 == cfg.steps:
+            tr.record(loss, **({"gamma": gamma} if gamma is not None else {}))
+            bar.set_postfix(
+                loss=f"{loss:.4g}", f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}"
+            )
+    tr.net.eval()
+    info = {
+        "solver": cfg.solver,
+        "wall_seconds": round(time.perf_counter() - tr.t0, 2),
+        "data_seconds": round(data_seconds, 2),
+        "labelled_states": len(batch),
+        "trajectories": int(batch.start.sum()),
+        "optimizer_steps": tr.step_count,
+        "final_loss": loss,
+        "final_gamma": gamma,
+        "settings": dataclasses.asdict(cfg),
+    }
+    return ValueFit(net=tr.net, solver=cfg.solver, curve=tr.curve, info=info)
 
 
 def value_filename(solver: str, chosen: str) -> str:
@@ -344,41 +323,107 @@ def value_filename(solver: str, chosen: str) -> str:
     return "value.pt" if solver == chosen else f"value_{solver}.pt"
 
 
+# ------------------------------------------------------------ where the trajectories come from
+
+
+def rollout_source(env, policy, cfg: ValueConfig, progress: bool = True):
+    """Navigation: roll the policy out from uniform (s, g) drawn with the run's generator."""
+    from salt_ros.rollouts.batched import rollout_trajectories
+
+    def make(gen: torch.Generator) -> TrajectoryBatch:
+        s0 = env.sample_states(cfg.trajectories, gen)
+        g0 = env.sample_goals(cfg.trajectories, gen)
+        traj = rollout_trajectories(env, policy, s0, g0, horizon=cfg.length, progress=progress)
+        return TrajectoryBatch.from_rollouts(traj, truncate=cfg.truncate)
+
+    return make
+
+
+def record_policy_episodes(pool, policy_spec, n: int, seed_base: int, horizon: int, progress=True):
+    """``n`` robosuite episodes of the policy: seeds ``seed_base + i``, goals cycling."""
+    from salt_ros.rollouts.pool import EpisodeTask
+
+    tasks = [EpisodeTask(seed_base + i, i % 3, horizon, record=True) for i in range(n)]
+    return pool.run(tasks, policy_spec, progress, desc="value episodes")
+
+
+def final_scene(r) -> object:
+    """The scene after the last recorded action (the episode's outcome state)."""
+    if r.final_scene is None:
+        raise ValueError("episode was recorded without its final scene")
+    return r.final_scene
+
+
+def recorded_batches(env, policy, cfg: ValueConfig, offline: dict, progress: bool = True):
+    """Tabletop: record training and validation episodes in the simulator pool."""
+    from salt_ros.envs.robosuite_tabletop import SimConfig
+    from salt_ros.rollouts.pool import PolicySpec, RolloutPool
+
+    if cfg.trajectories < 1 or cfg.validation < 1:
+        raise ValueError("value.trajectories and value.validation must both be >= 1")
+    horizon = int(cfg.length or offline["sim"]["horizon"])
+    with RolloutPool(int(offline.get("workers", 2)), SimConfig(**offline["sim"])) as pool:
+        spec = PolicySpec.of_module(policy, "shipped")
+        results = record_policy_episodes(
+            pool, spec, cfg.trajectories + cfg.validation, cfg.seed_base, horizon, progress
+        )
+    finals = [final_scene(r) for r in results]
+    cut = cfg.trajectories
+    train = TrajectoryBatch.from_episodes(env, results[:cut], finals[:cut])
+    held = TrajectoryBatch.from_episodes(env, results[cut:], finals[cut:])
+    return train, ValidationSet.from_starts(held)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Command line: train a value network with the configured solver and export it."""
+    """Command line: train the value network with each solver and export it."""
     import json
 
     from salt_ros.core.config import load_stage_config, stage_parser
     from salt_ros.core.model_store import load_model, save_model
-    from salt_ros.envs import make_env
+    from salt_ros.tasks import get_task
 
     ap = stage_parser(__doc__)
+    ap.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS))
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
-    env = make_env(cfg["env"])
+    task = get_task(cfg["env"]["name"])
+    env = task.make_env()
     models = Path(cfg["paths"]["models"])
-    policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
-    vcfg = ValueConfig.from_dict(cfg["value"])
-    val = ValidationSet.make(env, policy, vcfg.validation_points, vcfg.seed)
-    net, info = train_value(env, policy, vcfg, val)
-    name = value_filename(vcfg.solver, vcfg.chosen)
     art = Path(cfg["paths"]["artifacts"])
     art.mkdir(parents=True, exist_ok=True)
-    (art / f"curve_{vcfg.solver}.json").write_text(json.dumps(info, indent=1))
-    metrics = {k: v for k, v in info.items() if k not in ("curve", "settings")}
-    metrics["validation"] = info["curve"][-1] if info["curve"] else {}
-    save_model(
-        net,
-        models,
-        name,
-        kind="value",
-        env_description=env.describe(),
-        config={**cfg["value"], "solver": vcfg.solver},
-        seed=vcfg.seed,
-        metrics=metrics,
-        input_dim=env.aug_dim,
-    )
-    print(f"{vcfg.solver}: {name} in {info['wall_seconds']} s, validation {metrics['validation']}")
+    policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
+    shared = ValueConfig.from_dict(cfg["value"])
+    recorded: dict[tuple, tuple] = {}
+    for solver in args.solvers:
+        vcfg = shared.for_solver(solver)
+        if task.rollouts == "batched":
+            data = rollout_source(env, policy, vcfg)
+            val = ValidationSet.make(env, policy, vcfg.validation, vcfg.seed)
+        else:  # one recording serves every solver with the same data settings
+            key = (vcfg.trajectories, vcfg.validation, vcfg.seed_base, vcfg.length)
+            if key not in recorded:
+                recorded[key] = recorded_batches(env, policy, vcfg, cfg)
+            data, val = recorded[key]
+        fit = train_value(env, vcfg, data, val)
+        name = value_filename(solver, shared.chosen)
+        curve = {**fit.info, "curve": fit.curve}
+        (art / f"curve_{solver}.json").write_text(json.dumps(curve, indent=1))
+        save_model(
+            fit.net,
+            models,
+            name,
+            kind="value",
+            env_description=env.describe(),
+            config={**cfg["value"], "solver": solver},
+            seed=vcfg.seed,
+            metrics=fit.metrics(),
+            input_dim=env.aug_dim,
+        )
+        v = fit.metrics()["validation"]
+        print(
+            f"{solver}: {models / name} in {fit.info['wall_seconds']} s; validation F1 "
+            f"{v.get('val_f1', float('nan')):.4f}, FSR {v.get('val_fsr', float('nan')):.2f} %"
+        )
 
 
 if __name__ == "__main__":

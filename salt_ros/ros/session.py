@@ -119,7 +119,6 @@ def main(argv: list[str] | None = None) -> int:
     from salt_ros.ros.graph import Graph
     from salt_ros.ros.interfaces import NODES, RECORDER
 
-    LOCKSTEP_TIMEOUT_NODES = ("reach_avoid_monitor", "policy_executor", "goal_filter")
     bag = Path(args.bag)
     if bag.exists():
         bag.unlink()
@@ -133,7 +132,10 @@ def main(argv: list[str] | None = None) -> int:
             "sim_bridge": [f"real_time_factor:={args.rtf}", "lockstep:=true"],
             # In lockstep the world does not move while a node waits, so a late state is still
             # the true one: a 2 s limit keeps a starved machine (CI) from stopping the demo.
-            **{n: ["state_timeout:=2.0"] for n in LOCKSTEP_TIMEOUT_NODES},
+            **{
+                n: ["state_timeout:=2.0"]
+                for n in ("reach_avoid_monitor", "policy_executor", "goal_filter")
+            },
             "human_interface": ["mode:=accept"],
             "bag_recorder": [f"output:={bag}"],
         },
