@@ -87,7 +87,7 @@ TASKS = {
             ("demos", "salt_ros.learning.tabletop_demos"),
             ("bc", "salt_ros.learning.tabletop_bc"),
             ("value", "salt_ros.learning.value"),
-            ("table1", "salt_ros.evaluation.table1_manip"),
+            ("table1", "salt_ros.evaluation.table1"),
         ),
         simulator=lambda env, init, seed: RobosuiteSimulator(env, seed),
         session_rtf=1.0,  # robosuite in real time

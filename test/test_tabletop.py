@@ -203,7 +203,7 @@ def test_the_filter_proposes_the_nearest_safe_object_on_the_table():
 
 
 def test_table1_seeds_merge_only_with_the_same_network_and_sampling():
-    from salt_ros.evaluation.table1_manip import aggregate, merge
+    from salt_ros.evaluation.table1 import aggregate, merge
 
     def row(seed, f1, sha="a", pairs=1000):
         return {

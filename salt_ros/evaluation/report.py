@@ -16,7 +16,7 @@ import torch
 from salt_ros.core.model_store import load_model, read_manifest
 from salt_ros.evaluation import figures
 from salt_ros.evaluation.suggestions import suggestion_reliability
-from salt_ros.evaluation.table1 import evaluate, format_table
+from salt_ros.evaluation.table1 import evaluate, format_table, save
 from salt_ros.safety.goal_search import search_config
 from salt_ros.safety.monitor import LearnedValueMonitor
 
@@ -36,6 +36,7 @@ def build_report(cfg: dict, progress: bool = True) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
 
     table = evaluate(cfg, progress=progress)
+    save(table, cfg)  # the report is a command: it writes table1.json and the manifest
     manifest = read_manifest(models)
     policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
     monitor = LearnedValueMonitor.from_folder(env, models)
