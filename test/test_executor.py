@@ -255,3 +255,68 @@ def test_a_seven_dimensional_action_is_commanded_whole(clock):
     assert not run.done and cmd.action.shape == (7,)
     assert torch.equal(cmd.action, torch.arange(7, dtype=torch.float32) / 10)
     assert m.zero().shape == (7,)
+
+
+# ---------------------------------------------------------------- admission of handed-over goals
+
+NOW = 5_000_000_000  # ns on the graph's clock
+STAMP = 4_900_000_000  # ns: the state the filter checked the goal against
+
+
+def admit(machine, rid="r", deadline=NOW + 10**9, stamp=STAMP, now=NOW, token=True):
+    return machine.admit(rid, deadline, stamp, now, token)
+
+
+def test_a_goal_is_admitted_only_with_a_fresh_state(machine, clock):
+    assert admit(machine) == "no state received yet"
+    machine.on_state(FREE, 3, False, STAMP)
+    assert admit(machine) is None
+    clock.t += 0.5
+    assert admit(machine) is None  # at the timeout exactly
+    clock.t += 0.01
+    assert admit(machine) == "no state for 0.51 s"
+
+
+def test_unsigned_late_and_replayed_goals_are_refused(machine):
+    machine.on_state(FREE, 3, False, STAMP)
+    assert "not signed by the goal_filter" in admit(machine, token=False)
+    assert admit(machine, deadline=NOW) is None  # at the deadline exactly
+    assert "0.000 s after its hand-over deadline" in admit(machine, deadline=NOW - 1)
+    assert "0.250 s after" in admit(machine, deadline=NOW - 250_000_000)
+    machine.start(GOAL, "r")
+    assert "was executed before" in admit(machine, rid="r")
+    assert admit(machine, rid="r2") is None
+
+
+def test_a_goal_checked_against_an_old_state_is_refused(machine):
+    machine.on_state(FREE, 3, False, STAMP + 500_000_000)
+    assert admit(machine) is None  # 0.5 s between the checked and the latest state
+    machine.on_state(FREE, 4, False, STAMP + 500_000_001)
+    assert "checked against a state 0.500 s older" in admit(machine)
+
+
+def test_no_goal_is_admitted_once_the_episode_is_over(machine, env):
+    machine.on_state(FREE, 7, True, STAMP)
+    assert "episode is over (step 7)" in admit(machine)
+    machine.on_state(FREE, env.horizon, False, STAMP)
+    assert f"episode is over (step {env.horizon})" in admit(machine)
+    machine.on_state(FREE, 0, False, STAMP)  # after a reset
+    assert admit(machine) is None
+
+
+def test_a_refused_goal_does_not_preempt_the_running_one(machine):
+    machine.on_state(FREE, 3, False, STAMP)
+    run = machine.start(GOAL, "first")
+    assert admit(machine, rid="late", deadline=NOW - 1) is not None
+    assert machine.run is run and not run.done
+
+
+def test_a_stalled_executor_does_not_resume_its_run(machine, clock):
+    """The next state after a gap longer than state_timeout stops the run (no watchdog ran)."""
+    done, on_finish = finished_list()
+    machine.start(GOAL, "g", on_finish)
+    assert machine.on_state(FREE, 1, False).action is not None
+    clock.t += 0.51  # the process was paused: its watchdog never fired
+    cmd = machine.on_state(FREE, 2, False)
+    assert cmd.is_stop and cmd.finished is not None
+    assert done[0].outcome == Outcome.STOPPED and "no state for 0.51 s" in done[0].reason

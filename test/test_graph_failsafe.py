@@ -75,6 +75,32 @@ def test_bad_parameters_are_refused_with_a_message(node, param, word):
     assert "refusing to start" in out.stderr and word in out.stderr, out.stderr
 
 
+@pytest.mark.parametrize("node", ["goal_filter", "policy_executor"])
+def test_the_signing_nodes_refuse_to_start_without_a_private_secret(node, tmp_path):
+    """No default secret: without one, or with one others can read, the node does not start."""
+    loose = tmp_path / "loose.secret"
+    loose.write_text("0123456789abcdef0123456789abcdef\n")
+    loose.chmod(0o644)
+    short = tmp_path / "short.secret"
+    short.write_text("abc\n")
+    short.chmod(0o600)
+    for param, word in [
+        (None, "handover_secret_file is not set"),
+        (f"handover_secret_file:={loose}", "accessible to others (mode 644)"),
+        (f"handover_secret_file:={short}", "holds 3 bytes"),
+        (f"handover_secret_file:={tmp_path / 'none'}", "cannot read handover secret"),
+    ]:
+        extra = ["--ros-args", "-p", param] if param else []
+        out = subprocess.run(
+            [sys.executable, "-m", f"salt_ros.ros.nodes.{node}", *extra],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert out.returncode == 2, out.stderr
+        assert "refusing to start" in out.stderr and word in out.stderr, out.stderr
+
+
 def test_a_hung_monitor_gives_unavailable_and_recovery_after_it_resumes(graph):
     g, c = graph
     c.reset(SAFE_START)

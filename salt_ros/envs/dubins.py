@@ -198,6 +198,9 @@ class DubinsCorridor(Environment):
             raise InvalidInputError(
                 f"goal x must be {self.params.goal_x} m in this task (goals are (3, y)), got {x}"
             )
+        low, high = self.goal_space.low[0], self.goal_space.high[0]
+        if not low - 1e-6 <= y <= high + 1e-6:  # in float64: 1e308 is out of range, not inf
+            raise InvalidInputError(f"goal y = {y} m is outside the goal space [{low}, {high}] m")
         goal = torch.tensor([y], dtype=torch.float32)
         self.check_goals(goal.reshape(1, 1))
         return goal

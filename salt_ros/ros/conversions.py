@@ -14,7 +14,14 @@ from salt_ros.safety.goal_filter import Decision, Request
 def request_from_msg(msg: GoalRequest) -> Request:
     """Core request from a GoalRequest message."""
     p = msg.position
-    return Request(msg.request_id, int(msg.kind), (p.x, p.y, p.z), msg.object_id, msg.intent)
+    return Request(
+        msg.request_id,
+        int(msg.kind),
+        (p.x, p.y, p.z),
+        msg.object_id,
+        msg.intent,
+        msg.header.frame_id,
+    )
 
 
 def request_to_msg(req: Request | None, stamp=None, frame_id: str = "world") -> GoalRequest:

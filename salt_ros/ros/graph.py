@@ -20,7 +20,8 @@ from pathlib import Path
 
 import yaml
 
-from salt_ros.ros.interfaces import NAMESPACE, NODES
+from salt_ros.ros.interfaces import NAMESPACE, NODES, SIGNED
+from salt_ros.safety.handover import make_secret_file
 
 
 class Graph:
@@ -37,28 +38,41 @@ class Graph:
     ):
         self.procs: dict[str, subprocess.Popen] = {}
         self._tmp = tempfile.TemporaryDirectory(prefix="salt_graph_")
+        # A fresh hand-over secret per graph (mode 0600): only goals the filter signed run.
+        self.secret = make_secret_file(Path(self._tmp.name) / "handover.secret")
+        overrides = {k: list(v) for k, v in (overrides or {}).items()}
+        for name in SIGNED:
+            items = overrides.setdefault(name, [])
+            if not any(i.startswith("handover_secret_file:=") for i in items):
+                items.insert(0, f"handover_secret_file:={self.secret}")
+        self._params, self._namespace, self._env, self._stdout = params, namespace, env, stdout
+        self._overrides = overrides
         for name in nodes:
-            args = [
-                sys.executable,
-                "-m",
-                f"salt_ros.ros.nodes.{name}",
-                "--ros-args",
-                "--params-file",
-                str(params),
-                "-r",
-                f"__ns:={namespace}",
-            ]
-            items = (overrides or {}).get(name, [])
-            if items:
-                args += ["--params-file", self._override_file(name, items)]
-            self.procs[name] = subprocess.Popen(
-                args,
-                env=env or os.environ.copy(),
-                stdout=stdout,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL if name != "human_interface" else None,
-                text=True,
-            )
+            self.start(name)
+
+    def start(self, name: str) -> None:
+        """Start (or restart) one node's process with the graph's parameters."""
+        args = [
+            sys.executable,
+            "-m",
+            f"salt_ros.ros.nodes.{name}",
+            "--ros-args",
+            "--params-file",
+            str(self._params),
+            "-r",
+            f"__ns:={self._namespace}",
+        ]
+        items = self._overrides.get(name, [])
+        if items:
+            args += ["--params-file", self._override_file(name, items)]
+        self.procs[name] = subprocess.Popen(
+            args,
+            env=self._env or os.environ.copy(),
+            stdout=self._stdout,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL if name != "human_interface" else None,
+            text=True,
+        )
 
     def _override_file(self, name: str, items: list[str]) -> str:
         """A params file of ``key:=value`` overrides for one node, read after the main one.

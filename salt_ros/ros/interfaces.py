@@ -16,6 +16,8 @@ NAMESPACE = "/salt"
 #: The nodes of a graph, in start order; the recorder is optional.
 NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
 RECORDER = "bag_recorder"
+#: The nodes that share the hand-over secret (parameter ``handover_secret_file``).
+SIGNED = ("goal_filter", "policy_executor")
 
 # Topics.
 STATE = "state"  # salt_msgs/StateStamped, sim_bridge -> everyone, at the control rate

@@ -3,13 +3,18 @@
 The ROS node (`salt_ros.ros.nodes.policy_executor`) only converts messages and publishes what this
 machine returns. Rules, all enforced here:
 
-- one goal runs at a time; a new goal preempts the running one (PREEMPTED);
+- a goal is admitted (:meth:`ExecutionMachine.admit`) only if its hand-over token verifies, its
+  deadline has not passed, it was not run before, a fresh state exists, the episode is not over
+  and the state it was checked against is at most ``state_timeout`` older than the latest one;
+  a refused goal never preempts the running one;
+- one goal runs at a time; a newer admitted goal preempts the running one (PREEMPTED);
 - at each state the ground-truth rule decides first: FAILED where h > 0, REACHED where l <= 0
   with h <= 0; then the episode's end (``done`` or the horizon) gives TIMED_OUT; otherwise the
   policy's action is commanded;
 - a state that fails the environment's checks (NaN, wrong size) stops the run (STOPPED);
-- no state for longer than ``state_timeout`` stops the run (STOPPED), as does a cancel
-  (PREEMPTED);
+- no state for longer than ``state_timeout`` stops the run (STOPPED), whether the watchdog
+  sees it first or the next state shows the gap (a stalled executor never resumes a run);
+  a cancel stops it too (PREEMPTED);
 - every run that ends other than REACHED, or preempted by a newer goal (whose commands follow),
   is followed by the safe zero command.
 
@@ -20,6 +25,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -54,6 +60,16 @@ class Run:
 
 
 @dataclass
+class LatestState:
+    """The newest state the executor has seen, running or idle."""
+
+    stamp_ns: int  # the sim_bridge's stamp
+    step: int
+    done: bool
+    received: float  # machine clock time of its arrival
+
+
+@dataclass
 class Command:
     """What the node publishes after a state: an action, the zero command, or nothing."""
 
@@ -84,6 +100,42 @@ class ExecutionMachine:
         self.clock = clock
         self._lock = threading.Lock()
         self.run: Run | None = None
+        self.latest: LatestState | None = None
+        self._executed: OrderedDict[str, None] = OrderedDict()  # request ids run, newest last
+
+    def admit(
+        self,
+        request_id: str,
+        deadline_ns: int,
+        state_stamp_ns: int,
+        now_ns: int,
+        token_ok: bool,
+    ) -> str | None:
+        """Why a handed-over goal must be refused, or None to run it.
+
+        ``now_ns`` and ``deadline_ns`` are on the (synchronised) wall clock of the graph;
+        ``state_stamp_ns`` is the stamp of the state the filter checked the goal against.
+        """
+        if not token_ok:
+            return "not signed by the goal_filter (token missing or wrong): send goals to it"
+        if now_ns > deadline_ns:
+            late = (now_ns - deadline_ns) / 1e9
+            return f"arrived {late:.3f} s after its hand-over deadline (the filter gave up)"
+        with self._lock:
+            latest, seen = self.latest, request_id in self._executed
+        if seen:
+            return f"request {request_id!r} was executed before (a replayed goal)"
+        if latest is None:
+            return "no state received yet"
+        if latest.done or latest.step >= self.env.horizon:
+            return f"the episode is over (step {latest.step}): reset the robot first"
+        age = self.clock() - latest.received
+        if not age <= self.state_timeout:
+            return f"no state for {age:.2f} s"
+        lag = (latest.stamp_ns - state_stamp_ns) / 1e9
+        if not lag <= self.state_timeout:
+            return f"checked against a state {lag:.3f} s older than the latest"
+        return None
 
     def zero(self) -> torch.Tensor:
         """The safe zero command [action_dim]."""
@@ -114,6 +166,9 @@ class ExecutionMachine:
         run.last_state_time = run.started
         with self._lock:
             old, self.run = self.run, run
+            self._executed[request_id] = None
+            while len(self._executed) > 10000:
+                self._executed.popitem(last=False)
         if old is not None:
             self._finish(old, Outcome.PREEMPTED, f"preempted by {request_id!r}")
         return run
@@ -127,12 +182,16 @@ class ExecutionMachine:
         return self._end(run, Outcome.PREEMPTED, "cancelled")
 
     # ------------------------------------------------------------------ control
-    def on_state(self, state: torch.Tensor, step: int, done: bool) -> Command:
+    def on_state(self, state: torch.Tensor, step: int, done: bool, stamp_ns: int = 0) -> Command:
         """Decide at a new state: the policy's action, a stop with an outcome, or nothing."""
         with self._lock:
+            self.latest = LatestState(int(stamp_ns), int(step), bool(done), self.clock())
             run = self.run
         if run is None:
             return Command()
+        gap = self.clock() - run.last_state_time
+        if gap > self.state_timeout:  # the bridge or this process stalled: do not resume
+            return self._end(run, Outcome.STOPPED, f"no state for {gap:.2f} s: stopped")
         s = state.reshape(1, -1)
         run.last_state = [float(v) for v in s[0]]
         run.last_state_time = self.clock()

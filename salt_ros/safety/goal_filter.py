@@ -68,6 +68,7 @@ class Request:
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     object_id: str = ""
     intent: str = ""
+    frame_id: str = ""  # frame of ``position``; empty means the world frame
 
 
 @dataclass
@@ -84,6 +85,7 @@ class Decision:
     distance: float = math.nan
     candidates_evaluated: int = 0
     reason: str = ""
+    state_stamp_ns: int = 0  # stamp of the state an APPROVED goal was checked against
 
 
 @dataclass
@@ -92,6 +94,7 @@ class Evaluation:
 
     values: torch.Tensor
     state_age: float
+    state_stamp_ns: int = 0  # the state's own stamp (the sim_bridge's clock)
 
 
 #: evaluate(goals [M, goal_dim]) -> Evaluation, for the robot's current state.
@@ -117,8 +120,11 @@ class FilterConfig:
     search: ContinuousSearchConfig = field(default_factory=ContinuousSearchConfig)
     seed: int = 0
     history: int = 10000  # request ids remembered for duplicate detection
+    world_frame: str = "world"  # the only frame goal positions are accepted in (or empty)
 
     def __post_init__(self):
+        if not self.world_frame or not self.world_frame.isprintable():
+            raise ValueError(f"world_frame must be a non-empty name, got {self.world_frame!r}")
         if not (self.state_timeout > 0 and self.suggestion_ttl > 0 and self.history > 0):
             raise ValueError(
                 "state_timeout and suggestion_ttl must be > 0 s and history > 0, got "
@@ -140,6 +146,18 @@ def goal_tensor(env: Environment, request: Request) -> torch.Tensor:
     raise InvalidInputError(f"unknown goal kind {request.kind} (0 continuous, 1 discrete)")
 
 
+MAX_ID_LENGTH = 256
+
+
+def id_problem(request_id: str) -> str | None:
+    """Why a client's request id is unusable (control characters, too long), or None."""
+    if len(request_id) > MAX_ID_LENGTH:
+        return f"request_id is {len(request_id)} characters long (at most {MAX_ID_LENGTH})"
+    if not request_id.isprintable():
+        return f"request_id {request_id!r} holds control characters (newline, tab, ...)"
+    return None
+
+
 class GoalFilter:
     """Decides on requests and answers, given an evaluator of goals at the current state."""
 
@@ -158,6 +176,7 @@ class GoalFilter:
         self._seen: OrderedDict[str, None] = OrderedDict()
         self._pending: dict[str, _Pending] = {}
         self._ids = itertools.count(1)
+        self._stamp = 0  # stamp of the state of the last evaluation
 
     # ---------------------------------------------------------------- requests
     def goal_of(self, request: Request) -> torch.Tensor:
@@ -213,10 +232,17 @@ class GoalFilter:
         if evaluate is None:
             raise EvaluatorUnavailableError("no reach-avoid monitor is available")
         ev = evaluate(goals)
-        if not (ev.state_age <= self.config.state_timeout):
+        limit = self.config.state_timeout
+        if not (ev.state_age <= limit):
             raise EvaluatorUnavailableError(
-                f"state is {ev.state_age:.3f} s old (timeout {self.config.state_timeout} s)"
+                f"state is {ev.state_age:.3f} s old (timeout {limit} s)"
             )
+        if not (ev.state_age >= -limit):  # a stamp from the future: clocks disagree
+            raise EvaluatorUnavailableError(
+                f"state stamp is {-ev.state_age:.3f} s in the future: the clocks of the "
+                "sim_bridge and the monitor are not synchronised"
+            )
+        self._stamp = int(ev.state_stamp_ns)
         v = ev.values.reshape(-1)
         if v.shape[0] != goals.shape[0] or not bool(torch.isfinite(v).all()):
             raise EvaluatorUnavailableError(
@@ -226,6 +252,9 @@ class GoalFilter:
 
     def decide(self, request: Request, evaluate: Evaluator | None) -> Decision:
         """Answer one request. Never raises on bad input: it becomes INVALID or UNAVAILABLE."""
+        bad_id = id_problem(request.request_id)
+        if bad_id:
+            return Decision(request.request_id, Status.INVALID, request, reason=bad_id)
         rid = self._register_id(request)
         if rid is None:
             return Decision(
@@ -234,7 +263,17 @@ class GoalFilter:
                 request,
                 reason=f"duplicate request_id {request.request_id!r}: choose a new id",
             )
-        request = Request(rid, request.kind, request.position, request.object_id, request.intent)
+        request = dataclasses.replace(request, request_id=rid)
+        if request.kind == CONTINUOUS and request.frame_id not in ("", self.config.world_frame):
+            return Decision(
+                rid,
+                Status.INVALID,
+                request,
+                reason=(
+                    f"goal frame {request.frame_id!r} is not the world frame "
+                    f"{self.config.world_frame!r} (or empty): transform the goal first"
+                ),
+            )
         try:
             goal = self.goal_of(request)
         except InvalidInputError as exc:
@@ -273,6 +312,7 @@ class GoalFilter:
             d.status, d.proposed, d.proposed_goal = Status.APPROVED, request, res.goal
             d.proposed_value, d.distance = res.value, 0.0
             d.reason = f"V = {res.value:.4f} <= {self.config.search.threshold}: executing"
+            d.state_stamp_ns = self._stamp
         elif res.status == ALTERNATIVE:
             d.status = Status.ALTERNATIVE
             d.proposed = self.request_of(res.goal, request, rid)
@@ -358,5 +398,6 @@ class GoalFilter:
             d.distance,
             d.candidates_evaluated + 1,
             f"accepted; re-checked V = {v:.4f}: executing",
+            self._stamp,
         )
         return True, checked.reason, checked

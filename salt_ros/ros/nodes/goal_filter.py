@@ -3,7 +3,10 @@
 Subscribes /salt/goal_request, decides with the core GoalFilter (continuous Gaussian search
 over the reach_avoid_monitor's /salt/evaluate_goals), publishes /salt/suggestion, serves
 /salt/respond for the person's answer, and hands approved goals to the policy_executor's
-/salt/execute_goal action. The decision rules live in salt_ros.safety.goal_filter.
+/salt/execute_goal action, signed and with a deadline (salt_ros.safety.handover). A hand-over
+that is not confirmed in time is answered UNAVAILABLE ("nothing executed"): the executor
+refuses the goal after its deadline, and a confirmation that still arrives later is cancelled
+at once. The decision rules live in salt_ros.safety.goal_filter.
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.action import ActionClient
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.time import Time
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
@@ -42,6 +47,7 @@ from salt_ros.safety.goal_filter import (
     Status,
 )
 from salt_ros.safety.goal_search import ContinuousSearchConfig
+from salt_ros.safety.handover import HandoverSecretError, Ticket, load_secret, sign
 from salt_ros.similarity import MEASURES, SimilarityConfigError, measure_for_env
 
 
@@ -78,6 +84,10 @@ def declare_similarity(node: Node, env):
         raise ParameterError(f"similarity.measure {name!r}: {exc}") from exc
 
 
+#: s the executor's answer to a hand-over may take to travel back after its deadline.
+HANDOVER_SLACK = 0.5
+
+
 class GoalFilterNode(Node):
     """The goal filter node."""
 
@@ -98,13 +108,26 @@ class GoalFilterNode(Node):
                 ),
                 search=search,
                 seed=declare(self, "seed", 0, "seed of the goal sampler"),
+                world_frame=declare(
+                    self, "world_frame", "world", "the frame goal positions must be given in"
+                ),
             )
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
+        self.handover_timeout = declare(
+            self, "handover_timeout", 1.0, "s the executor has to take a goal", positive
+        )
+        self.late_cancelled = 0
         self.service_timeout = declare(
             self, "service_timeout", 1.0, "s to wait for the monitor", positive
         )
         self.measure = declare_similarity(self, env)
+        try:
+            self.secret = load_secret(
+                declare(self, "handover_secret_file", "", "file of the hand-over secret")
+            )
+        except HandoverSecretError as exc:
+            raise ParameterError(str(exc)) from exc
         self.core = GoalFilter(env, cfg, similarity=self.measure)
         self.goal_dim = env.goal_space.dim
         self.serial = MutuallyExclusiveCallbackGroup()  # one decision at a time
@@ -150,7 +173,8 @@ class GoalFilterNode(Node):
                 f"reach_avoid_monitor: {resp.message if resp else 'no response'}"
             )
         self.last_age = resp.state_age
-        return Evaluation(torch.tensor(list(resp.values)), resp.state_age)
+        stamp = Time.from_msg(resp.state_stamp).nanoseconds
+        return Evaluation(torch.tensor(list(resp.values)), resp.state_age, stamp)
 
     def on_request(self, msg: GoalRequest) -> None:
         """Decide on one request; never raises on its content."""
@@ -184,23 +208,61 @@ class GoalFilterNode(Node):
     def publish(self, d: Decision) -> None:
         """Publish a decision on /salt/suggestion."""
         self.decisions += 1
-        self.pub.publish(decision_to_msg(d, self.get_clock().now().to_msg()))
-        self.get_logger().info(f"{d.request_id}: {Status(d.status).name} ({d.reason})")
+        frame = self.core.config.world_frame
+        self.pub.publish(decision_to_msg(d, self.get_clock().now().to_msg(), frame))
+        # repr: an id or reason with a newline cannot forge a log line
+        self.get_logger().info(f"{d.request_id!r}: {Status(d.status).name} ({d.reason!r})")
 
     def hand_over(self, d: Decision) -> Decision:
-        """Hand a checked goal to the executor; returns the decision to publish."""
+        """Hand a checked goal to the executor, signed; returns the decision to publish."""
+        now = self.get_clock().now()
+        deadline = now + Duration(seconds=self.handover_timeout)
+        msg = request_to_msg(d.proposed, now.to_msg(), self.core.config.world_frame)
+        p = msg.position
+        ticket = Ticket(
+            msg.request_id,
+            int(msg.kind),
+            (p.x, p.y, p.z),
+            msg.object_id,
+            deadline.nanoseconds,
+            int(d.state_stamp_ns),
+        )
         goal = ExecuteGoal.Goal(
-            goal=request_to_msg(d.proposed, self.get_clock().now().to_msg()),
+            goal=msg,
             approved_value=float(d.proposed_value),
+            deadline=deadline.to_msg(),
+            state_stamp=Time(nanoseconds=int(d.state_stamp_ns)).to_msg(),
+            token=sign(self.secret, ticket),
         )
         done = threading.Event()
         future = self.exec_client.send_goal_async(goal)
         future.add_done_callback(lambda _: done.set())
-        handle = future.result() if done.wait(self.service_timeout) else None
+        # The executor decides before the deadline; its answer gets HANDOVER_SLACK to arrive.
+        if not done.wait(self.handover_timeout + HANDOVER_SLACK):
+            future.add_done_callback(self._cancel_late)
+            why = (
+                f"policy_executor did not confirm the goal within {self.handover_timeout} s "
+                "(it refuses the goal after that deadline; a later confirmation is cancelled)"
+            )
+            return self.core.handover_failed(d, why)
+        handle = future.result()
         if handle is None or not handle.accepted:
-            why = f"policy_executor did not take the goal within {self.service_timeout} s"
+            why = (
+                "policy_executor refused the goal (its log and /diagnostics say why: a stale "
+                "state, a finished episode, a late or unsigned goal)"
+            )
             return self.core.handover_failed(d, why)
         return d
+
+    def _cancel_late(self, future) -> None:
+        """A hand-over confirmed after the filter gave up: cancel it at once."""
+        handle = future.result()
+        if handle is not None and handle.accepted:
+            self.late_cancelled += 1
+            handle.cancel_goal_async()
+            self.get_logger().error(
+                "a hand-over was confirmed after the filter answered UNAVAILABLE: cancelled"
+            )
 
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time, state age and peer readiness, once a second."""
@@ -224,6 +286,7 @@ class GoalFilterNode(Node):
                     "state_age_s": f"{self.last_age:.3f}",
                     "monitor_ready": monitor,
                     "executor_ready": executor,
+                    "late_handovers_cancelled": self.late_cancelled,
                 },
             )
         )

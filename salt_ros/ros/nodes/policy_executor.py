@@ -1,17 +1,21 @@
 """policy_executor: runs the TorchScript policy towards goals the goal filter hands it.
 
-Serves the /salt/execute_goal action (only the filter calls it), publishes the commands on
-/salt/action and reports each outcome as the action result and on /salt/outcome. When to
-command, stop or finish is decided by the ROS-free `salt_ros.safety.executor.ExecutionMachine`
-(reached, failed, timed out, preempted, cancelled, stale state); this node is plumbing.
+Serves the /salt/execute_goal action, publishes the commands on /salt/action and reports each
+outcome as the action result and on /salt/outcome. It accepts only goals the goal filter signed
+(``salt_ros.safety.handover``: token, deadline, checked state); anyone else's goal, a late or
+replayed one is rejected and the reason logged and counted in /diagnostics. When to admit,
+command, stop or finish is decided by the ROS-free `salt_ros.safety.executor.ExecutionMachine`;
+this node is plumbing.
 """
 
 from __future__ import annotations
 
 import torch
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.task import Future
+from rclpy.time import Time
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
 
@@ -23,11 +27,13 @@ from salt_ros.ros.common import (
     declare,
     declare_env,
     declare_state_timeout,
+    diagnostics,
     run,
 )
 from salt_ros.ros.conversions import request_from_msg, state_tensor
 from salt_ros.safety.executor import Command, ExecutionMachine, Run
 from salt_ros.safety.goal_filter import goal_tensor
+from salt_ros.safety.handover import HandoverSecretError, Ticket, load_secret, verify
 from salt_ros.tasks import get_task
 
 R = ExecuteGoal.Result
@@ -42,6 +48,14 @@ class PolicyExecutor(Node):
         model_file = declare(self, "model_file", "policy.pt", "policy file in model_dir")
         self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
+        try:
+            self.secret = load_secret(
+                declare(self, "handover_secret_file", "", "file of the filter's signing secret")
+            )
+        except HandoverSecretError as exc:
+            raise ParameterError(str(exc)) from exc
+        self.refused = 0
+        self.last_refusal = ""
         folder = model_dir or get_task(self.env.name).model_dir
         try:
             self.policy, _ = load_model(
@@ -67,12 +81,59 @@ class PolicyExecutor(Node):
             ExecuteGoal,
             names.EXECUTE_GOAL,
             execute_callback=self.execute,
-            goal_callback=lambda _: GoalResponse.ACCEPT,
+            goal_callback=self.on_goal,
             cancel_callback=self.on_cancel,
             callback_group=group,
         )
         self.create_timer(0.05, self.watchdog, callback_group=group)
+        self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
+        self.create_timer(1.0, self.publish_diagnostics, callback_group=group)
         self.active_pub.publish(GoalRequest())  # idle
+
+    def on_goal(self, goal) -> GoalResponse:
+        """Admit a handed-over goal only if the filter signed it and it is still current."""
+        g = goal.goal
+        p = g.position
+        ticket = Ticket(
+            g.request_id,
+            int(g.kind),
+            (p.x, p.y, p.z),
+            g.object_id,
+            Time.from_msg(goal.deadline).nanoseconds,
+            Time.from_msg(goal.state_stamp).nanoseconds,
+        )
+        why = self.machine.admit(
+            g.request_id,
+            ticket.deadline_ns,
+            ticket.state_stamp_ns,
+            self.get_clock().now().nanoseconds,
+            verify(self.secret, ticket, goal.token),
+        )
+        if why is None:
+            try:
+                goal_tensor(self.env, request_from_msg(g))
+            except InvalidInputError as exc:
+                why = f"bad goal: {exc}"
+        if why is None:
+            return GoalResponse.ACCEPT
+        self.refused += 1
+        self.last_refusal = f"{g.request_id!r}: {why}"
+        self.get_logger().warn(f"refused goal {self.last_refusal}")
+        return GoalResponse.REJECT
+
+    def publish_diagnostics(self) -> None:
+        """Running goal, refusals and the last refusal's reason, once a second."""
+        run_ = self.machine.run
+        level = DiagnosticStatus.OK[0]
+        self.diag.publish(
+            diagnostics(
+                self,
+                "salt_ros/policy_executor",
+                level,
+                f"executing {run_.request_id!r}" if run_ is not None else "idle",
+                {"refused_goals": self.refused, "last_refusal": self.last_refusal},
+            )
+        )
 
     def publish_command(self, cmd: Command, state_stamp=None) -> None:
         """Publish the machine's command (the policy's action or the zero command), if any."""
@@ -134,7 +195,8 @@ class PolicyExecutor(Node):
 
     def on_state(self, msg: StateStamped) -> None:
         """Pass a state to the machine; publish its command and the run's progress."""
-        cmd = self.machine.on_state(state_tensor(msg.state), int(msg.step), bool(msg.done))
+        stamp = Time.from_msg(msg.header.stamp).nanoseconds
+        cmd = self.machine.on_state(state_tensor(msg.state), int(msg.step), bool(msg.done), stamp)
         self.publish_command(cmd, msg.header.stamp)
         run_ = self.machine.run
         if cmd.finished is None and cmd.action is not None and run_ is not None:

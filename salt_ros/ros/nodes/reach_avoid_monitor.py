@@ -58,6 +58,7 @@ class ReachAvoidMonitor(Node):
         self.lock = threading.Lock()
         self.state: torch.Tensor | None = None
         self.state_stamp = None
+        self.step, self.done = 0, False
         self.goal_msg: GoalRequest | None = None
         self.goal: torch.Tensor | None = None
         self.loop_ms = math.nan
@@ -84,6 +85,7 @@ class ReachAvoidMonitor(Node):
         s = state_tensor(msg.state)
         with self.lock:
             self.state, self.state_stamp = s, msg.header.stamp
+            self.step, self.done = int(msg.step), bool(msg.done) or msg.step >= self.env.horizon
             goal, goal_msg = self.goal, self.goal_msg
         if goal is None:
             return
@@ -106,16 +108,23 @@ class ReachAvoidMonitor(Node):
     def on_evaluate(self, req: EvaluateGoals.Request, resp: EvaluateGoals.Response):
         """Values of candidate goals for the latest state; ok=False with a reason otherwise."""
         with self.lock:
-            state, stamp = self.state, self.state_stamp
+            state, stamp, step, done = self.state, self.state_stamp, self.step, self.done
         resp.ok, resp.values = False, []
         if state is None:
             resp.message = "no state received yet"
             return resp
+        if done:  # nothing can be executed: say so rather than approve a goal that times out
+            resp.message = f"the episode is over (step {step}): reset the robot first"
+            return resp
         age = age_seconds(self.get_clock().now(), stamp)
         resp.state_stamp, resp.state_age = stamp, age
         limit = req.max_state_age if req.max_state_age > 0 else self.state_timeout
-        if not age <= limit:
-            resp.message = f"state is {age:.3f} s old (limit {limit} s)"
+        if not -limit <= age <= limit:
+            resp.message = (
+                f"state is {age:.3f} s old (limit {limit} s)"
+                if not age < -limit
+                else f"state stamp is {-age:.3f} s in the future: clocks not synchronised"
+            )
             return resp
         dim = int(req.goal_dim)
         n = len(req.goals)

@@ -50,6 +50,14 @@ class SimBridge(Node):
         self.lockstep = declare(
             self, "lockstep", False, "step only with a command for the latest state, once"
         )
+        horizon = self.env.horizon
+        self.episode_steps = declare(
+            self,
+            "episode_steps",
+            0,
+            "steps after which an episode ends (0: the task's horizon)",
+            lambda v: None if 0 <= v <= horizon else f"must be in [0, {horizon}]",
+        )
         init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
         seed = declare(self, "seed", 0, "first episode seed (robosuite)")
         try:
@@ -101,7 +109,8 @@ class SimBridge(Node):
         if usable:
             self.state = self.sim.step(self.action)
             self.step_count += 1
-            self.done = self.sim.ended(self.step_count)
+            limit = self.episode_steps or self.env.horizon
+            self.done = self.sim.ended(self.step_count) or self.step_count >= limit
             self.state_since = 0
             if self.lockstep:
                 self.action = None  # each command once
