@@ -103,7 +103,7 @@ def start_execution(c, rid):
     return s
 
 
-def recovered(c, rid, within=60.0):
+def recovered(c, rid, within=60.0, since=None):
     """After a fault is gone: the time until a safe goal is approved again (then reached).
 
     A restarted node needs discovery (seconds with Fast DDS): until then the truthful answer
@@ -120,7 +120,8 @@ def recovered(c, rid, within=60.0):
         assert s.status == GoalSuggestion.UNAVAILABLE, s.reason
         c.spin_until(lambda: False, 0.5)
     assert s.status == GoalSuggestion.APPROVED, s.reason
-    took = time.monotonic() - t0
+    c.approved_at = time.monotonic()
+    took = c.approved_at - (t0 if since is None else since)
     out = c.outcome(f"{rid}-{k}", 60)
     assert out.outcome == Outcome.REACHED, out.reason
     return took
@@ -226,10 +227,10 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
         # Requests queued while it was paused are answered on resume, once each.
         assert c.spin_until(lambda: c.suggestion(f"{node}-{how}-ask") is not None, 20)
         assert sum(s.request_id == f"{node}-{how}-ask" for s in c.suggestions) == 1
+    # Recovery: the time from the restart (or SIGCONT) to the next approval.
+    row["recovery_s"] = recovered(c, f"{node}-{how}-back", since=t_back)
     if not (node == "policy_executor" and how == "kill"):  # a killed executor's run is gone
-        assert c.outcome(f"{node}-{how}-run", 60) is not None
-    row["recovery_s"] = recovered(c, f"{node}-{how}-back")
-    row["restart_to_approval_s"] = time.monotonic() - t_back
+        assert c.outcome(f"{node}-{how}-run", 60) is not None  # reported, preempted or not
     assert all(g.alive().values()), g.alive()
     REPORT.append(row)
 

@@ -149,12 +149,22 @@ def goal_tensor(env: Environment, request: Request) -> torch.Tensor:
 MAX_ID_LENGTH = 256
 
 
-def id_problem(request_id: str) -> str | None:
-    """Why a client's request id is unusable (control characters, too long), or None."""
-    if len(request_id) > MAX_ID_LENGTH:
-        return f"request_id is {len(request_id)} characters long (at most {MAX_ID_LENGTH})"
-    if not request_id.isprintable():
-        return f"request_id {request_id!r} holds control characters (newline, tab, ...)"
+MAX_INTENT_LENGTH = 4096
+
+
+def id_problem(request: Request) -> str | None:
+    """Why a request's strings are unusable (control characters in the id, too long), or None."""
+    rid = request.request_id
+    if len(rid) > MAX_ID_LENGTH:
+        return f"request_id is {len(rid)} characters long (at most {MAX_ID_LENGTH})"
+    if not rid.isprintable():
+        return f"request_id {rid!r} holds control characters (newline, tab, ...)"
+    if len(request.object_id) > MAX_ID_LENGTH:
+        return f"object_id is {len(request.object_id)} characters long (at most {MAX_ID_LENGTH})"
+    if len(request.intent) > MAX_INTENT_LENGTH:
+        return f"intent is {len(request.intent)} characters long (at most {MAX_INTENT_LENGTH})"
+    if len(request.frame_id) > MAX_ID_LENGTH:
+        return f"frame_id is {len(request.frame_id)} characters long (at most {MAX_ID_LENGTH})"
     return None
 
 
@@ -252,7 +262,7 @@ class GoalFilter:
 
     def decide(self, request: Request, evaluate: Evaluator | None) -> Decision:
         """Answer one request. Never raises on bad input: it becomes INVALID or UNAVAILABLE."""
-        bad_id = id_problem(request.request_id)
+        bad_id = id_problem(request)
         if bad_id:
             return Decision(request.request_id, Status.INVALID, request, reason=bad_id)
         rid = self._register_id(request)
