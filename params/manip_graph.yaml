@@ -18,10 +18,14 @@
     model_file: value.pt
 /**/policy_executor:
   ros__parameters:
+    monitor_timeout: 1.0        # s without the monitor's value for the running goal: stop
+    # handover_secret_file: set by salt_graph / the launch files (a fresh secret per launch)
     model_dir: ""
     model_file: policy.pt
 /**/goal_filter:
   ros__parameters:
+    world_frame: world          # goal positions must be in this frame (or have an empty one)
+    handover_timeout: 1.0       # s the executor has to confirm a goal; later it refuses it
     suggestion_ttl: 30.0
     service_timeout: 1.0
     seed: 0

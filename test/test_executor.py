@@ -320,3 +320,33 @@ def test_a_stalled_executor_does_not_resume_its_run(machine, clock):
     cmd = machine.on_state(FREE, 2, False)
     assert cmd.is_stop and cmd.finished is not None
     assert done[0].outcome == Outcome.STOPPED and "no state for 0.51 s" in done[0].reason
+
+
+def test_a_run_whose_monitor_falls_silent_stops(env, clock):
+    m = ExecutionMachine(env, Policy(), 0.5, clock, monitor_timeout=1.0)
+    done, on_finish = finished_list()
+    m.start(GOAL, "g", on_finish)
+    for _ in range(4):  # states keep coming, the monitor speaks for this run
+        clock.t += 0.3
+        m.on_monitor("g")
+        assert m.on_state(FREE, 1, False).action is not None and m.watchdog().action is None
+    m.on_monitor("another run")  # says nothing about this one
+    for step in (2, 3):
+        clock.t += 0.3
+        m.on_state(FREE, step, False)
+        assert m.watchdog().action is None  # 0.3, then 0.6 s of silence
+    clock.t += 0.41
+    m.on_state(FREE, 4, False)
+    cmd = m.watchdog()
+    assert cmd.is_stop and done[0].outcome == Outcome.STOPPED
+    assert "no word from the reach_avoid_monitor for 1.01 s" in done[0].reason
+
+
+def test_the_monitor_heartbeat_is_off_at_zero_and_never_negative(env, clock):
+    m = ExecutionMachine(env, Policy(), 0.5, clock)  # monitor_timeout 0: off
+    m.start(GOAL, "g")
+    for _ in range(10):
+        clock.t += 0.3
+        assert m.on_state(FREE, 1, False).action is not None and m.watchdog().action is None
+    with pytest.raises(ValueError, match="monitor_timeout"):
+        ExecutionMachine(env, Policy(), 0.5, clock, monitor_timeout=-1.0)

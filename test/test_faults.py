@@ -205,6 +205,12 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
         c.spin_until(lambda: False, 2.0)
         row["car_stopped_after_s"] = c.last_motion() - t_fault
         assert row["car_stopped_after_s"] < ACTION_TIMEOUT + 0.5, row
+    elif node == "reach_avoid_monitor":
+        # The runtime monitor fell silent: the executor stops the run (monitor_timeout 1 s).
+        out = c.outcome(f"{node}-{how}-run", 10)
+        assert out.outcome == Outcome.STOPPED and "reach_avoid_monitor" in out.reason
+        row["stopped_after_s"] = time.monotonic() - t_fault
+        assert row["stopped_after_s"] < 1.0 + 2.0
     else:
         # The running, already checked goal goes on; no new goal can be approved.
         c.spin_until(lambda: False, 0.5)

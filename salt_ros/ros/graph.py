@@ -35,6 +35,7 @@ class Graph:
         env: dict | None = None,
         stdout=None,
         namespace: str = NAMESPACE,
+        prefix: dict[str, list[str]] | None = None,
     ):
         self.procs: dict[str, subprocess.Popen] = {}
         self._tmp = tempfile.TemporaryDirectory(prefix="salt_graph_")
@@ -47,12 +48,14 @@ class Graph:
                 items.insert(0, f"handover_secret_file:={self.secret}")
         self._params, self._namespace, self._env, self._stdout = params, namespace, env, stdout
         self._overrides = overrides
+        self._prefix = prefix or {}  # a node's command prefix (for example ip netns exec NS)
         for name in nodes:
             self.start(name)
 
     def start(self, name: str) -> None:
         """Start (or restart) one node's process with the graph's parameters."""
         args = [
+            *self._prefix.get(name, []),
             sys.executable,
             "-m",
             f"salt_ros.ros.nodes.{name}",

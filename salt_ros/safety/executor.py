@@ -15,6 +15,8 @@ machine returns. Rules, all enforced here:
 - no state for longer than ``state_timeout`` stops the run (STOPPED), whether the watchdog
   sees it first or the next state shows the gap (a stalled executor never resumes a run);
   a cancel stops it too (PREEMPTED);
+- with ``monitor_timeout`` > 0, a run whose reach-avoid monitor has said nothing about it for
+  longer than that stops (STOPPED): a robot cut off from its runtime monitor does not go on;
 - every run that ends other than REACHED, or preempted by a newer goal (whose commands follow),
   is followed by the safe zero command.
 
@@ -52,6 +54,7 @@ class Run:
     steps: int = 0
     last_state: list[float] = field(default_factory=list)
     last_state_time: float = 0.0
+    last_monitor_time: float = 0.0  # clock time of the monitor's latest word on this run
 
     @property
     def done(self) -> bool:
@@ -91,9 +94,13 @@ class ExecutionMachine:
         policy: Policy,
         state_timeout: float,
         clock: Callable[[], float] = time.monotonic,
+        monitor_timeout: float = 0.0,
     ):
         if not state_timeout > 0:
             raise ValueError(f"state_timeout must be > 0 s, got {state_timeout}")
+        if not monitor_timeout >= 0:
+            raise ValueError(f"monitor_timeout must be >= 0 s (0: off), got {monitor_timeout}")
+        self.monitor_timeout = float(monitor_timeout)
         self.env = env
         self.policy = policy
         self.state_timeout = float(state_timeout)
@@ -163,7 +170,7 @@ class ExecutionMachine:
     ) -> Run:
         """Start executing ``goal``, preempting the running goal; returns the new run."""
         run = Run(goal.reshape(-1), request_id, self.clock(), on_finish, tag)
-        run.last_state_time = run.started
+        run.last_state_time = run.last_monitor_time = run.started
         with self._lock:
             old, self.run = self.run, run
             self._executed[request_id] = None
@@ -219,13 +226,28 @@ class ExecutionMachine:
             return Command()  # finished meanwhile (preempted, cancelled): nothing to add
         return Command(None if outcome == Outcome.REACHED else self.zero(), run)
 
+    def on_monitor(self, request_id: str) -> None:
+        """The monitor published its value for ``request_id`` (the heartbeat of a run)."""
+        with self._lock:
+            run = self.run
+        if run is not None and run.request_id == request_id:
+            run.last_monitor_time = self.clock()
+
     def watchdog(self) -> Command:
-        """Stop the running goal if its state is older than ``state_timeout``."""
+        """Stop the running goal if its state, or its monitor, has been silent too long."""
         with self._lock:
             run = self.run
         if run is None:
             return Command()
-        age = self.clock() - run.last_state_time
-        if not age > self.state_timeout:
-            return Command()
-        return self._end(run, Outcome.STOPPED, f"no state for {age:.2f} s: stopped")
+        now = self.clock()
+        age = now - run.last_state_time
+        if age > self.state_timeout:
+            return self._end(run, Outcome.STOPPED, f"no state for {age:.2f} s: stopped")
+        quiet = now - run.last_monitor_time
+        if self.monitor_timeout > 0 and quiet > self.monitor_timeout:
+            return self._end(
+                run,
+                Outcome.STOPPED,
+                f"no word from the reach_avoid_monitor for {quiet:.2f} s: stopped",
+            )
+        return Command()

@@ -17,7 +17,13 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.time import Time
 from salt_msgs.action import ExecuteGoal
-from salt_msgs.msg import ActionStamped, ExecutionOutcome, GoalRequest, StateStamped
+from salt_msgs.msg import (
+    ActionStamped,
+    ExecutionOutcome,
+    GoalRequest,
+    MonitorStatus,
+    StateStamped,
+)
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError, load_model
@@ -68,13 +74,30 @@ class PolicyExecutor(Node):
         with torch.inference_mode():
             for _ in range(3):
                 self.policy(torch.zeros(1, self.env.aug_dim))
-        self.machine = ExecutionMachine(self.env, self.policy, self.state_timeout)
+        monitor_timeout = declare(
+            self,
+            "monitor_timeout",
+            1.0,
+            "s without the monitor's value for the running goal before it stops (0: off)",
+            lambda v: None if v >= 0 else "must be >= 0 s",
+        )
+        self.machine = ExecutionMachine(
+            self.env, self.policy, self.state_timeout, monitor_timeout=monitor_timeout
+        )
+        self.last_outcome = ""
         group = None  # one thread: execute() is a coroutine that awaits the run's outcome
         self.action_pub = self.create_publisher(ActionStamped, names.ACTION, 10)
         self.active_pub = self.create_publisher(GoalRequest, names.ACTIVE_GOAL, names.LATCHED)
         self.outcome_pub = self.create_publisher(ExecutionOutcome, names.OUTCOME, 10)
         self.create_subscription(
             StateStamped, names.STATE, self.on_state, 10, callback_group=group
+        )
+        self.create_subscription(
+            MonitorStatus,
+            names.MONITOR,
+            lambda m: self.machine.on_monitor(m.goal.request_id),
+            10,
+            callback_group=group,
         )
         self.server = ActionServer(
             self,
@@ -131,7 +154,11 @@ class PolicyExecutor(Node):
                 "salt_ros/policy_executor",
                 level,
                 f"executing {run_.request_id!r}" if run_ is not None else "idle",
-                {"refused_goals": self.refused, "last_refusal": self.last_refusal},
+                {
+                    "refused_goals": self.refused,
+                    "last_refusal": self.last_refusal,
+                    "last_outcome": self.last_outcome,
+                },
             )
         )
 
@@ -183,6 +210,7 @@ class PolicyExecutor(Node):
         )
         out.header.stamp = self.get_clock().now().to_msg()
         self.outcome_pub.publish(out)
+        self.last_outcome = f"{req.goal.request_id!r}: {run_.outcome.name} ({run_.reason})"
         if handle.is_cancel_requested:
             handle.canceled()
         elif outcome == R.REACHED:
