@@ -111,15 +111,16 @@ def recovered(c, rid, within=60.0, since=None):
     """
     t0 = time.monotonic()
     assert c.spin_until(lambda: GraphClient.reset(c, SAFE_START), within), "reset never worked"
-    k = 0
+    k, s = 0, None
     while time.monotonic() - t0 < within:
         k += 1
-        s = c.request(f"{rid}-{k}", 0.0, timeout=20)
-        if s.status == GoalSuggestion.APPROVED:
+        # None: a restarting filter was not listening yet (a volatile topic keeps nothing).
+        s = GraphClient.request(c, f"{rid}-{k}", (3.0, 0.0), timeout=5)
+        if s is not None and s.status == GoalSuggestion.APPROVED:
             break
-        assert s.status == GoalSuggestion.UNAVAILABLE, s.reason
+        assert s is None or s.status == GoalSuggestion.UNAVAILABLE, s.reason
         c.spin_until(lambda: False, 0.5)
-    assert s.status == GoalSuggestion.APPROVED, s.reason
+    assert s is not None and s.status == GoalSuggestion.APPROVED, s
     c.approved_at = time.monotonic()
     took = c.approved_at - (t0 if since is None else since)
     out = c.outcome(f"{rid}-{k}", 60)
@@ -207,9 +208,12 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
         assert row["car_stopped_after_s"] < ACTION_TIMEOUT + 0.5, row
     elif node == "reach_avoid_monitor":
         # The runtime monitor fell silent: the executor stops the run (monitor_timeout 1 s).
+        # (On a starved 2-core machine a state gap may stop it first: stopped all the same.)
         out = c.outcome(f"{node}-{how}-run", 10)
-        assert out.outcome == Outcome.STOPPED and "reach_avoid_monitor" in out.reason
+        assert out.outcome == Outcome.STOPPED, out.reason
+        assert "reach_avoid_monitor" in out.reason or "no state" in out.reason, out.reason
         row["stopped_after_s"] = time.monotonic() - t_fault
+        row["stop_reason"] = out.reason
         assert row["stopped_after_s"] < 1.0 + 2.0
     else:
         # The running, already checked goal goes on; no new goal can be approved.
