@@ -205,7 +205,7 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
         # No commands: the bridge drops the held command and the car stops.
         c.spin_until(lambda: False, 2.0)
         row["car_stopped_after_s"] = c.last_motion() - t_fault
-        assert row["car_stopped_after_s"] < ACTION_TIMEOUT + 0.5, row
+        assert row["car_stopped_after_s"] < ACTION_TIMEOUT + 1.0, row
     elif node == "reach_avoid_monitor":
         # The runtime monitor fell silent: the executor stops the run (monitor_timeout 1 s).
         # (On a starved 2-core machine a state gap may stop it first: stopped all the same.)

@@ -374,3 +374,33 @@ def test_discrete_search_passes_its_threshold_on(analytic_monitor):
     d = euclidean(CANDS, CANDS[2])
     res = discrete_goal_search(mon, STATE, CANDS, 2, d, threshold=-0.2)
     assert res.status == ALTERNATIVE and res.goal.tolist() == pytest.approx([1.05])
+
+
+@pytest.mark.parametrize(
+    "centre, radius, requested",
+    [(1.0, 0.3, 0.0), (2.5, 0.5, 0.0), (0.0, -1.0, 0.5), (0.2, 0.4, 0.1), (-2.6, 0.2, 1.0)],
+)
+@pytest.mark.parametrize("seed", range(5))
+def test_one_call_gives_the_round_by_round_answer(
+    analytic_monitor, centre, radius, requested, seed
+):
+    """All rounds in one evaluator call: the same goal, value, distance and round."""
+    base = dict(samples=40, sigma2=0.1, max_rounds=6, threshold=0.0)
+    out = {}
+    for one in (False, True):
+        mon = analytic_monitor(centre, radius)
+        out[one] = continuous_goal_search(
+            mon,
+            STATE,
+            torch.tensor([requested]),
+            ContinuousSearchConfig(**base, one_call=one),
+            generator=torch.Generator().manual_seed(seed),
+        )
+        out[one, "calls"] = len(mon.calls)
+    a, b = out[False], out[True]
+    assert (a.status, a.rounds, a.requested_value) == (b.status, b.rounds, b.requested_value)
+    assert (a.goal is None and b.goal is None) or torch.equal(a.goal, b.goal)
+    assert a.value == b.value and (a.distance == b.distance or math.isnan(a.distance))
+    assert out[True, "calls"] == 1 and b.candidates_evaluated == 1 + 40 * 6
+    if a.status == NO_SAFE_GOAL:
+        assert a.reason == b.reason.replace(str(b.candidates_evaluated - 1), "240")

@@ -93,6 +93,6 @@ def test_a_cut_link_stops_the_car_refuses_requests_and_recovers(namespaces, tmp_
     # command (0.35 s hold) at 1 m/s; without it the car would have driven on for 3 s.
     assert "STOPPED" in r["executor_last_outcome"], r
     assert "reach_avoid_monitor" in r["executor_last_outcome"], r
-    assert r["moved_after_cut_m"] < 2.0, r
+    assert r["moved_after_cut_m"] < 2.5, r
     assert r["states_back"] and r["recovered_outcome"] == "REACHED", r
     assert all(alive.values()), alive

@@ -38,6 +38,11 @@ class ContinuousSearchConfig:
     sigma2: float = 0.1
     max_rounds: int = 6
     threshold: float = 0.0
+    # One evaluator call with the requested goal and every round's candidates (drawn up front:
+    # the draws do not depend on the values). The answer is the round-by-round answer for the
+    # same generator state; only the count of evaluated goals differs. For a remote monitor,
+    # one round trip instead of up to max_rounds + 1.
+    one_call: bool = False
 
     def __post_init__(self):
         if self.samples < 1 or self.max_rounds < 1 or not self.sigma2 > 0:
@@ -134,6 +139,8 @@ def search_goals(
     """
     cfg = config or ContinuousSearchConfig()
     requested = env.check_goals(requested.reshape(1, -1)).to(torch.float32)
+    if cfg.one_call:
+        return _search_in_one_call(env, evaluate, requested, cfg, generator, distance)
     v_req = float(evaluate(requested)[0])
     if v_req <= cfg.threshold:
         return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
@@ -171,6 +178,46 @@ def search_goals(
         cfg.max_rounds,
         reason=f"no feasible goal in {evaluated - 1} samples over {cfg.max_rounds} rounds "
         f"(final sigma^2 {sigma2 / 2:.3g}); lowest value seen {best_seen:.3g}",
+    )
+
+
+def _search_in_one_call(env, evaluate, requested, cfg, generator, distance) -> SearchResult:
+    """:func:`search_goals` with every round's candidates in a single evaluator call."""
+    low = env.goal_space.low_tensor()
+    high = env.goal_space.high_tensor()
+    rounds = [
+        truncated_normal(
+            requested[0], (cfg.sigma2 * 2.0**r) ** 0.5, low, high, cfg.samples, generator
+        )
+        for r in range(cfg.max_rounds)
+    ]
+    values = evaluate(torch.cat([requested, *rounds]))
+    evaluated = int(values.shape[0])
+    v_req = float(values[0])
+    if v_req <= cfg.threshold:
+        return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, evaluated, 0)
+    best_seen = v_req
+    for r, cand in enumerate(rounds, start=1):
+        v = values[1 + (r - 1) * cfg.samples : 1 + r * cfg.samples]
+        best_seen = min(best_seen, float(v.min()))
+        ok = v <= cfg.threshold
+        if bool(ok.any()):
+            d = distance(cand[ok], requested[0])
+            i = closest(d, v[ok])
+            return SearchResult(
+                ALTERNATIVE, cand[ok][i], float(v[ok][i]), v_req, float(d[i]), evaluated, r
+            )
+    sigma2 = cfg.sigma2 * 2.0 ** (cfg.max_rounds - 1)
+    return SearchResult(
+        NO_SAFE_GOAL,
+        None,
+        best_seen,
+        v_req,
+        float("nan"),
+        evaluated,
+        cfg.max_rounds,
+        reason=f"no feasible goal in {evaluated - 1} samples over {cfg.max_rounds} rounds "
+        f"(final sigma^2 {sigma2:.3g}); lowest value seen {best_seen:.3g}",
     )
 
 
