@@ -389,14 +389,17 @@ def test_one_call_gives_the_round_by_round_answer(
     out = {}
     for one in (False, True):
         mon = analytic_monitor(centre, radius)
+        gen = torch.Generator().manual_seed(seed)
         out[one] = continuous_goal_search(
             mon,
             STATE,
             torch.tensor([requested]),
             ContinuousSearchConfig(**base, one_call=one),
-            generator=torch.Generator().manual_seed(seed),
+            generator=gen,
         )
         out[one, "calls"] = len(mon.calls)
+        out[one, "next"] = torch.rand(3, generator=gen)  # where the generator was left
+    assert torch.equal(out[False, "next"], out[True, "next"])  # the next request's draws too
     a, b = out[False], out[True]
     assert (a.status, a.rounds, a.requested_value) == (b.status, b.rounds, b.requested_value)
     assert (a.goal is None and b.goal is None) or torch.equal(a.goal, b.goal)

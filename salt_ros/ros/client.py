@@ -22,12 +22,12 @@ class GraphClient:
 
     def __init__(self, name: str = "salt_client", namespace: str = names.NAMESPACE):
         self.node = Node(name, namespace=namespace)
-        self.pub = self.node.create_publisher(GoalRequest, names.GOAL_REQUEST, 10)
+        self.pub = self.node.create_publisher(GoalRequest, names.GOAL_REQUEST, names.REQUESTS)
         self.suggestions: list[GoalSuggestion] = []
         self.outcomes: list[ExecutionOutcome] = []
         self.states: list[StateStamped] = []
         self.node.create_subscription(
-            GoalSuggestion, names.SUGGESTION, self.suggestions.append, 100
+            GoalSuggestion, names.SUGGESTION, self.suggestions.append, names.SUGGESTIONS
         )
         self.node.create_subscription(ExecutionOutcome, names.OUTCOME, self.outcomes.append, 10)
         self.node.create_subscription(StateStamped, names.STATE, self.states.append, 10)

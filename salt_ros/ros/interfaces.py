@@ -37,4 +37,9 @@ EXECUTE_GOAL = "execute_goal"  # salt_msgs/ExecuteGoal action, served by policy_
 
 #: Latched: a late subscriber still gets the last message (the active goal, or none).
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Goal requests: reliable, and deep enough that a burst reaches the filter's own bounded queue
+#: (``queue_size``), which answers what it cannot take instead of dropping it.
+REQUESTS = QoSProfile(depth=1000)
+#: Decisions: reliable and as deep, so a burst of answers reaches a client that keeps up.
+SUGGESTIONS = QoSProfile(depth=1000)
 LATCHED_TOPICS = (ACTIVE_GOAL,)

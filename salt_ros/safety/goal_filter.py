@@ -351,6 +351,24 @@ class GoalFilter:
 
         return self.decide(request, down)
 
+    def busy(self, request: Request, waiting: int) -> Decision:
+        """The answer to a request the filter has no room for: UNAVAILABLE, nothing evaluated.
+
+        The client's id is not remembered, so the same request may be sent again as it is.
+        """
+        rid = request.request_id
+        if not rid:
+            rid = f"salt-{next(self._ids)}"
+            while rid in self._seen:
+                rid = f"salt-{next(self._ids)}"
+            self._seen[rid] = None
+        return Decision(
+            rid,
+            Status.UNAVAILABLE,
+            dataclasses.replace(request, request_id=rid),
+            reason=f"busy: {waiting} requests waiting; nothing executed, send it again",
+        )
+
     def handover_failed(self, decision: Decision, why: str) -> Decision:
         """The decision to publish when an approved goal could not be handed to the executor."""
         return dataclasses.replace(

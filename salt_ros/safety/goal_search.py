@@ -182,9 +182,23 @@ def search_goals(
 
 
 def _search_in_one_call(env, evaluate, requested, cfg, generator, distance) -> SearchResult:
-    """:func:`search_goals` with every round's candidates in a single evaluator call."""
+    """:func:`search_goals` with every round's candidates in a single evaluator call.
+
+    The generator ends where the round-by-round search leaves it (the draws of the rounds that
+    search would have made, no more), so a sequence of requests gets the same answers either way.
+    """
     low = env.goal_space.low_tensor()
     high = env.goal_space.high_tensor()
+    gen = generator if generator is not None else torch.default_generator
+    start = gen.get_state()
+
+    def rewind(used: int) -> None:
+        gen.set_state(start)
+        for r in range(used):
+            truncated_normal(
+                requested[0], (cfg.sigma2 * 2.0**r) ** 0.5, low, high, cfg.samples, generator
+            )
+
     rounds = [
         truncated_normal(
             requested[0], (cfg.sigma2 * 2.0**r) ** 0.5, low, high, cfg.samples, generator
@@ -195,6 +209,7 @@ def _search_in_one_call(env, evaluate, requested, cfg, generator, distance) -> S
     evaluated = int(values.shape[0])
     v_req = float(values[0])
     if v_req <= cfg.threshold:
+        rewind(0)
         return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, evaluated, 0)
     best_seen = v_req
     for r, cand in enumerate(rounds, start=1):
@@ -204,6 +219,7 @@ def _search_in_one_call(env, evaluate, requested, cfg, generator, distance) -> S
         if bool(ok.any()):
             d = distance(cand[ok], requested[0])
             i = closest(d, v[ok])
+            rewind(r)
             return SearchResult(
                 ALTERNATIVE, cand[ok][i], float(v[ok][i]), v_req, float(d[i]), evaluated, r
             )

@@ -11,6 +11,8 @@ at once. The decision rules live in salt_ros.safety.goal_filter.
 
 from __future__ import annotations
 
+import collections
+import statistics
 import threading
 import time
 
@@ -100,6 +102,9 @@ class GoalFilterNode(Node):
                 sigma2=declare(self, "search.sigma2", 0.1, "initial variance, m^2", positive),
                 max_rounds=declare(self, "search.max_rounds", 6, "variance doublings", positive),
                 threshold=declare_threshold(self),
+                one_call=declare(
+                    self, "search.one_call", True, "every round's candidates in one monitor call"
+                ),
             )
             cfg = FilterConfig(
                 state_timeout=declare_state_timeout(self),
@@ -117,7 +122,21 @@ class GoalFilterNode(Node):
         self.handover_timeout = declare(
             self, "handover_timeout", 1.0, "s the executor has to take a goal", positive
         )
+        self.queue_size = declare(
+            self,
+            "queue_size",
+            200,
+            "requests waiting for a decision at most; more are answered UNAVAILABLE (busy)",
+            positive,
+        )
         self.late_cancelled = 0
+        self.busy_answers = 0
+        self.core_lock = threading.Lock()  # the core decides one thing at a time
+        self.pub_lock = threading.Lock()
+        self.waiting: collections.deque = collections.deque()
+        self.wake = threading.Condition()
+        self.seen_ready: set[str] = set()
+        self.stages: collections.deque = collections.deque(maxlen=1000)  # per-decision ms
         self.service_timeout = declare(
             self, "service_timeout", 1.0, "s to wait for the monitor", positive
         )
@@ -130,16 +149,17 @@ class GoalFilterNode(Node):
             raise ParameterError(str(exc)) from exc
         self.core = GoalFilter(env, cfg, similarity=self.measure)
         self.goal_dim = env.goal_space.dim
-        self.serial = MutuallyExclusiveCallbackGroup()  # one decision at a time
+        self.serial = MutuallyExclusiveCallbackGroup()
+        intake = MutuallyExclusiveCallbackGroup()  # only queues requests: never waits
         io = ReentrantCallbackGroup()
         self.eval_client = self.create_client(
             EvaluateGoals, names.EVALUATE_GOALS, callback_group=io
         )
         self.exec_client = ActionClient(self, ExecuteGoal, names.EXECUTE_GOAL, callback_group=io)
-        self.pub = self.create_publisher(GoalSuggestion, names.SUGGESTION, 10)
+        self.pub = self.create_publisher(GoalSuggestion, names.SUGGESTION, names.SUGGESTIONS)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
         self.create_subscription(
-            GoalRequest, names.GOAL_REQUEST, self.on_request, 10, callback_group=self.serial
+            GoalRequest, names.GOAL_REQUEST, self.on_request, names.REQUESTS, callback_group=intake
         )
         self.create_service(
             RespondToSuggestion, names.RESPOND, self.on_respond, callback_group=self.serial
@@ -148,12 +168,28 @@ class GoalFilterNode(Node):
         self.decisions = 0
         self.last_ms = float("nan")
         self.last_age = float("nan")
+        self.monitor_ms = 0.0
+        self.worker = threading.Thread(target=self.work, name="decisions", daemon=True)
+        self.worker.start()
+
+    def ready(self, peer: str) -> bool:
+        """Whether a peer is up: a cheap check, with one wait for its first discovery only."""
+        monitor = peer == "reach_avoid_monitor"
+        client = self.eval_client if monitor else self.exec_client
+        up = client.service_is_ready() if monitor else client.server_is_ready()
+        if not up and peer not in self.seen_ready:
+            # Discovery of a peer can lag its start by a moment: wait that long, once.
+            wait = client.wait_for_service if monitor else client.wait_for_server
+            up = bool(wait(timeout_sec=self.service_timeout))
+        if up:
+            self.seen_ready.add(peer)
+        return up
 
     def evaluate(self, goals: torch.Tensor) -> Evaluation:
         """Ask the monitor for the values of candidate goals at its latest state."""
-        # Discovery of a service can lag its server's start by a moment: wait that long.
-        if not self.eval_client.wait_for_service(timeout_sec=self.service_timeout):
+        if not self.ready("reach_avoid_monitor"):
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
+        t0 = time.perf_counter()
         req = EvaluateGoals.Request(
             goals=[float(v) for v in goals.reshape(-1)],
             goal_dim=self.goal_dim,
@@ -173,30 +209,71 @@ class GoalFilterNode(Node):
                 f"reach_avoid_monitor: {resp.message if resp else 'no response'}"
             )
         self.last_age = resp.state_age
+        self.monitor_ms += 1e3 * (time.perf_counter() - t0)
         stamp = Time.from_msg(resp.state_stamp).nanoseconds
         return Evaluation(torch.tensor(list(resp.values)), resp.state_age, stamp)
 
     def on_request(self, msg: GoalRequest) -> None:
+        """Queue a request for the decision thread, or answer at once that there is no room."""
+        with self.wake:
+            waiting = len(self.waiting)
+            if waiting < self.queue_size:
+                self.waiting.append((msg, time.perf_counter()))
+                self.wake.notify()
+                return
+        with self.core_lock:
+            decision = self.core.busy(request_from_msg(msg), waiting)
+        self.busy_answers += 1
+        self.publish(decision)
+
+    def work(self) -> None:
+        """The decision thread: the queued requests in arrival order, one at a time."""
+        while True:
+            with self.wake:
+                while not self.waiting:
+                    self.wake.wait()
+                msg, queued = self.waiting.popleft()
+            try:
+                self.decide(msg, queued)
+            except Exception as exc:  # noqa: BLE001 - a bug must not stop all decisions
+                self.get_logger().error(f"decision failed: {type(exc).__name__}: {exc}")
+
+    def decide(self, msg: GoalRequest, queued: float) -> None:
         """Decide on one request; never raises on its content."""
         t0 = time.perf_counter()
         request = request_from_msg(msg)
-        if not self.exec_client.wait_for_server(timeout_sec=self.service_timeout):
-            # Never approve what nobody can execute: the suggestion would promise motion.
-            missing = ["policy_executor"]
-            if not self.eval_client.service_is_ready():
-                missing.insert(0, "reach_avoid_monitor")
-            self.publish(self.core.unavailable(request, missing))
-            return
-        decision = self.core.decide(request, self.evaluate)
+        self.monitor_ms = 0.0
+        with self.core_lock:
+            if not self.ready("policy_executor"):
+                # Never approve what nobody can execute: the suggestion would promise motion.
+                missing = ["policy_executor"]
+                if not self.eval_client.service_is_ready():
+                    missing.insert(0, "reach_avoid_monitor")
+                decision = self.core.unavailable(request, missing)
+            else:
+                decision = self.core.decide(request, self.evaluate)
+        t1 = time.perf_counter()
         if decision.status == Status.APPROVED:
             # APPROVED promises execution: publish it only once the executor took the goal.
             decision = self.hand_over(decision)
+        t2 = time.perf_counter()
         self.publish(decision)
-        self.last_ms = 1e3 * (time.perf_counter() - t0)
+        t3 = time.perf_counter()
+        self.last_ms = 1e3 * (t3 - t0)
+        self.stages.append(
+            (
+                1e3 * (t0 - queued),
+                self.monitor_ms,
+                1e3 * (t1 - t0),
+                1e3 * (t2 - t1),
+                1e3 * (t3 - t2),
+            )
+        )
 
     def on_respond(self, req, resp):
         """The person's answer: re-check, then execute or stay idle."""
-        ok, message, run_ = self.core.respond(req.request_id, bool(req.accept), self.evaluate)
+        with self.core_lock:
+            ok, message, run_ = self.core.respond(req.request_id, bool(req.accept), self.evaluate)
         if run_ is not None:
             run_ = self.hand_over(run_)
             self.publish(run_)
@@ -207,9 +284,11 @@ class GoalFilterNode(Node):
 
     def publish(self, d: Decision) -> None:
         """Publish a decision on /salt/suggestion."""
-        self.decisions += 1
         frame = self.core.config.world_frame
-        self.pub.publish(decision_to_msg(d, self.get_clock().now().to_msg(), frame))
+        msg = decision_to_msg(d, self.get_clock().now().to_msg(), frame)
+        with self.pub_lock:
+            self.decisions += 1
+            self.pub.publish(msg)
         # repr: an id or reason with a newline cannot forge a log line
         self.get_logger().info(f"{d.request_id!r}: {Status(d.status).name} ({d.reason!r})")
 
@@ -264,6 +343,11 @@ class GoalFilterNode(Node):
                 "a hand-over was confirmed after the filter answered UNAVAILABLE: cancelled"
             )
 
+    def stage_medians(self) -> dict:
+        """Median ms of each stage over the last 1,000 decisions (diagnostics keys)."""
+        rows = list(self.stages)
+        return {f"median_{name}_ms": _median_ms(rows, i) for i, name in enumerate(STAGES)}
+
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time, state age and peer readiness, once a second."""
         monitor = self.eval_client.service_is_ready()
@@ -287,9 +371,19 @@ class GoalFilterNode(Node):
                     "monitor_ready": monitor,
                     "executor_ready": executor,
                     "late_handovers_cancelled": self.late_cancelled,
+                    "waiting": len(self.waiting),
+                    "busy_answers": self.busy_answers,
+                    **self.stage_medians(),
                 },
             )
         )
+
+
+STAGES = ("queue", "monitor", "decide", "handover", "publish")
+
+
+def _median_ms(rows, i: int) -> str:
+    return f"{statistics.median(r[i] for r in rows):.3f}" if rows else "nan"
 
 
 def main() -> None:
