@@ -1,18 +1,28 @@
-"""End-to-end decision latency of the graph against a bare DDS ping-pong, in one run.
+"""The decision path's latency and throughput, beside a bare DDS ping-pong of the same run.
 
-Latency: from publishing a GoalRequest to receiving its GoalSuggestion in this process, with
-the goal filter and the monitor in their own processes (safe and unsafe requests mixed, one at
-a time). Baseline: a GoalRequest bounced by an echo node in another process (round trip).
-Prints p50 and p99 of both and their ratios (goal: p99 < 10 ms, p50 within 3x of the ping-pong).
+With the bridge, monitor, executor and filter in their own processes (real time, 10 Hz):
 
-    .venv/bin/python bench/graph_latency.py [--n 1000]
+- baseline: a GoalRequest bounced by an echo node in another process (round trip);
+- latency, one request at a time, request published -> GoalSuggestion received here: at idle
+  (unsafe goals from the Fig. 3 start: ALTERNATIVE or NO_SAFE_GOAL, nothing executes) and while
+  an execution runs (goals from -3 to 3 from the default start: approvals keep the car moving);
+  with the filter's own median per stage (queue, monitor call, decide, hand-over, publish);
+- throughput: requests published at a fixed rate for a few seconds, the rate the filter
+  sustains with p99 < 50 ms and every request answered;
+- bursts of 1,000 requests at 200/s and at 1,000/s: answered / sent, busy answers, p50 / p99.
+
+Prints each figure beside the ping-pong (goal: p99 < 10 ms, p50 within 3x of the ping-pong).
+
+    .venv/bin/python bench/graph_latency.py [--n 1000] [--out artifacts/graph_latency.json]
 """
 
 import argparse
+import json
 import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -29,15 +39,18 @@ try:
 except BaseException:
     pass
 """
+SAFE_START = [-3.0, 0.0, 1.5707963]
+OOD_START = [-1.604, 0.639, 5.718]
 
 
 def percentiles(ms):
-    return float(np.percentile(ms, 50)), float(np.percentile(ms, 99))
+    return (float(np.percentile(ms, 50)), float(np.percentile(ms, 99))) if ms else (np.nan,) * 2
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--out", default="artifacts/graph_latency.json")
     args = ap.parse_args()
     os.environ["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
     import rclpy
@@ -51,50 +64,133 @@ def main() -> None:
     graph = Graph(
         "params/nav_graph.yaml",
         nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
+        stdout=subprocess.DEVNULL,
     )
     rclpy.init()
-    client = GraphClient("salt_bench")
+    c = GraphClient("salt_bench")
+    out: dict = {}
+
+    def one_at_a_time(tag, start, ys, n):
+        lat, statuses, unavailable = [], {}, {}
+        for i in tqdm(range(n + 20), desc=tag):
+            if i % 50 == 0:
+                c.reset(start)
+            t0 = time.perf_counter()
+            s = c.request(f"{tag}{i}", (3.0, float(ys[i % len(ys)])), timeout=5.0)
+            if s is None or i < 20:
+                continue
+            lat.append(1e3 * (time.perf_counter() - t0))
+            statuses[int(s.status)] = statuses.get(int(s.status), 0) + 1
+            if s.status == 4:  # UNAVAILABLE: say why
+                why = s.reason.split(" (")[0][:60]
+                unavailable[why] = unavailable.get(why, 0) + 1
+        c.spin_until(lambda: False, 1.5)  # a fresh diagnostics message with the stage medians
+        f = c.diagnostics.get("salt_ros/goal_filter", {})
+        stages = {k: float(v) for k, v in f.items() if k.startswith("median_")}
+        p50, p99 = percentiles(lat)
+        return {
+            "n": len(lat),
+            "p50_ms": p50,
+            "p99_ms": p99,
+            "statuses": statuses,
+            "unavailable": unavailable,
+            **stages,
+        }
+
+    def at_rate(tag, rate, n):
+        """Publish n requests at `rate` per second; latency of each from its publication."""
+        sent_at, k0 = {}, len(arrivals)
+        t_start = time.perf_counter()
+        for i in range(n):
+            while time.perf_counter() < t_start + i / rate:
+                c.spin_until(lambda: False, 0.0)
+            m = GoalRequest(request_id=f"{tag}{i}", kind=GoalRequest.CONTINUOUS)
+            m.position.x, m.position.y = 3.0, float(np.linspace(-3, 3, 25)[i % 25])
+            sent_at[m.request_id] = time.perf_counter()
+            c.pub.publish(m)
+        c.spin_until(lambda: len(arrivals) - k0 >= n, 60)
+        c.spin_until(lambda: False, 0.5)
+        lat, busy, seen = [], 0, {}
+        for at, rid, reason in arrivals[k0:]:
+            if rid in sent_at and rid not in seen:
+                seen[rid] = True
+                busy += "busy:" in reason
+                lat.append(1e3 * (at - sent_at[rid]))
+        p50, p99 = percentiles(lat)
+        return {
+            "rate": rate,
+            "sent": n,
+            "answered": len(seen),
+            "busy": busy,
+            "p50_ms": p50,
+            "p99_ms": p99,
+        }
+
+    arrivals: list = []  # (time, request_id, reason) of every suggestion, as it arrives
+    from salt_msgs.msg import GoalSuggestion
+
+    from salt_ros.ros import interfaces as names
+
+    c.node.create_subscription(
+        GoalSuggestion,
+        names.SUGGESTION,
+        lambda m: arrivals.append((time.perf_counter(), m.request_id, m.reason)),
+        names.SUGGESTIONS,
+    )
+    assert c.wait_ready(60), graph.alive()
     try:
-        assert client.wait_ready(60), graph.alive()
-        # Ping-pong baseline.
         got = []
-        client.node.create_subscription(GoalRequest, "/bench/pong", got.append, 10)
-        ping = client.node.create_publisher(GoalRequest, "/bench/ping", 10)
-        client.spin_until(lambda: False, 1.0)
+        c.node.create_subscription(GoalRequest, "/bench/pong", got.append, 10)
+        ping = c.node.create_publisher(GoalRequest, "/bench/ping", 10)
+        c.spin_until(lambda: False, 1.0)
         rtt = []
         for i in tqdm(range(args.n + 20), desc="ping-pong"):
             k = len(got)
             t0 = time.perf_counter()
             ping.publish(GoalRequest(request_id=f"p{i}"))
-            if not client.spin_until(lambda k=k: len(got) > k, 2.0):
-                continue
-            if i >= 20:
+            if c.spin_until(lambda k=k: len(got) > k, 2.0) and i >= 20:
                 rtt.append(1e3 * (time.perf_counter() - t0))
-        # Decisions: goals from safe to unsafe from the default start.
-        client.reset([-3.0, 0.0, 1.5707963])
-        ys = np.linspace(-3.0, 3.0, 13)
-        lat, statuses = [], {}
-        for i in tqdm(range(args.n + 20), desc="decisions"):
-            if i % 50 == 0:
-                client.reset([-3.0, 0.0, 1.5707963])
-            t0 = time.perf_counter()
-            s = client.request(f"b{i}", (3.0, float(ys[i % len(ys)])), timeout=5.0)
-            if s is None or i < 20:
-                continue
-            lat.append(1e3 * (time.perf_counter() - t0))
-            statuses[s.status] = statuses.get(s.status, 0) + 1
+        b50, b99 = percentiles(rtt)
+        out["ping_pong"] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99}
+        out["idle"] = one_at_a_time("idle", OOD_START, np.linspace(2.0, 3.0, 11), args.n)
+        out["executing"] = one_at_a_time("exec", SAFE_START, np.linspace(-3, 3, 13), args.n)
+        out["rates"] = [at_rate(f"r{r}-", r, max(200, 3 * r)) for r in (100, 200, 500, 1000)]
+        out["burst_200"] = at_rate("b200-", 200, 1000)
+        out["burst_1000"] = at_rate("b1000-", 1000, 1000)
     finally:
-        client.close()
+        c.close()
         rclpy.shutdown()
         graph.stop()
         echo.terminate()
         echo.wait(5)
-    p50, p99 = percentiles(lat)
-    b50, b99 = percentiles(rtt)
-    print(f"decisions: {len(lat)} (status counts {statuses}); ping-pongs: {len(rtt)}")
-    print(f"request -> suggestion   p50 {p50:7.3f} ms   p99 {p99:7.3f} ms")
-    print(f"DDS ping-pong round trip p50 {b50:7.3f} ms   p99 {b99:7.3f} ms")
-    print(f"ratio p50 {p50 / b50:6.2f}x (goal <= 3)   p99 {p99 / b99:6.2f}x   p99 goal < 10 ms")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=2))
+    b50 = out["ping_pong"]["p50_ms"]
+    print(f"DDS ping-pong round trip  p50 {b50:7.3f} ms  p99 {out['ping_pong']['p99_ms']:7.3f} ms")
+    for phase in ("idle", "executing"):
+        r = out[phase]
+        print(
+            f"{phase:9s} one at a time  p50 {r['p50_ms']:7.3f} ms  p99 {r['p99_ms']:7.3f} ms  "
+            f"({r['p50_ms'] / b50:5.2f}x the ping-pong at p50; statuses {r['statuses']})"
+        )
+        stages = ", ".join(f"{k[7:-3]} {v:.3f}" for k, v in r.items() if k.startswith("median_"))
+        print(f"          filter's median per stage (ms): {stages}")
+        if r["unavailable"]:
+            print(f"          UNAVAILABLE: {r['unavailable']}")
+    ok = [
+        r["rate"]
+        for r in out["rates"]
+        if r["p99_ms"] < 50 and r["answered"] == r["sent"] and r["busy"] == 0
+    ]
+    for r in out["rates"] + [out["burst_200"], out["burst_1000"]]:
+        print(
+            f"{r['rate']:5d}/s x {r['sent']:4d}: answered {r['answered']}/{r['sent']}, busy "
+            f"{r['busy']}, p50 {r['p50_ms']:8.3f} ms, p99 {r['p99_ms']:8.3f} ms"
+        )
+    print(
+        f"sustained with p99 < 50 ms, all answered, none busy: {max(ok) if ok else 0}/s "
+        "(goal >= 500/s)"
+    )
 
 
 if __name__ == "__main__":

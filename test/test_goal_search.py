@@ -404,6 +404,9 @@ def test_one_call_gives_the_round_by_round_answer(
     assert (a.status, a.rounds, a.requested_value) == (b.status, b.rounds, b.requested_value)
     assert (a.goal is None and b.goal is None) or torch.equal(a.goal, b.goal)
     assert a.value == b.value and (a.distance == b.distance or math.isnan(a.distance))
-    assert out[True, "calls"] == 1 and b.candidates_evaluated == 1 + 40 * 6
+    if a.status == REQUESTED:
+        assert out[True, "calls"] == 1 and b.candidates_evaluated == 1
+    else:
+        assert out[True, "calls"] == 2 and b.candidates_evaluated == 1 + 40 * 6
     if a.status == NO_SAFE_GOAL:
         assert a.reason == b.reason.replace(str(b.candidates_evaluated - 1), "240")

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
 from salt_msgs.srv import EvaluateGoals, ResetState, RespondToSuggestion
@@ -22,6 +22,8 @@ class GraphClient:
 
     def __init__(self, name: str = "salt_client", namespace: str = names.NAMESPACE):
         self.node = Node(name, namespace=namespace)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
         self.pub = self.node.create_publisher(GoalRequest, names.GOAL_REQUEST, names.REQUESTS)
         self.suggestions: list[GoalSuggestion] = []
         self.outcomes: list[ExecutionOutcome] = []
@@ -45,7 +47,9 @@ class GraphClient:
         """Spin until ``cond()`` holds or the timeout passes; returns whether it held."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            rclpy.spin_once(self.node, timeout_sec=0.02)
+            # One executor for the client's life: rclpy.spin_once(node) would build a new wait
+            # set around the node on every call (milliseconds each).
+            self.executor.spin_once(timeout_sec=0.02)
             if cond():
                 return True
         return False
@@ -168,5 +172,7 @@ class GraphClient:
         return find()
 
     def close(self) -> None:
-        """Destroy the node."""
+        """Destroy the node and its executor."""
+        self.executor.remove_node(self.node)
+        self.executor.shutdown()
         self.node.destroy_node()

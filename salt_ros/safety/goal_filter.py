@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -186,6 +187,7 @@ class GoalFilter:
         self._seen: OrderedDict[str, None] = OrderedDict()
         self._pending: dict[str, _Pending] = {}
         self._ids = itertools.count(1)
+        self._id_lock = threading.Lock()
         self._stamp = 0  # stamp of the state of the last evaluation
 
     # ---------------------------------------------------------------- requests
@@ -226,17 +228,18 @@ class GoalFilter:
 
     def _register_id(self, request: Request) -> str | None:
         """Assign an id if empty (one never seen); return None if the id was seen before."""
-        rid = request.request_id
-        if not rid:
-            rid = f"salt-{next(self._ids)}"
-            while rid in self._seen:  # a client already used it
+        with self._id_lock:  # busy() may assign ids while a decision runs
+            rid = request.request_id
+            if not rid:
                 rid = f"salt-{next(self._ids)}"
-        elif rid in self._seen:
-            return None
-        self._seen[rid] = None
-        while len(self._seen) > self.config.history:
-            self._seen.popitem(last=False)
-        return rid
+                while rid in self._seen:  # a client already used it
+                    rid = f"salt-{next(self._ids)}"
+            elif rid in self._seen:
+                return None
+            self._seen[rid] = None
+            while len(self._seen) > self.config.history:
+                self._seen.popitem(last=False)
+            return rid
 
     def _evaluate(self, evaluate: Evaluator | None, goals: torch.Tensor) -> torch.Tensor:
         if evaluate is None:
@@ -355,13 +358,15 @@ class GoalFilter:
         """The answer to a request the filter has no room for: UNAVAILABLE, nothing evaluated.
 
         The client's id is not remembered, so the same request may be sent again as it is.
+        Safe to call while another thread decides (it only touches the id registry, locked).
         """
         rid = request.request_id
         if not rid:
-            rid = f"salt-{next(self._ids)}"
-            while rid in self._seen:
+            with self._id_lock:
                 rid = f"salt-{next(self._ids)}"
-            self._seen[rid] = None
+                while rid in self._seen:
+                    rid = f"salt-{next(self._ids)}"
+                self._seen[rid] = None
         return Decision(
             rid,
             Status.UNAVAILABLE,

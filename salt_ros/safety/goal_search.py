@@ -38,10 +38,10 @@ class ContinuousSearchConfig:
     sigma2: float = 0.1
     max_rounds: int = 6
     threshold: float = 0.0
-    # One evaluator call with the requested goal and every round's candidates (drawn up front:
-    # the draws do not depend on the values). The answer is the round-by-round answer for the
-    # same generator state; only the count of evaluated goals differs. For a remote monitor,
-    # one round trip instead of up to max_rounds + 1.
+    # The requested goal alone, then (if it is not safe) one evaluator call with every round's
+    # candidates, drawn up front (the draws do not depend on the values). The answer is the
+    # round-by-round answer for the same generator state; only the count of evaluated goals
+    # differs. For a remote monitor: at most 2 round trips instead of up to max_rounds + 1.
     one_call: bool = False
 
     def __post_init__(self):
@@ -199,18 +199,17 @@ def _search_in_one_call(env, evaluate, requested, cfg, generator, distance) -> S
                 requested[0], (cfg.sigma2 * 2.0**r) ** 0.5, low, high, cfg.samples, generator
             )
 
+    v_req = float(evaluate(requested)[0])
+    if v_req <= cfg.threshold:
+        return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
     rounds = [
         truncated_normal(
             requested[0], (cfg.sigma2 * 2.0**r) ** 0.5, low, high, cfg.samples, generator
         )
         for r in range(cfg.max_rounds)
     ]
-    values = evaluate(torch.cat([requested, *rounds]))
+    values = torch.cat([torch.tensor([v_req]), evaluate(torch.cat(rounds))])
     evaluated = int(values.shape[0])
-    v_req = float(values[0])
-    if v_req <= cfg.threshold:
-        rewind(0)
-        return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, evaluated, 0)
     best_seen = v_req
     for r, cand in enumerate(rounds, start=1):
         v = values[1 + (r - 1) * cfg.samples : 1 + r * cfg.samples]

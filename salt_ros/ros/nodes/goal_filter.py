@@ -22,11 +22,13 @@ from rclpy.action import ActionClient
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.time import Time
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
 
+from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
     ParameterError,
@@ -47,6 +49,7 @@ from salt_ros.safety.goal_filter import (
     FilterConfig,
     GoalFilter,
     Status,
+    goal_tensor,
 )
 from salt_ros.safety.goal_search import ContinuousSearchConfig
 from salt_ros.safety.handover import HandoverSecretError, Ticket, load_secret, sign
@@ -137,6 +140,7 @@ class GoalFilterNode(Node):
         self.wake = threading.Condition()
         self.seen_ready: set[str] = set()
         self.stages: collections.deque = collections.deque(maxlen=1000)  # per-decision ms
+        self.intake: collections.deque = collections.deque(maxlen=1000)  # request stamp -> here
         self.service_timeout = declare(
             self, "service_timeout", 1.0, "s to wait for the monitor", positive
         )
@@ -169,6 +173,8 @@ class GoalFilterNode(Node):
         self.last_ms = float("nan")
         self.last_age = float("nan")
         self.monitor_ms = 0.0
+        self.nudge = self.create_guard_condition(lambda: None)
+        self.prefetched = None  # (values by goal, evaluation, time) of the batch's one call
         self.worker = threading.Thread(target=self.work, name="decisions", daemon=True)
         self.worker.start()
 
@@ -186,6 +192,51 @@ class GoalFilterNode(Node):
         return up
 
     def evaluate(self, goals: torch.Tensor) -> Evaluation:
+        """Values of candidate goals at the monitor's latest state.
+
+        From the batch's one call when it holds them all and is young, else a call of their own.
+        """
+        cached = self.from_prefetch(goals)
+        if cached is not None:
+            return cached
+        return self.call_monitor(goals)
+
+    def from_prefetch(self, goals: torch.Tensor) -> Evaluation | None:
+        """The batch's prefetched values of ``goals``, with the state's age now; or None."""
+        pre = self.prefetched
+        if pre is None:
+            return None
+        values, ev, at = pre
+        age = ev.state_age + (time.perf_counter() - at)
+        if age > self.core.config.state_timeout / 2:  # too old: ask afresh
+            return None
+        try:
+            v = [values[tuple(row)] for row in goals.reshape(goals.shape[0], -1).tolist()]
+        except KeyError:
+            return None
+        return Evaluation(torch.tensor(v), age, ev.state_stamp_ns)
+
+    def prefetch(self, msgs: list[GoalRequest]) -> None:
+        """One monitor call for the requested goals of a whole batch (decided at one state)."""
+        self.prefetched = None
+        goals = []
+        for msg in msgs:
+            try:
+                goals.append(goal_tensor(self.core.env, request_from_msg(msg)).reshape(-1))
+            except InvalidInputError:
+                continue  # INVALID without evaluation
+        unique = {tuple(g.tolist()): g for g in goals}
+        if len(msgs) < 2 or not unique:
+            return
+        stack = torch.stack(list(unique.values()))
+        try:
+            ev = self.call_monitor(stack)
+        except EvaluatorUnavailableError:
+            return  # each request then asks on its own, and gets its own answer
+        values = dict(zip(unique, ev.values.tolist(), strict=True))
+        self.prefetched = (values, ev, time.perf_counter())
+
+    def call_monitor(self, goals: torch.Tensor) -> Evaluation:
         """Ask the monitor for the values of candidate goals at its latest state."""
         if not self.ready("reach_avoid_monitor"):
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
@@ -215,28 +266,44 @@ class GoalFilterNode(Node):
 
     def on_request(self, msg: GoalRequest) -> None:
         """Queue a request for the decision thread, or answer at once that there is no room."""
+        stamp = Time.from_msg(msg.header.stamp).nanoseconds
+        if stamp > 0:  # the client's stamp: transport and intake delay, same-clock hosts only
+            self.intake.append(1e-6 * (self.get_clock().now().nanoseconds - stamp))
         with self.wake:
             waiting = len(self.waiting)
             if waiting < self.queue_size:
                 self.waiting.append((msg, time.perf_counter()))
                 self.wake.notify()
                 return
-        with self.core_lock:
-            decision = self.core.busy(request_from_msg(msg), waiting)
+        # Not under core_lock: a decision holds it while it waits for the monitor, whose answer
+        # this very thread delivers.
+        decision = self.core.busy(request_from_msg(msg), waiting)
         self.busy_answers += 1
         self.publish(decision)
 
     def work(self) -> None:
-        """The decision thread: the queued requests in arrival order, one at a time."""
+        """The decision thread: queued requests in arrival order, in batches at one state.
+
+        A batch is every request waiting (up to BATCH): their requested goals are evaluated in
+        one monitor call, then each is decided in turn as if alone.
+        """
         while True:
             with self.wake:
                 while not self.waiting:
                     self.wake.wait()
-                msg, queued = self.waiting.popleft()
+                batch = [self.waiting.popleft() for _ in range(min(BATCH, len(self.waiting)))]
             try:
-                self.decide(msg, queued)
+                with self.core_lock:
+                    self.prefetch([m for m, q in batch if isinstance(q, float)])
+                for msg, queued in batch:
+                    if isinstance(queued, Future):  # an answer on /salt/respond
+                        self.respond(msg, queued)
+                    else:
+                        self.decide(msg, queued)
             except Exception as exc:  # noqa: BLE001 - a bug must not stop all decisions
                 self.get_logger().error(f"decision failed: {type(exc).__name__}: {exc}")
+            finally:
+                self.prefetched = None
 
     def decide(self, msg: GoalRequest, queued: float) -> None:
         """Decide on one request; never raises on its content."""
@@ -270,17 +337,31 @@ class GoalFilterNode(Node):
             )
         )
 
-    def on_respond(self, req, resp):
-        """The person's answer: re-check, then execute or stay idle."""
-        with self.core_lock:
-            ok, message, run_ = self.core.respond(req.request_id, bool(req.accept), self.evaluate)
-        if run_ is not None:
-            run_ = self.hand_over(run_)
-            self.publish(run_)
-            if run_.status != Status.APPROVED:
-                ok, message = False, run_.reason
-        resp.ok, resp.message = ok, message
+    async def on_respond(self, req, resp):
+        """The person's answer, decided in turn by the decision thread (this awaits it)."""
+        done = Future()
+        with self.wake:
+            self.waiting.append((req, done))
+            self.wake.notify()
+        resp.ok, resp.message = await done
         return resp
+
+    def respond(self, req, done: Future) -> None:
+        """Re-check an accepted suggestion, then execute or stay idle; completes ``done``."""
+        try:
+            with self.core_lock:
+                ok, message, run_ = self.core.respond(
+                    req.request_id, bool(req.accept), self.evaluate
+                )
+            if run_ is not None:
+                run_ = self.hand_over(run_)
+                self.publish(run_)
+                if run_.status != Status.APPROVED:
+                    ok, message = False, run_.reason
+        finally:
+            if not done.done():
+                done.set_result((ok, message) if "message" in locals() else (False, "failed"))
+            self.nudge.trigger()  # wake the executor to send the answer
 
     def publish(self, d: Decision) -> None:
         """Publish a decision on /salt/suggestion."""
@@ -346,7 +427,10 @@ class GoalFilterNode(Node):
     def stage_medians(self) -> dict:
         """Median ms of each stage over the last 1,000 decisions (diagnostics keys)."""
         rows = list(self.stages)
-        return {f"median_{name}_ms": _median_ms(rows, i) for i, name in enumerate(STAGES)}
+        out = {f"median_{name}_ms": _median_ms(rows, i) for i, name in enumerate(STAGES)}
+        intake = list(self.intake)
+        out["median_intake_ms"] = f"{statistics.median(intake):.3f}" if intake else "nan"
+        return out
 
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time, state age and peer readiness, once a second."""
@@ -380,6 +464,8 @@ class GoalFilterNode(Node):
 
 
 STAGES = ("queue", "monitor", "decide", "handover", "publish")
+#: Requests decided against one prefetched monitor call at most.
+BATCH = 64
 
 
 def _median_ms(rows, i: int) -> str:
@@ -388,7 +474,9 @@ def _median_ms(rows, i: int) -> str:
 
 def main() -> None:
     """Entry point: ``ros2 run salt_ros goal_filter``."""
-    run(GoalFilterNode)
+    # One executor thread: callbacks only queue work for the decision thread, and a waiting
+    # answer on /salt/respond is a coroutine, so nothing blocks it.
+    run(GoalFilterNode, threads=1)
 
 
 if __name__ == "__main__":
