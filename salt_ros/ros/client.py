@@ -55,7 +55,7 @@ class GraphClient:
         return False
 
     def wait_ready(self, timeout: float = 60.0) -> bool:
-        """States flowing, the services up, the filter seeing both peers, the monitor a state.
+        """States flowing, services up, the filter seeing both peers, monitor and executor fed.
 
         The last conditions matter: the filter discovers the executor's action server and the
         monitor the bridge's states on their own, and a request sent before that is answered
@@ -69,8 +69,14 @@ class GraphClient:
         def filter_ready() -> bool:
             d = self.diagnostics.get("salt_ros/goal_filter", {})
             m = self.diagnostics.get("salt_ros/reach_avoid_monitor", {})
+            e = self.diagnostics.get("salt_ros/policy_executor", {})
             peers = d.get("monitor_ready") == "True" and d.get("executor_ready") == "True"
-            return peers and float(m.get("state_age_s", "inf")) < 1.0  # the monitor has state
+            # The monitor and the executor have states (the executor refuses goals until then).
+            return (
+                peers
+                and float(m.get("state_age_s", "inf")) < 1.0
+                and float(e.get("state_age_s", "inf")) < 1.0
+            )
 
         return (
             self.spin_until(lambda: len(self.states) > 3, left())

@@ -25,6 +25,7 @@ Each run finishes exactly once, and its ``on_finish`` callback is called exactly
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import OrderedDict
@@ -109,6 +110,12 @@ class ExecutionMachine:
         self.run: Run | None = None
         self.latest: LatestState | None = None
         self._executed: OrderedDict[str, None] = OrderedDict()  # request ids run, newest last
+
+    def state_age(self) -> float:
+        """Seconds since the latest state arrived (inf before the first)."""
+        with self._lock:
+            latest = self.latest
+        return math.inf if latest is None else self.clock() - latest.received
 
     def admit(
         self,

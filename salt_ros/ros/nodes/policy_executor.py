@@ -155,6 +155,7 @@ class PolicyExecutor(Node):
                 level,
                 f"executing {run_.request_id!r}" if run_ is not None else "idle",
                 {
+                    "state_age_s": f"{self.machine.state_age():.3f}",
                     "refused_goals": self.refused,
                     "last_refusal": self.last_refusal,
                     "last_outcome": self.last_outcome,
