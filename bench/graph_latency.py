@@ -99,11 +99,14 @@ def main() -> None:
 
     def at_rate(tag, rate, n):
         """Publish n requests at `rate` per second; latency of each from its publication."""
+        c.reset(SAFE_START)  # a fresh episode: goals are decided, not refused as "over"
+        c.spin_until(lambda: False, 1.2)  # a fresh diagnostics message: the decision count
+        published0 = int(c.diagnostics.get("salt_ros/goal_filter", {}).get("decisions", 0))
         sent_at, k0 = {}, len(arrivals)
         t_start = time.perf_counter()
         for i in range(n):
             while time.perf_counter() < t_start + i / rate:
-                c.spin_until(lambda: False, 0.0)
+                c.executor.spin_once(timeout_sec=0.0)  # take answers while sending
             m = GoalRequest(request_id=f"{tag}{i}", kind=GoalRequest.CONTINUOUS)
             m.position.x, m.position.y = 3.0, float(np.linspace(-3, 3, 25)[i % 25])
             sent_at[m.request_id] = time.perf_counter()
@@ -116,11 +119,14 @@ def main() -> None:
                 seen[rid] = True
                 busy += "busy:" in reason
                 lat.append(1e3 * (at - sent_at[rid]))
+        c.spin_until(lambda: False, 1.2)
+        published = int(c.diagnostics.get("salt_ros/goal_filter", {}).get("decisions", 0))
         p50, p99 = percentiles(lat)
         return {
             "rate": rate,
             "sent": n,
             "answered": len(seen),
+            "filter_published": published - published0,
             "busy": busy,
             "p50_ms": p50,
             "p99_ms": p99,
@@ -184,7 +190,8 @@ def main() -> None:
     ]
     for r in out["rates"] + [out["burst_200"], out["burst_1000"]]:
         print(
-            f"{r['rate']:5d}/s x {r['sent']:4d}: answered {r['answered']}/{r['sent']}, busy "
+            f"{r['rate']:5d}/s x {r['sent']:4d}: answered {r['answered']}/{r['sent']} (filter "
+            f"published {r['filter_published']}), busy "
             f"{r['busy']}, p50 {r['p50_ms']:8.3f} ms, p99 {r['p99_ms']:8.3f} ms"
         )
     print(

@@ -177,6 +177,9 @@ class GoalFilterNode(Node):
         self.prefetched = None  # (values by goal, evaluation, time) of the batch's one call
         self.worker = threading.Thread(target=self.work, name="decisions", daemon=True)
         self.worker.start()
+        self.busy_out: collections.deque = collections.deque()
+        self.busy_wake = threading.Condition()
+        threading.Thread(target=self.answer_busy, name="busy", daemon=True).start()
 
     def ready(self, peer: str) -> bool:
         """Whether a peer is up: a cheap check, with one wait for its first discovery only."""
@@ -275,11 +278,25 @@ class GoalFilterNode(Node):
                 self.waiting.append((msg, time.perf_counter()))
                 self.wake.notify()
                 return
-        # Not under core_lock: a decision holds it while it waits for the monitor, whose answer
-        # this very thread delivers.
-        decision = self.core.busy(request_from_msg(msg), waiting)
-        self.busy_answers += 1
-        self.publish(decision)
+        # Answered by the busy thread: this executor thread must stay free to take requests
+        # (and deliver the monitor's answers) however fast they come.
+        with self.busy_wake:
+            self.busy_out.append((msg, waiting))
+            self.busy_wake.notify()
+
+    def answer_busy(self) -> None:
+        """The busy thread: answers the requests that found the queue full, in order."""
+        while True:
+            with self.busy_wake:
+                while not self.busy_out:
+                    self.busy_wake.wait()
+                msg, waiting = self.busy_out.popleft()
+            try:
+                # Not under core_lock: only the core's id registry is touched (own lock).
+                self.publish(self.core.busy(request_from_msg(msg), waiting))
+                self.busy_answers += 1
+            except Exception as exc:  # noqa: BLE001 - a bug must not stop the busy answers
+                self.get_logger().error(f"busy answer failed: {type(exc).__name__}: {exc}")
 
     def work(self) -> None:
         """The decision thread: queued requests in arrival order, in batches at one state.
