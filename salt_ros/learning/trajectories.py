@@ -154,8 +154,5 @@ class ValidationSet:
         v = batched_forward(net.squashed, self.aug)
         return value_confusion(v, self.success).as_dict()
 
-    # The name the figures and the navigation Table I have used.
-    f1 = score
-
 
 __all__ = ["TrajectoryBatch", "ValidationSet"]

@@ -135,94 +135,52 @@ def search_goals(
     """The continuous search over any evaluator of goals [M, goal_dim] -> values [M].
 
     The evaluator is bound to one state (a local monitor, or a remote one answering for its
-    current state); each round is one call.
+    current state); each round is one call, or (``one_call``) all rounds are one call after
+    the requested goal's. With ``one_call`` the generator is then set back to where the
+    round-by-round search leaves it (the draws of the rounds that search would have made), so a
+    sequence of requests gets the same answers either way.
     """
     cfg = config or ContinuousSearchConfig()
     requested = env.check_goals(requested.reshape(1, -1)).to(torch.float32)
-    if cfg.one_call:
-        return _search_in_one_call(env, evaluate, requested, cfg, generator, distance)
     v_req = float(evaluate(requested)[0])
     if v_req <= cfg.threshold:
         return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
     low = env.goal_space.low_tensor()
     high = env.goal_space.high_tensor()
-    sigma2 = cfg.sigma2
-    evaluated = 1
+
+    def draw(r: int) -> torch.Tensor:  # round r (1-based): sigma^2 doubled r - 1 times
+        sd = (cfg.sigma2 * 2.0 ** (r - 1)) ** 0.5
+        return truncated_normal(requested[0], sd, low, high, cfg.samples, generator)
+
+    if cfg.one_call:
+        gen = generator if generator is not None else torch.default_generator
+        start = gen.get_state()
+        drawn = [draw(r) for r in range(1, cfg.max_rounds + 1)]
+        values = evaluate(torch.cat(drawn)).split(cfg.samples)
+        evaluated = 1 + cfg.samples * cfg.max_rounds
+    else:
+        evaluated = 1
     best_seen = v_req
     for r in range(1, cfg.max_rounds + 1):
-        cand = truncated_normal(requested[0], sigma2**0.5, low, high, cfg.samples, generator)
-        v = evaluate(cand)
-        evaluated += cand.shape[0]
+        if cfg.one_call:
+            cand, v = drawn[r - 1], values[r - 1]
+        else:
+            cand = draw(r)
+            v = evaluate(cand)
+            evaluated += cand.shape[0]
         best_seen = min(best_seen, float(v.min()))
         ok = v <= cfg.threshold
         if bool(ok.any()):
             d = distance(cand[ok], requested[0])
             i = closest(d, v[ok])
-            return SearchResult(
-                ALTERNATIVE,
-                cand[ok][i],
-                float(v[ok][i]),
-                v_req,
-                float(d[i]),
-                evaluated,
-                r,
-            )
-        sigma2 *= 2.0
-    return SearchResult(
-        NO_SAFE_GOAL,
-        None,
-        best_seen,
-        v_req,
-        float("nan"),
-        evaluated,
-        cfg.max_rounds,
-        reason=f"no feasible goal in {evaluated - 1} samples over {cfg.max_rounds} rounds "
-        f"(final sigma^2 {sigma2 / 2:.3g}); lowest value seen {best_seen:.3g}",
-    )
-
-
-def _search_in_one_call(env, evaluate, requested, cfg, generator, distance) -> SearchResult:
-    """:func:`search_goals` with every round's candidates in a single evaluator call.
-
-    The generator ends where the round-by-round search leaves it (the draws of the rounds that
-    search would have made, no more), so a sequence of requests gets the same answers either way.
-    """
-    low = env.goal_space.low_tensor()
-    high = env.goal_space.high_tensor()
-    gen = generator if generator is not None else torch.default_generator
-    start = gen.get_state()
-
-    def rewind(used: int) -> None:
-        gen.set_state(start)
-        for r in range(used):
-            truncated_normal(
-                requested[0], (cfg.sigma2 * 2.0**r) ** 0.5, low, high, cfg.samples, generator
-            )
-
-    v_req = float(evaluate(requested)[0])
-    if v_req <= cfg.threshold:
-        return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
-    rounds = [
-        truncated_normal(
-            requested[0], (cfg.sigma2 * 2.0**r) ** 0.5, low, high, cfg.samples, generator
-        )
-        for r in range(cfg.max_rounds)
-    ]
-    values = torch.cat([torch.tensor([v_req]), evaluate(torch.cat(rounds))])
-    evaluated = int(values.shape[0])
-    best_seen = v_req
-    for r, cand in enumerate(rounds, start=1):
-        v = values[1 + (r - 1) * cfg.samples : 1 + r * cfg.samples]
-        best_seen = min(best_seen, float(v.min()))
-        ok = v <= cfg.threshold
-        if bool(ok.any()):
-            d = distance(cand[ok], requested[0])
-            i = closest(d, v[ok])
-            rewind(r)
+            if cfg.one_call:  # leave the generator where round r would have
+                gen.set_state(start)
+                for k in range(1, r + 1):
+                    draw(k)
             return SearchResult(
                 ALTERNATIVE, cand[ok][i], float(v[ok][i]), v_req, float(d[i]), evaluated, r
             )
-    sigma2 = cfg.sigma2 * 2.0 ** (cfg.max_rounds - 1)
+    final = cfg.sigma2 * 2.0 ** (cfg.max_rounds - 1)
     return SearchResult(
         NO_SAFE_GOAL,
         None,
@@ -232,7 +190,7 @@ def _search_in_one_call(env, evaluate, requested, cfg, generator, distance) -> S
         evaluated,
         cfg.max_rounds,
         reason=f"no feasible goal in {evaluated - 1} samples over {cfg.max_rounds} rounds "
-        f"(final sigma^2 {sigma2:.3g}); lowest value seen {best_seen:.3g}",
+        f"(final sigma^2 {final:.3g}); lowest value seen {best_seen:.3g}",
     )
 
 
