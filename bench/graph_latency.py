@@ -51,7 +51,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--out", default="artifacts/graph_latency.json")
+    ap.add_argument(
+        "--phases", default="idle,executing,rates,bursts", help="comma-separated subset"
+    )
     args = ap.parse_args()
+    phases = set(args.phases.split(","))
     os.environ["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
     import rclpy
     from salt_msgs.msg import GoalRequest
@@ -105,8 +109,10 @@ def main() -> None:
         sent_at, k0 = {}, len(arrivals)
         t_start = time.perf_counter()
         for i in range(n):
-            while time.perf_counter() < t_start + i / rate:
-                c.executor.spin_once(timeout_sec=0.0)  # take answers while sending
+            while (wait := t_start + i / rate - time.perf_counter()) > 0:
+                # Take answers while sending, sleeping in the wait set (a busy loop here
+                # would take one of the two cores from the graph).
+                c.executor.spin_once(timeout_sec=wait)
             m = GoalRequest(request_id=f"{tag}{i}", kind=GoalRequest.CONTINUOUS)
             m.position.x, m.position.y = 3.0, float(np.linspace(-3, 3, 25)[i % 25])
             sent_at[m.request_id] = time.perf_counter()
@@ -116,9 +122,11 @@ def main() -> None:
         lat, busy, seen = [], 0, {}
         for at, rid, reason in arrivals[k0:]:
             if rid in sent_at and rid not in seen:
-                seen[rid] = True
+                seen[rid] = (round(1e3 * (at - sent_at[rid]), 3), reason[:40])
                 busy += "busy:" in reason
                 lat.append(1e3 * (at - sent_at[rid]))
+        if os.environ.get("BENCH_DUMP"):
+            Path(os.environ["BENCH_DUMP"] + f"{tag}.json").write_text(json.dumps(seen))
         c.spin_until(lambda: False, 1.2)
         published = int(c.diagnostics.get("salt_ros/goal_filter", {}).get("decisions", 0))
         p50, p99 = percentiles(lat)
@@ -158,11 +166,17 @@ def main() -> None:
                 rtt.append(1e3 * (time.perf_counter() - t0))
         b50, b99 = percentiles(rtt)
         out["ping_pong"] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99}
-        out["idle"] = one_at_a_time("idle", OOD_START, np.linspace(2.0, 3.0, 11), args.n)
-        out["executing"] = one_at_a_time("exec", SAFE_START, np.linspace(-3, 3, 13), args.n)
-        out["rates"] = [at_rate(f"r{r}-", r, max(200, 3 * r)) for r in (100, 200, 500, 1000)]
-        out["burst_200"] = at_rate("b200-", 200, 1000)
-        out["burst_1000"] = at_rate("b1000-", 1000, 1000)
+        if "idle" in phases:
+            out["idle"] = one_at_a_time("idle", OOD_START, np.linspace(2.0, 3.0, 11), args.n)
+        if "executing" in phases:
+            out["executing"] = one_at_a_time("exec", SAFE_START, np.linspace(-3, 3, 13), args.n)
+        if "rates" in phases:
+            out["rates"] = [
+                at_rate(f"r{r}-", r, max(200, 3 * r)) for r in (100, 150, 200, 300, 500, 1000)
+            ]
+        if "bursts" in phases:
+            out["burst_200"] = at_rate("b200-", 200, 1000)
+            out["burst_1000"] = at_rate("b1000-", 1000, 1000)
     finally:
         c.close()
         rclpy.shutdown()
@@ -174,6 +188,8 @@ def main() -> None:
     b50 = out["ping_pong"]["p50_ms"]
     print(f"DDS ping-pong round trip  p50 {b50:7.3f} ms  p99 {out['ping_pong']['p99_ms']:7.3f} ms")
     for phase in ("idle", "executing"):
+        if phase not in out:
+            continue
         r = out[phase]
         print(
             f"{phase:9s} one at a time  p50 {r['p50_ms']:7.3f} ms  p99 {r['p99_ms']:7.3f} ms  "
@@ -185,10 +201,11 @@ def main() -> None:
             print(f"          UNAVAILABLE: {r['unavailable']}")
     ok = [
         r["rate"]
-        for r in out["rates"]
+        for r in out.get("rates", [])
         if r["p99_ms"] < 50 and r["answered"] == r["sent"] and r["busy"] == 0
     ]
-    for r in out["rates"] + [out["burst_200"], out["burst_1000"]]:
+    bursts = [out[k] for k in ("burst_200", "burst_1000") if k in out]
+    for r in out.get("rates", []) + bursts:
         print(
             f"{r['rate']:5d}/s x {r['sent']:4d}: answered {r['answered']}/{r['sent']} (filter "
             f"published {r['filter_published']}), busy "

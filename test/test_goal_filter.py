@@ -558,3 +558,18 @@ def test_a_failed_hand_over_is_a_new_unavailable_decision(filt):
     assert failed.status == Status.UNAVAILABLE and failed.request_id == "ho"
     assert failed.reason == "policy_executor did not take the goal within 1.0 s; nothing executed"
     assert failed.proposed == d.proposed and failed.requested_value == d.requested_value
+
+
+def test_busy_and_failed_answers_keep_the_id_free(filt):
+    busy = filt.busy(req(0.0, rid="b1"), 7)
+    assert busy.status == Status.UNAVAILABLE and busy.request_id == "b1"
+    assert busy.reason == "busy: 7 requests waiting; nothing executed, send it again"
+    failed = filt.failed(req(0.0), "the request could not be checked (bug); nothing executed")
+    assert failed.status == Status.UNAVAILABLE and failed.request_id.startswith("salt-")
+    assert failed.proposed is None and failed.reason.endswith("nothing executed")
+    # The client's id was not used up: the same request is decided when sent again.
+    again = filt.decide(req(0.0, rid="b1"), band(0.0, 0.5))
+    assert again.status == Status.APPROVED, again.reason
+    # A generated id is remembered, so no later request can take it.
+    dup = filt.decide(req(0.0, rid=failed.request_id), band(0.0, 0.5))
+    assert dup.status == Status.INVALID and "duplicate" in dup.reason

@@ -39,6 +39,11 @@ def test_a_burst_of_500_is_answered_500_times_each_once():
         assert len(counts) == 500 and set(counts.values()) == {1}, counts.most_common(3)
         busy = [s for s in c.suggestions if "busy:" in s.reason]
         assert all(s.status == GoalSuggestion.UNAVAILABLE for s in busy)
+        # A batch's approvals are handed over back to back: every one reached the executor
+        # and was confirmed (a keep-last service history would drop all but the last ten).
+        mine = [s for s in c.suggestions if s.request_id in counts]
+        assert not [s for s in mine if "did not confirm" in s.reason], "hand-overs lost"
+        assert sum(s.status == GoalSuggestion.APPROVED for s in mine) > 50
         assert all(g.alive().values())
 
 

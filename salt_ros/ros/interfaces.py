@@ -8,7 +8,7 @@ the ROS-wide topic that diagnostic aggregators read.
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
 #: The graph's default namespace.
 NAMESPACE = "/salt"
@@ -37,9 +37,15 @@ EXECUTE_GOAL = "execute_goal"  # salt_msgs/ExecuteGoal action, served by policy_
 
 #: Latched: a late subscriber still gets the last message (the active goal, or none).
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Goal requests: reliable, and deep enough that a burst reaches the filter's own bounded queue
-#: (``queue_size``), which answers what it cannot take instead of dropping it.
-REQUESTS = QoSProfile(depth=1000)
-#: Decisions: reliable and as deep, so a burst of answers reaches a client that keeps up.
-SUGGESTIONS = QoSProfile(depth=1000)
+#: Goal requests: reliable and keep-all, so DDS never overwrites a request that the filter has
+#: not taken yet (a keep-last history silently drops the oldest when a burst outruns the
+#: reader): a sender that outruns the filter is slowed down by the transport instead, and the
+#: filter's own bounded queue (``queue_size``) answers what it cannot take with "busy".
+REQUESTS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000)
+#: Decisions: reliable and keep-all for the same reason, towards the clients.
+SUGGESTIONS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000)
+#: The hand-over (the action's send_goal service, both ends): reliable and keep-all, because the
+#: filter sends a batch's approvals back to back and a service's default history (keep-last
+#: 10) would silently drop all but the last ten.
+HANDOVER = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000)
 LATCHED_TOPICS = (ACTIVE_GOAL,)

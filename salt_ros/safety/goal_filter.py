@@ -360,6 +360,16 @@ class GoalFilter:
         The client's id is not remembered, so the same request may be sent again as it is.
         Safe to call while another thread decides (it only touches the id registry, locked).
         """
+        return self.failed(
+            request, f"busy: {waiting} requests waiting; nothing executed, send it again"
+        )
+
+    def failed(self, request: Request, why: str) -> Decision:
+        """UNAVAILABLE with ``why``, for a request that could not be decided; nothing executed.
+
+        An empty id gets a fresh one (so the answer can be matched); a given id is not
+        remembered, so the request may be sent again as it is.
+        """
         rid = request.request_id
         if not rid:
             with self._id_lock:
@@ -368,10 +378,7 @@ class GoalFilter:
                     rid = f"salt-{next(self._ids)}"
                 self._seen[rid] = None
         return Decision(
-            rid,
-            Status.UNAVAILABLE,
-            dataclasses.replace(request, request_id=rid),
-            reason=f"busy: {waiting} requests waiting; nothing executed, send it again",
+            rid, Status.UNAVAILABLE, dataclasses.replace(request, request_id=rid), reason=why
         )
 
     def handover_failed(self, decision: Decision, why: str) -> Decision:

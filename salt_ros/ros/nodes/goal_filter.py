@@ -12,13 +12,16 @@ at once. The decision rules live in salt_ros.safety.goal_filter.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import statistics
 import threading
 import time
+import uuid
 
 import torch
+from action_msgs.msg import GoalInfo
+from action_msgs.srv import CancelGoal
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.action import ActionClient
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -27,6 +30,7 @@ from rclpy.time import Time
 from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
+from unique_identifier_msgs.msg import UUID
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
@@ -91,6 +95,16 @@ def declare_similarity(node: Node, env):
 
 #: s the executor's answer to a hand-over may take to travel back after its deadline.
 HANDOVER_SLACK = 0.5
+
+
+@dataclasses.dataclass
+class _Handover:
+    """A goal sent to the executor, awaiting its answer."""
+
+    future: Future
+    goal_id: UUID
+    done: threading.Event
+    give_up: float  # time.monotonic() of the deadline plus HANDOVER_SLACK
 
 
 class GoalFilterNode(Node):
@@ -159,7 +173,19 @@ class GoalFilterNode(Node):
         self.eval_client = self.create_client(
             EvaluateGoals, names.EVALUATE_GOALS, callback_group=io
         )
-        self.exec_client = ActionClient(self, ExecuteGoal, names.EXECUTE_GOAL, callback_group=io)
+        # The action's own send_goal and cancel_goal services, not an rclpy ActionClient: the
+        # filter needs neither feedback nor status, and a client decodes every status message
+        # (each lists every goal the executor keeps), in Python, on the thread that takes
+        # requests. The executor serves the action as usual to any other client.
+        self.exec_client = self.create_client(
+            ExecuteGoal.Impl.SendGoalService,
+            f"{names.EXECUTE_GOAL}/_action/send_goal",
+            qos_profile=names.HANDOVER,
+            callback_group=io,
+        )
+        self.cancel_client = self.create_client(
+            CancelGoal, f"{names.EXECUTE_GOAL}/_action/cancel_goal", callback_group=io
+        )
         self.pub = self.create_publisher(GoalSuggestion, names.SUGGESTION, names.SUGGESTIONS)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
         self.create_subscription(
@@ -183,13 +209,11 @@ class GoalFilterNode(Node):
 
     def ready(self, peer: str) -> bool:
         """Whether a peer is up: a cheap check, with one wait for its first discovery only."""
-        monitor = peer == "reach_avoid_monitor"
-        client = self.eval_client if monitor else self.exec_client
-        up = client.service_is_ready() if monitor else client.server_is_ready()
+        client = self.eval_client if peer == "reach_avoid_monitor" else self.exec_client
+        up = client.service_is_ready()
         if not up and peer not in self.seen_ready:
             # Discovery of a peer can lag its start by a moment: wait that long, once.
-            wait = client.wait_for_service if monitor else client.wait_for_server
-            up = bool(wait(timeout_sec=self.service_timeout))
+            up = bool(client.wait_for_service(timeout_sec=self.service_timeout))
         if up:
             self.seen_ready.add(peer)
         return up
@@ -302,7 +326,9 @@ class GoalFilterNode(Node):
         """The decision thread: queued requests in arrival order, in batches at one state.
 
         A batch is every request waiting (up to BATCH): their requested goals are evaluated in
-        one monitor call, then each is decided in turn as if alone.
+        one monitor call, then each is decided in turn as if alone. The hand-overs of a
+        batch's approvals are sent one after the other without waiting (the executor takes
+        them in order, each preempting the one before), then confirmed and published in order.
         """
         while True:
             with self.wake:
@@ -312,18 +338,48 @@ class GoalFilterNode(Node):
             try:
                 with self.core_lock:
                     self.prefetch([m for m, q in batch if isinstance(q, float)])
-                for msg, queued in batch:
-                    if isinstance(queued, Future):  # an answer on /salt/respond
-                        self.respond(msg, queued)
-                    else:
-                        self.decide(msg, queued)
-            except Exception as exc:  # noqa: BLE001 - a bug must not stop all decisions
-                self.get_logger().error(f"decision failed: {type(exc).__name__}: {exc}")
-            finally:
-                self.prefetched = None
+            except Exception as exc:  # noqa: BLE001 - each request then asks on its own
+                self.get_logger().error(f"prefetch failed: {type(exc).__name__}: {exc}")
+            opened: list = []
+            for msg, queued in batch:
+                if isinstance(queued, Future):  # an answer on /salt/respond: in turn
+                    self.finish_all(opened)
+                    self.respond(msg, queued)
+                else:
+                    opened.append(self.guarded(msg, lambda m=msg, q=queued: self.decide(m, q)))
+            self.finish_all(opened)
+            self.prefetched = None
 
-    def decide(self, msg: GoalRequest, queued: float) -> None:
-        """Decide on one request; never raises on its content."""
+    def guarded(self, msg: GoalRequest, step):
+        """Run one step of a request's decision; a bug becomes its UNAVAILABLE answer."""
+        try:
+            return step()
+        except Exception as exc:  # noqa: BLE001 - a bug must not lose the answer or stop
+            self.get_logger().error(f"decision failed: {type(exc).__name__}: {exc}")
+            why = (
+                f"the request could not be checked ({type(exc).__name__}: {exc}); nothing executed"
+            )
+            return (msg, self.core.failed(request_from_msg(msg), why), None, None)
+
+    def finish_all(self, opened: list) -> None:
+        """Confirm the hand-overs of decided requests and publish their answers, in order."""
+        for item in opened:
+            msg = item[0]
+            try:
+                self.finish(*item)
+            except Exception as exc:  # noqa: BLE001 - the answer must still go out
+                self.get_logger().error(f"answer failed: {type(exc).__name__}: {exc}")
+                if item[2] is not None:  # the executor may have taken it: stop it
+                    self.cancel(item[2].goal_id)
+                why = f"the request could not be answered ({type(exc).__name__}: {exc})"
+                self.publish(self.core.failed(request_from_msg(msg), f"{why}; nothing executed"))
+        opened.clear()
+
+    def decide(self, msg: GoalRequest, queued: float):
+        """Decide on one request and send its hand-over if approved; never raises on content.
+
+        Returns what ``finish`` needs to confirm and publish the answer.
+        """
         t0 = time.perf_counter()
         request = request_from_msg(msg)
         self.monitor_ms = 0.0
@@ -337,17 +393,28 @@ class GoalFilterNode(Node):
             else:
                 decision = self.core.decide(request, self.evaluate)
         t1 = time.perf_counter()
+        handover = None
         if decision.status == Status.APPROVED:
             # APPROVED promises execution: publish it only once the executor took the goal.
-            decision = self.hand_over(decision)
+            handover = self.send_goal(decision)
+        stamps = (queued, t0, t1, self.monitor_ms)
+        return msg, decision, handover, stamps
+
+    def finish(self, msg, decision: Decision, handover, stamps) -> None:
+        """Confirm a decision's hand-over (if any), publish it, and record its stage times."""
+        if handover is not None:
+            decision = self.confirm(decision, handover)
         t2 = time.perf_counter()
         self.publish(decision)
+        if stamps is None:
+            return
+        queued, t0, t1, monitor_ms = stamps
         t3 = time.perf_counter()
         self.last_ms = 1e3 * (t3 - t0)
         self.stages.append(
             (
                 1e3 * (t0 - queued),
-                self.monitor_ms,
+                monitor_ms,
                 1e3 * (t1 - t0),
                 1e3 * (t2 - t1),
                 1e3 * (t3 - t2),
@@ -371,7 +438,7 @@ class GoalFilterNode(Node):
                     req.request_id, bool(req.accept), self.evaluate
                 )
             if run_ is not None:
-                run_ = self.hand_over(run_)
+                run_ = self.confirm(run_, self.send_goal(run_))
                 self.publish(run_)
                 if run_.status != Status.APPROVED:
                     ok, message = False, run_.reason
@@ -390,8 +457,8 @@ class GoalFilterNode(Node):
         # repr: an id or reason with a newline cannot forge a log line
         self.get_logger().info(f"{d.request_id!r}: {Status(d.status).name} ({d.reason!r})")
 
-    def hand_over(self, d: Decision) -> Decision:
-        """Hand a checked goal to the executor, signed; returns the decision to publish."""
+    def send_goal(self, d: Decision) -> _Handover:
+        """Send a checked goal to the executor, signed and with a deadline; does not wait."""
         now = self.get_clock().now()
         deadline = now + Duration(seconds=self.handover_timeout)
         msg = request_to_msg(d.proposed, now.to_msg(), self.core.config.world_frame)
@@ -411,19 +478,28 @@ class GoalFilterNode(Node):
             state_stamp=Time(nanoseconds=int(d.state_stamp_ns)).to_msg(),
             token=sign(self.secret, ticket),
         )
+        req = ExecuteGoal.Impl.SendGoalService.Request(
+            goal_id=UUID(uuid=list(uuid.uuid4().bytes)), goal=goal
+        )
         done = threading.Event()
-        future = self.exec_client.send_goal_async(goal)
+        future = self.exec_client.call_async(req)
         future.add_done_callback(lambda _: done.set())
         # The executor decides before the deadline; its answer gets HANDOVER_SLACK to arrive.
-        if not done.wait(self.handover_timeout + HANDOVER_SLACK):
-            future.add_done_callback(self._cancel_late)
+        give_up = time.monotonic() + self.handover_timeout + HANDOVER_SLACK
+        return _Handover(future, req.goal_id, done, give_up)
+
+    def confirm(self, d: Decision, h: _Handover) -> Decision:
+        """Wait for the executor's answer to a hand-over; returns the decision to publish."""
+        # A common deadline per goal, so the waits of a batch's hand-overs overlap.
+        if not h.done.wait(max(0.0, h.give_up - time.monotonic())):
+            h.future.add_done_callback(lambda f: self._cancel_late(f, h.goal_id))
             why = (
                 f"policy_executor did not confirm the goal within {self.handover_timeout} s "
                 "(it refuses the goal after that deadline; a later confirmation is cancelled)"
             )
             return self.core.handover_failed(d, why)
-        handle = future.result()
-        if handle is None or not handle.accepted:
+        resp = h.future.result()
+        if resp is None or not resp.accepted:
             why = (
                 "policy_executor refused the goal (its log and /diagnostics say why: a stale "
                 "state, a finished episode, a late or unsigned goal)"
@@ -431,12 +507,16 @@ class GoalFilterNode(Node):
             return self.core.handover_failed(d, why)
         return d
 
-    def _cancel_late(self, future) -> None:
+    def cancel(self, goal_id: UUID) -> None:
+        """Ask the executor to cancel a handed-over goal (it stops with the zero command)."""
+        self.cancel_client.call_async(CancelGoal.Request(goal_info=GoalInfo(goal_id=goal_id)))
+
+    def _cancel_late(self, future, goal_id: UUID) -> None:
         """A hand-over confirmed after the filter gave up: cancel it at once."""
-        handle = future.result()
-        if handle is not None and handle.accepted:
+        resp = future.result()
+        if resp is not None and resp.accepted:
             self.late_cancelled += 1
-            handle.cancel_goal_async()
+            self.cancel(goal_id)
             self.get_logger().error(
                 "a hand-over was confirmed after the filter answered UNAVAILABLE: cancelled"
             )
@@ -452,7 +532,7 @@ class GoalFilterNode(Node):
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time, state age and peer readiness, once a second."""
         monitor = self.eval_client.service_is_ready()
-        executor = self.exec_client.server_is_ready()
+        executor = self.exec_client.service_is_ready()
         missing = [
             n
             for n, ok in (("reach_avoid_monitor", monitor), ("policy_executor", executor))

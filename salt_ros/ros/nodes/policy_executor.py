@@ -34,6 +34,7 @@ from salt_ros.ros.common import (
     declare_env,
     declare_state_timeout,
     diagnostics,
+    positive,
     run,
 )
 from salt_ros.ros.conversions import request_from_msg, state_tensor
@@ -107,6 +108,17 @@ class PolicyExecutor(Node):
             goal_callback=self.on_goal,
             cancel_callback=self.on_cancel,
             callback_group=group,
+            goal_service_qos_profile=names.HANDOVER,
+            # Every status message carries every goal still kept, and each client decodes it
+            # in Python: at rclpy's 900 s, a filter taking goals for minutes spent half its
+            # time decoding statuses. Outcomes are on /salt/outcome; results need not linger.
+            result_timeout=declare(
+                self,
+                "result_timeout",
+                1,
+                "s a finished goal's result stays available to get_result (rounded to s)",
+                positive,
+            ),
         )
         self.create_timer(0.05, self.watchdog, callback_group=group)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
