@@ -79,3 +79,17 @@ search:                       # continuous goal search (the paper: 100 samples, 
   sigma2: 0.1                 # m^2, doubled after a round with no feasible sample
   max_rounds: 6
   threshold: -0.1             # suggest/approve only V <= threshold: see docs/nav/report.md
+
+ensemble:                     # salt_ros.learning.ensemble: the Table II Ensemble baseline
+  members: 5                  # the paper's M
+  bootstrap: true             # each member on a resample of the demonstration trajectories
+  seed_base: 1                # member k trains with seed seed_base + k - 1 (the policy: 0)
+
+table2:                       # salt_ros.evaluation.table2 (the paper's protocol)
+  pairs: 1000                 # uniform (free start, goal) pairs per seed
+  seeds: 10
+  salt_threshold: 0.0         # SALT flags V > this
+  ensemble:
+    members: 5
+    epsilon: 2.5              # the paper's navigation epsilon (action variance, (rad/s)^2)
+    sweep: [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 2.5]

@@ -6,10 +6,12 @@ messages, and the calibrated threshold's budget of false successes counted exact
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 
-from salt_ros.core.metrics import Confusion, confusion, value_confusion
+from salt_ros.core.metrics import Confusion, confusion, flag_rates, value_confusion
 
 T, F = True, False
 PRED = torch.tensor([T, T, T, F, F, F, T, F, T, F])
@@ -93,3 +95,35 @@ def test_calibrated_threshold_counts_the_allowed_false_successes_exactly():
     v = torch.tensor([-0.5, 0.6, 0.7])
     ok = torch.tensor([True, False, False])
     assert calibrate_threshold(v, ok, 0.0) == 0.0
+
+
+def test_flag_rates_reproduce_the_papers_f1_column():
+    # The paper's Ensemble row (navigation): TNR 65.97, FPR 12.31, FNR 19.80 -> F1 0.80.
+    # 10,000 pairs in those proportions (TPR is the rest: 1.92 %).
+    counts = {"tnr": 6597, "fpr": 1231, "fnr": 1980, "tpr": 192}
+    flags = torch.cat(
+        [torch.zeros(6597), torch.ones(1231), torch.zeros(1980), torch.ones(192)]
+    ).bool()
+    success = torch.cat(
+        [torch.ones(6597), torch.ones(1231), torch.zeros(1980), torch.zeros(192)]
+    ).bool()
+    r = flag_rates(flags, success)
+    for k, c in counts.items():
+        assert r[k] == pytest.approx(c / 100.0)
+    assert r["f1"] == pytest.approx(65.97 / (65.97 + (12.31 + 19.80) / 2))
+    assert round(r["f1"], 2) == 0.80
+    assert r["recall"] == pytest.approx(192 / (192 + 1980))
+    assert r["precision"] == pytest.approx(192 / (192 + 1231))
+    assert r["n"] == 10_000
+
+
+def test_trivial_monitors_have_the_base_rate_f1_and_undefined_ratios():
+    success = torch.tensor([True] * 9 + [False])
+    never = flag_rates(torch.zeros(10, dtype=torch.bool), success)
+    assert never["tnr"] == 90.0 and never["fnr"] == 10.0 and never["tpr"] == 0.0
+    assert never["f1"] == pytest.approx(90 / 95)  # looks good on the base rate alone ...
+    assert never["recall"] == 0.0  # ... and the recall says why
+    assert math.isnan(never["precision"])  # it never flags
+    always = flag_rates(torch.ones(10, dtype=torch.bool), success)
+    assert always["f1"] == 0.0 and always["recall"] == 1.0 and always["precision"] == 0.1
+    assert math.isnan(flag_rates(torch.zeros(3, dtype=torch.bool), torch.ones(3).bool())["recall"])

@@ -57,6 +57,33 @@ def confusion(predicted_success: torch.Tensor, actual_success: torch.Tensor) -> 
     return Confusion(tsr=pct(p & a), tfr=pct(~p & ~a), fsr=pct(p & ~a), ffr=pct(~p & a), n=n)
 
 
+def flag_rates(flags: torch.Tensor, actual_success: torch.Tensor) -> dict:
+    """A runtime monitor's rates, the paper's Table II (a raised flag is the positive class).
+
+    TNR: no flag, success; TPR: flag, failure; FPR: flag, success; FNR: no flag, failure; each
+    in percent of all pairs. F1 = TNR / (TNR + (FPR + FNR) / 2), the formula behind the paper's
+    column (it is Table I's F1 with "no flag" as predicted success). Failure recall
+    TPR / (TPR + FNR) and flag precision TPR / (TPR + FPR) are NaN when undefined (no failures,
+    no flags), so that no row can look good on the base rate alone.
+    """
+    c = confusion(~flags.reshape(-1).bool(), actual_success)
+    caught, missed, false = c.tfr, c.fsr, c.ffr
+
+    def ratio(a: float, b: float) -> float:
+        return a / (a + b) if a + b > 0 else float("nan")
+
+    return {
+        "tnr": c.tsr,
+        "tpr": caught,
+        "fpr": false,
+        "fnr": missed,
+        "f1": c.f1,
+        "recall": ratio(caught, missed),
+        "precision": ratio(caught, false),
+        "n": c.n,
+    }
+
+
 def value_confusion(values: torch.Tensor, actual_success: torch.Tensor) -> Confusion:
     """Confusion of the rule "V <= 0 predicts success" against rollout ground truth."""
     return confusion(values <= 0, actual_success)

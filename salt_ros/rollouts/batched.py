@@ -5,6 +5,7 @@ Outcomes follow the one ground-truth rule, ``salt_ros.core.outcome.step_outcome`
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -39,11 +40,14 @@ def rollout_outcomes(
     chunk: int = 65536,
     compact_fraction: float = 0.05,
     progress: bool = False,
+    observe: Callable[[torch.Tensor, torch.Tensor], None] | None = None,
 ) -> Outcomes:
     """Roll ``policy`` out from every (state, goal) and classify each rollout.
 
     Finished rollouts are dropped from the batch (whenever at least ``compact_fraction`` of it
     has finished since the last compaction), so the cost follows the number of live rollouts.
+    ``observe(rows, aug)``, if given, sees every augmented state at which the policy acts, for
+    the rollouts still live (``rows`` index the starts): an open-loop monitor's per-step check.
     """
     horizon = env.horizon if horizon is None else int(horizon)
     n = states.shape[0]
@@ -57,7 +61,10 @@ def rollout_outcomes(
     bar = tqdm(total=horizon, desc="rollouts", disable=not progress, leave=False)
     for t in range(horizon + 1):
         if t > 0:
-            a = batched_forward(policy, torch.cat([s, g], dim=1), chunk)
+            aug = torch.cat([s, g], dim=1)
+            if observe is not None:
+                observe(idx[live], aug[live])
+            a = batched_forward(policy, aug, chunk)
             rows += s.shape[0]
             sizes.append(s.shape[0])
             s = env.step(s, a)

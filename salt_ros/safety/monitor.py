@@ -82,3 +82,47 @@ class LearnedValueMonitor(Monitor):
             # Never let a NaN value read as "not > 0": the caller must treat it as unknown.
             raise MonitorError("value model returned non-finite values for finite input")
         return out
+
+
+class EnsembleMonitor:
+    """The Ensemble baseline: an open-loop check of M policies' disagreement, step by step.
+
+    It cannot look ahead: it flags a (state, goal) once, at any step of the execution, the
+    variance of the members' actions (population variance over members, summed over action
+    dimensions: the trace of their covariance) exceeds ``epsilon``.
+    """
+
+    name = "ensemble"
+
+    def __init__(self, env: Environment, members: list[torch.nn.Module], epsilon: float):
+        if len(members) < 2:
+            raise InvalidInputError(f"an ensemble needs at least 2 members, got {len(members)}")
+        if not epsilon >= 0:
+            raise InvalidInputError(f"epsilon must be >= 0, got {epsilon}")
+        self.env = env
+        self.members = members
+        self.epsilon = float(epsilon)
+
+    @classmethod
+    def from_folder(
+        cls, env: Environment, epsilon: float, folder: Path | None = None, members: int = 5
+    ) -> EnsembleMonitor:
+        """Load ``ensemble_1.pt`` ... ``ensemble_<members>.pt``, each checked by its manifest."""
+        folder = Path(folder) if folder is not None else get_task(env.name).model_dir
+        nets = [
+            load_model(
+                folder, f"ensemble_{k}.pt", kind="ensemble_member", env_description=env.describe()
+            )[0]
+            for k in range(1, members + 1)
+        ]
+        return cls(env, nets, epsilon)
+
+    def variance(self, aug: torch.Tensor) -> torch.Tensor:
+        """Disagreement of the members at augmented states [N, aug_dim] -> [N]."""
+        actions = torch.stack([batched_forward(m, aug) for m in self.members])
+        out = actions.reshape(len(self.members), aug.shape[0], -1).var(dim=0, unbiased=False)
+        return out.sum(dim=1)
+
+    def step_flags(self, aug: torch.Tensor) -> torch.Tensor:
+        """The per-step check: True where the members disagree by more than epsilon."""
+        return self.variance(aug) > self.epsilon

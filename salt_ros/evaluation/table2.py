@@ -1,0 +1,241 @@
+"""Table II: SALT as a runtime monitor, beside the baselines and the trivial monitors.
+
+The paper's protocol: per seed, uniform (state, goal) pairs (free starts, not near the
+boundary), ground truth from rollouts of the base policy, a raised flag the positive class;
+rates in percent of pairs, mean and standard deviation over seeds, F1 =
+TNR / (TNR + (FPR + FNR) / 2) (``salt_ros.core.metrics.flag_rates``), with failure recall and
+flag precision beside it. Rows: SALT (flags V > threshold), the Ensemble (flags when the members'
+action variance exceeds epsilon at any step of the rollout), and the references "never flag"
+and "always flag". The Ensemble's epsilon is also swept, and the sweep's best F1 reported, so
+the comparison does not rest on one threshold.
+
+    python -m salt_ros.evaluation.table2 --config params/nav_offline.yaml
+
+writes ``table2.md``, ``table2.json`` and ``table2.png`` into the task's report folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from salt_ros.core.metrics import flag_rates
+from salt_ros.core.model_store import load_model
+from salt_ros.rollouts.batched import rollout_outcomes
+from salt_ros.safety.monitor import EnsembleMonitor, LearnedValueMonitor
+from salt_ros.tasks import get_task
+
+#: The paper's Table II F1 column, for the report.
+PAPER_F1 = {
+    "dubins": {"ensemble": 0.80, "rewardsum": 0.72, "salt": 0.95},
+    "robosuite": {"ensemble": 0.65, "rewardsum": 0.81, "salt": 0.83},
+}
+RATES = ("tnr", "tpr", "fpr", "fnr", "f1", "recall", "precision")
+#: Seeds of Table II pairs start here, apart from every training and Table I seed.
+SEED_OFFSET = 20_000
+
+
+def seed_pairs(env, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``n`` uniform pairs of seed ``seed``: free starts (where the task has them) and goals."""
+    gen = torch.Generator().manual_seed(SEED_OFFSET + seed)
+    sample = getattr(env, "sample_free_states", env.sample_states)
+    return sample(n, gen), env.sample_goals(n, gen)
+
+
+def evaluate_seed(env, policy, value, threshold: float, ensemble, sweep, n: int, seed: int):
+    """One seed: every monitor's rates, and the Ensemble's rates over the epsilon sweep."""
+    s, g = seed_pairs(env, n, seed)
+    peak = torch.zeros(n)  # the largest disagreement seen along each rollout, to its outcome
+
+    def observe(rows: torch.Tensor, aug: torch.Tensor) -> None:
+        peak[rows] = torch.maximum(peak[rows], ensemble.variance(aug))
+
+    success = rollout_outcomes(env, policy, s, g, observe=observe).success
+    flags = {
+        "salt": value.values(s, g) > threshold,
+        "ensemble": peak > ensemble.epsilon,
+        "never flag": torch.zeros(n, dtype=torch.bool),
+        "always flag": torch.ones(n, dtype=torch.bool),
+    }
+    rows = {name: flag_rates(f, success) for name, f in flags.items()}
+    swept = {f"{eps:g}": flag_rates(peak > eps, success) for eps in sweep}
+    return rows, swept, 100.0 * float((~success).float().mean())
+
+
+def _mean_std(values: list[float]) -> dict:
+    vals = [v for v in values if not math.isnan(v)]
+    if not vals:
+        return {"mean": float("nan"), "std": float("nan")}
+    return {"mean": statistics.fmean(vals), "std": statistics.pstdev(vals)}
+
+
+def aggregate(per_seed: list[dict]) -> dict:
+    """Mean and standard deviation over seeds of every rate of every row."""
+    names = per_seed[0].keys()
+    return {name: {r: _mean_std([s[name][r] for s in per_seed]) for r in RATES} for name in names}
+
+
+def evaluate(cfg: dict, progress: bool = True) -> dict:
+    """Table II for the config's task (navigation: the batched simulator)."""
+    task = get_task(cfg["env"]["name"])
+    env = task.make_env()
+    t2 = cfg.get("table2", {})
+    models = Path(cfg["paths"]["models"])
+    policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
+    value = LearnedValueMonitor.from_folder(env, models)
+    ens = t2.get("ensemble", {})
+    ensemble = EnsembleMonitor.from_folder(
+        env, float(ens.get("epsilon", 2.5)), models, int(ens.get("members", 5))
+    )
+    sweep = [float(e) for e in ens.get("sweep", [])]
+    threshold = float(t2.get("salt_threshold", 0.0))
+    n, seeds = int(t2.get("pairs", 1000)), int(t2.get("seeds", 10))
+    t0 = time.perf_counter()
+    per_seed, sweeps, failed = [], [], []
+    for seed in tqdm(range(seeds), desc="Table II seeds", disable=not progress):
+        rows, swept, fail_pct = evaluate_seed(
+            env, policy, value, threshold, ensemble, sweep, n, seed
+        )
+        per_seed.append(rows)
+        sweeps.append(swept)
+        failed.append(fail_pct)
+    sweep_table = aggregate(sweeps) if sweep else {}
+    best = max(sweep_table, key=lambda e: sweep_table[e]["f1"]["mean"]) if sweep else None
+    return {
+        "task": task.name,
+        "env": env.name,
+        "pairs_per_seed": n,
+        "seeds": seeds,
+        "salt_threshold": threshold,
+        "ensemble_epsilon": ensemble.epsilon,
+        "ensemble_members": len(ensemble.members),
+        "failed_pct": _mean_std(failed),
+        "table": aggregate(per_seed),
+        "per_seed": per_seed,
+        "epsilon_sweep": sweep_table,
+        "best_epsilon": best,
+        "paper_f1": PAPER_F1.get(env.name, {}),
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+
+
+def _cell(d: dict, pct: bool) -> str:
+    m, s = d["mean"], d["std"]
+    if math.isnan(m):
+        return "n/a"
+    return f"{m:.2f} ± {s:.2f}" if pct else f"{m:.3f} ± {s:.3f}"
+
+
+def format_table(result: dict) -> str:
+    """The Markdown table: rates in percent of pairs, F1, recall and precision."""
+    head = "| monitor | TNR % | TPR % | FPR % | FNR % | F1 | failure recall | flag precision"
+    lines = [head + " | paper F1 |", "|---|---|---|---|---|---|---|---|---|"]
+    paper = result.get("paper_f1", {})
+    for name, row in result["table"].items():
+        cells = [_cell(row[r], r in ("tnr", "tpr", "fpr", "fnr")) for r in RATES]
+        ref = paper.get(name)
+        lines.append(f"| {name} | {' | '.join(cells)} | {ref if ref is not None else '-'} |")
+    return "\n".join(lines)
+
+
+def format_sweep(result: dict) -> str:
+    """The Ensemble's epsilon sweep, one row per epsilon."""
+    lines = [
+        "| epsilon | TPR % | FPR % | FNR % | F1 | failure recall |",
+        "|---|---|---|---|---|---|",
+    ]
+    for eps, row in result["epsilon_sweep"].items():
+        mark = " (best F1)" if eps == result["best_epsilon"] else ""
+        cells = [_cell(row[r], r not in ("f1", "recall")) for r in ("tpr", "fpr", "fnr")]
+        cells += [_cell(row["f1"], False), _cell(row["recall"], False)]
+        lines.append(f"| {eps}{mark} | {' | '.join(cells)} |")
+    return "\n".join(lines)
+
+
+def plot(result: dict, path: Path) -> None:
+    """F1, failure recall and flag precision per monitor, and the Ensemble's sweep (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4))
+    names = list(result["table"])
+    width = 0.27
+    for i, r in enumerate(("f1", "recall", "precision")):
+        means = [result["table"][n][r]["mean"] for n in names]
+        stds = [result["table"][n][r]["std"] for n in names]
+        xs = [k + (i - 1) * width for k in range(len(names))]
+        ax.bar(xs, [0 if math.isnan(m) else m for m in means], width, yerr=stds, label=r)
+    ax.set_xticks(range(len(names)), names)
+    ax.set_ylim(0, 1.05)
+    ax.set_title(
+        f"Table II ({result['env']}): {result['seeds']} seeds x {result['pairs_per_seed']}"
+    )
+    ax.legend()
+    sweep = result["epsilon_sweep"]
+    if sweep:
+        eps = [float(e) for e in sweep]
+        for r in ("f1", "recall", "precision"):
+            bx.plot(eps, [sweep[e][r]["mean"] for e in sweep], marker="o", label=r)
+        bx.axvline(result["ensemble_epsilon"], color="grey", ls="--", label="paper epsilon")
+        bx.set_xscale("log")
+        bx.set_xlabel("epsilon (action variance)")
+        bx.set_title("Ensemble: epsilon sweep")
+        bx.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def save(result: dict, cfg: dict) -> Path:
+    """Write the report, its JSON and its PNG into the task's report folder."""
+    out = Path(cfg["paths"]["report"])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table2.json").write_text(json.dumps(result, indent=2) + "\n")
+    plot(result, out / "table2.png")
+    md = [
+        f"# Table II ({result['env']}): runtime monitors",
+        "",
+        "Generated by `python -m salt_ros.evaluation.table2 --config <task config>`; the numbers "
+        "are in `table2.json`.",
+        "",
+        f"{result['seeds']} seeds x {result['pairs_per_seed']} uniform pairs (free starts, "
+        f"goals); {_cell(result['failed_pct'], True)} % of the pairs fail under the base policy. "
+        f"A raised flag is the positive class: TNR no flag and success, TPR flag and failure, "
+        f"FPR flag and success, FNR no flag and failure, in percent of pairs, mean ± std over "
+        f"seeds. F1 = TNR / (TNR + (FPR + FNR) / 2). SALT flags V > {result['salt_threshold']}; "
+        f"the Ensemble ({result['ensemble_members']} members) flags when the members' action "
+        f"variance exceeds epsilon = {result['ensemble_epsilon']:g} at any step of the rollout.",
+        "",
+        format_table(result),
+        "",
+        "![Table II](table2.png)",
+        "",
+    ]
+    if result["epsilon_sweep"]:
+        md += ["## Ensemble: epsilon sweep", "", format_sweep(result), ""]
+    (out / "table2.md").write_text("\n".join(md))
+    return out / "table2.md"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: evaluate Table II for a task and write its report."""
+    from salt_ros.core.config import load_stage_config, stage_parser
+
+    args = stage_parser(__doc__).parse_args(argv)
+    cfg = load_stage_config(args)
+    result = evaluate(cfg)
+    path = save(result, cfg)
+    print(format_table(result))
+    print(f"report: {path} ({result['seconds']} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,169 @@
+"""Table II: the Ensemble baseline, the rollout observer, and the protocol on a small run.
+
+The ensemble's bootstrap and variance are checked by hand; the rollout observer is checked to
+see exactly the states at which the policy acts, and only while a rollout is live; a small Table
+II run (shipped policy and value, a freshly trained 2-member ensemble) checks the table's
+bookkeeping against independent counts.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.model_store import load_model, read_manifest
+from salt_ros.envs import make_env
+from salt_ros.learning.bc import BCConfig, load_demonstrations
+from salt_ros.learning.ensemble import bootstrap, train_ensemble
+from salt_ros.rollouts.batched import rollout_outcomes
+from salt_ros.safety.monitor import EnsembleMonitor
+from salt_ros.tasks import get_task
+
+
+def test_bootstrap_draws_whole_trajectories_with_replacement_and_new_ids():
+    demos = {
+        "traj": np.array([0, 0, 1, 1, 1, 2]),
+        "states": np.arange(6.0).reshape(6, 1),
+        "actions": np.arange(6.0),
+        "starts": np.array([[0.0], [2.0], [5.0]]),  # one per trajectory: its first state
+    }
+    out = bootstrap(demos, seed=3)
+    ids = np.unique(out["traj"])
+    assert len(ids) == 3 and len(out["starts"]) == 3  # as many trajectories, each its own id
+    for i in ids:
+        rows = out["states"][out["traj"] == i, 0]
+        # every drawn trajectory is one of the originals, whole and in order, with its start
+        assert any(np.array_equal(rows, demos["states"][demos["traj"] == t, 0]) for t in range(3))
+        assert out["starts"][i, 0] == rows[0]
+    # Seeds differ: over 20 trajectories two seeds never draw the same multiset.
+    many = {"traj": np.repeat(np.arange(20), 2), "states": np.arange(40.0).reshape(40, 1)}
+    a, b = bootstrap(many, 1)["states"][:, 0], bootstrap(many, 2)["states"][:, 0]
+    assert sorted(a) != sorted(b)
+    assert bootstrap(many, 1)["states"].tolist() == bootstrap(many, 1)["states"].tolist()
+
+
+class Const(torch.nn.Module):
+    def __init__(self, a):
+        super().__init__()
+        self.a = torch.tensor(a, dtype=torch.float32)
+
+    def forward(self, aug):
+        return self.a.expand(aug.shape[0], -1)
+
+
+def test_ensemble_variance_is_the_trace_of_the_members_population_covariance():
+    env = make_env("dubins")
+    m = EnsembleMonitor(env, [Const([1.0, 0.0]), Const([3.0, 2.0])], epsilon=1.5)
+    aug = torch.zeros(4, env.aug_dim)
+    # per dimension: var(1, 3) = 1, var(0, 2) = 1 (population), summed: 2
+    assert torch.allclose(m.variance(aug), torch.full((4,), 2.0))
+    assert bool(m.step_flags(aug).all())
+    assert not bool(EnsembleMonitor(env, m.members, epsilon=2.0).step_flags(aug).any())
+    with pytest.raises(InvalidInputError, match="at least 2"):
+        EnsembleMonitor(env, [Const([0.0])], 1.0)
+    with pytest.raises(InvalidInputError, match="epsilon"):
+        EnsembleMonitor(env, m.members, float("nan"))
+
+
+def test_the_rollout_observer_sees_each_acting_state_of_live_rollouts_only():
+    env = make_env("dubins")
+    policy, _ = load_model(get_task("nav").model_dir, "policy.pt", kind="policy")
+    gen = torch.Generator().manual_seed(1)
+    s, g = env.sample_free_states(64, gen), env.sample_goals(64, gen)
+    seen = torch.zeros(64, dtype=torch.long)
+    first = {}
+
+    def observe(rows, aug):
+        seen[rows] += 1
+        for r, a in zip(rows.tolist(), aug, strict=True):
+            first.setdefault(r, a.clone())
+
+    out = rollout_outcomes(env, policy, s, g, observe=observe)
+    # A rollout ending at step t had the policy act t times; one that started in its outcome
+    # (t = 0) never.
+    assert torch.equal(seen, out.end_step.long())
+    for r, a in first.items():  # the first state seen is the start, with its goal
+        assert torch.allclose(a, torch.cat([s[r], g[r]]))
+    # Observing changes nothing.
+    again = rollout_outcomes(env, policy, s, g)
+    assert torch.equal(again.outcome, out.outcome)
+
+
+@pytest.mark.sim
+def test_table2_small_run_counts_match_an_independent_evaluation(tmp_path):
+    from salt_ros.evaluation import table2
+
+    env = make_env("dubins")
+    shipped = get_task("nav").model_dir
+    demos = load_demonstrations(shipped / "demos.npz")
+    members = train_ensemble(
+        env, demos, BCConfig(epochs=3, patience=3, seed=0), members=2, progress=False
+    )
+    from salt_ros.core.model_store import save_model
+
+    # a model folder of its own: the shipped policy and value, plus the tiny ensemble
+    folder = tmp_path / "models"
+    folder.mkdir()
+    manifest = read_manifest(shipped)
+    for f in ("policy.pt", "value.pt"):
+        (folder / f).write_bytes((shipped / f).read_bytes())
+    (folder / "manifest.json").write_text(
+        json.dumps(
+            {
+                "env": manifest["env"],
+                "models": {f: manifest["models"][f] for f in ("policy.pt", "value.pt")},
+            }
+        )
+    )
+    for k, (p, rec) in enumerate(members, start=1):
+        save_model(
+            p,
+            folder,
+            f"ensemble_{k}.pt",
+            kind="ensemble_member",
+            env_description=env.describe(),
+            config={},
+            seed=rec["seed"],
+            metrics={},
+            input_dim=env.aug_dim,
+        )
+    cfg = {
+        "env": {"name": "dubins"},
+        "paths": {"models": str(folder), "report": str(tmp_path / "report")},
+        "table2": {
+            "pairs": 200,
+            "seeds": 2,
+            "salt_threshold": 0.0,
+            "ensemble": {"members": 2, "epsilon": 0.05, "sweep": [0.01, 0.05, 1.0]},
+        },
+    }
+    result = table2.evaluate(cfg, progress=False)
+    assert result["seeds"] == 2 and len(result["per_seed"]) == 2
+    # Independent recount of seed 1: pairs, ground truth and SALT's flags from scratch.
+    s, g = table2.seed_pairs(env, 200, 1)
+    policy, _ = load_model(folder, "policy.pt", kind="policy")
+    value, _ = load_model(folder, "value.pt", kind="value")
+    success = rollout_outcomes(env, policy, s, g).success
+    with torch.inference_mode():
+        flags = value(torch.cat([s, g], dim=1)).reshape(-1) > 0.0
+    row = result["per_seed"][1]["salt"]
+    assert row["tpr"] == pytest.approx(100.0 * float((flags & ~success).float().mean()))
+    assert row["fnr"] == pytest.approx(100.0 * float((~flags & ~success).float().mean()))
+    never = result["per_seed"][1]["never flag"]
+    assert never["fnr"] == pytest.approx(100.0 * float((~success).float().mean()))
+    # The sweep's row at the configured epsilon is the Ensemble's row.
+    assert result["epsilon_sweep"]["0.05"]["f1"]["mean"] == pytest.approx(
+        result["table"]["ensemble"]["f1"]["mean"]
+    )
+    for name in ("salt", "ensemble", "never flag", "always flag"):
+        r = result["table"][name]
+        total = sum(r[k]["mean"] for k in ("tnr", "tpr", "fpr", "fnr"))
+        assert total == pytest.approx(100.0)
+    path = table2.save(result, cfg)
+    text = path.read_text()
+    assert "| salt |" in text and "epsilon sweep" in text
+    assert (path.parent / "table2.png").stat().st_size > 10_000
