@@ -7,18 +7,26 @@
 salt_ros.safety.goal_filter.xǁGoalFilterǁrequest_of__mutmut_5: "one-element goal; reshape(1) == reshape(-1)"
 salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_28: "goal_dim is 1; reshape(1, 1) == reshape(1, -1)"
 salt_ros.safety.executor.xǁExecutionMachineǁstart__mutmut_13: "one-element goal; reshape(1) == reshape(-1)"
-salt_ros.safety.executor.xǁExecutionMachineǁon_state__mutmut_28: "goal_dim is 1; reshape(1, 1) == reshape(1, -1)"
+salt_ros.safety.executor.xǁExecutionMachineǁon_state__mutmut_50: "goal_dim is 1; reshape(1, 1) == reshape(1, -1)"
 
 # The duplicate-id memory is an ordered set: the stored value is never read.
 salt_ros.safety.goal_filter.xǁGoalFilterǁ_register_id__mutmut_9: "the value stored per id is never read"
+salt_ros.safety.goal_filter.xǁGoalFilterǁfailed__mutmut_8: "the value stored per id is never read"
+salt_ros.safety.executor.xǁExecutionMachineǁstart__mutmut_17: "the value stored per executed id is never read"
 # OrderedDict.popitem(last=None): None is falsy, so it pops the oldest, as last=False does.
 salt_ros.safety.goal_filter.xǁGoalFilterǁ_register_id__mutmut_11: "popitem(last=None) pops the oldest, like last=False"
+salt_ros.safety.executor.xǁExecutionMachineǁstart__mutmut_20: "popitem(last=None) pops the oldest, like last=False"
+
+# The stamp of the last evaluation starts at 0, but every path that reads it (an approval, a
+# re-checked suggestion) evaluates first and so overwrites it: its initial value is never read.
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_14: "initial _stamp is overwritten before any read"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_15: "initial _stamp is overwritten before any read"
 
 # A measure without a "notes" attribute: () and None are both falsy, so no note is appended.
 salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_117: "getattr default None or (): both falsy, no note either way"
 
 # float() parses case-insensitively: float("NAN") is nan, float("-INF") is -inf.
-salt_ros.safety.goal_search.x_search_goals__mutmut_126: "float(\"NAN\") is float(\"nan\")"
+salt_ros.safety.goal_search.x_search_goals__mutmut_171: "float(\"NAN\") is float(\"nan\")"
 salt_ros.safety.goal_search.x_enumerate_goals__mutmut_54: "float(\"NAN\") is float(\"nan\")"
 salt_ros.core.metrics.x_calibrate_threshold__mutmut_38: "float(\"-INF\") is float(\"-inf\")"
 

@@ -350,3 +350,56 @@ def test_the_monitor_heartbeat_is_off_at_zero_and_never_negative(env, clock):
         assert m.on_state(FREE, 1, False).action is not None and m.watchdog().action is None
     with pytest.raises(ValueError, match="monitor_timeout"):
         ExecutionMachine(env, Policy(), 0.5, clock, monitor_timeout=-1.0)
+
+
+def test_refusal_reasons_give_exact_seconds(machine):
+    machine.on_state(FREE, 3, False, STAMP + 1000 * 10**9)
+    assert admit(machine, token=False) == (
+        "not signed by the goal_filter (token missing or wrong): send goals to it"
+    )
+    late = admit(machine, deadline=NOW - 1000 * 10**9)
+    assert late == "arrived 1000.000 s after its hand-over deadline (the filter gave up)"
+    assert (
+        admit(machine, stamp=STAMP) == "checked against a state 1000.000 s older than the latest"
+    )
+
+
+def test_state_age_is_infinite_before_the_first_state_then_counts_from_its_arrival(machine, clock):
+    assert machine.state_age() == math.inf
+    machine.on_state(FREE, 0, False)
+    assert machine.latest.stamp_ns == 0  # an unstamped state
+    machine.on_state(FREE, 0, False, STAMP)
+    assert machine.state_age() == 0.0 and machine.latest.stamp_ns == STAMP
+    clock.t += 0.25
+    assert machine.state_age() == 0.25
+
+
+def test_the_replay_memory_keeps_the_latest_10000_ids(machine):
+    machine.on_state(FREE, 3, False, STAMP)
+    for k in range(10_001):
+        machine.start(GOAL, f"id{k}")
+    assert admit(machine, rid="id0") is None  # the oldest was forgotten
+    for k in (1, 5000, 10_000):  # the 10,000 latest are remembered, the newest included
+        assert "was executed before" in admit(machine, rid=f"id{k}")
+
+
+def test_a_gap_of_exactly_the_timeout_does_not_stop_a_run(machine, clock):
+    done, on_finish = finished_list()
+    machine.start(GOAL, "g", on_finish)
+    assert machine.on_state(FREE, 1, False).action is not None
+    clock.t += 0.5  # exactly state_timeout
+    assert machine.on_state(FREE, 2, False).action is not None and not done
+
+
+def test_a_monitor_silent_exactly_for_its_timeout_does_not_stop_a_run(env, clock):
+    m = ExecutionMachine(env, Policy(), 0.5, clock, monitor_timeout=1.0)
+    m.on_monitor("nobody")  # no run: nothing to do, no error
+    done, on_finish = finished_list()
+    m.start(GOAL, "g", on_finish)
+    for _ in range(2):
+        clock.t += 0.5
+        m.on_state(FREE, 1, False)
+    assert m.watchdog().action is None and not done  # silent for exactly 1.0 s
+    clock.t += 0.25
+    m.on_state(FREE, 2, False)
+    assert m.watchdog().is_stop and "no word from the reach_avoid_monitor" in done[0].reason

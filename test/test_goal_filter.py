@@ -573,3 +573,117 @@ def test_busy_and_failed_answers_keep_the_id_free(filt):
     # A generated id is remembered, so no later request can take it.
     dup = filt.decide(req(0.0, rid=failed.request_id), band(0.0, 0.5))
     assert dup.status == Status.INVALID and "duplicate" in dup.reason
+
+
+def test_generated_ids_skip_ids_that_clients_already_used(filt):
+    # A client took the ids the generator would hand out next: the generator skips them.
+    for k in range(1, 4):
+        assert filt.decide(req(0.0, rid=f"salt-{k}"), band(0.0, 0.5)).request_id == f"salt-{k}"
+    failed = filt.failed(req(1.0), "why; nothing executed")
+    assert failed.request_id.startswith("salt-")
+    assert failed.request_id not in ("salt-1", "salt-2", "salt-3")
+    # The answer carries the request it answers, under the id it was given.
+    assert failed.requested.request_id == failed.request_id
+    assert (
+        failed.requested.position == (3.0, 1.0, 0.0) and failed.reason == "why; nothing executed"
+    )
+    given = filt.failed(req(1.0, rid="mine"), "why")
+    assert given.request_id == given.requested.request_id == "mine"
+    decided = filt.decide(req(0.0), band(0.0, 0.5))
+    assert decided.request_id not in ("salt-1", "salt-2", "salt-3", failed.request_id)
+
+
+MAX_ID, MAX_INTENT = 256, 4096
+
+
+@pytest.mark.parametrize(
+    ("field", "limit"),
+    [("request_id", MAX_ID), ("object_id", MAX_ID), ("intent", MAX_INTENT), ("frame_id", MAX_ID)],
+)
+def test_string_fields_at_their_limit_are_accepted_one_more_is_invalid(filt, field, limit):
+    def make(n):
+        r = {"request_id": f"r{field}{n}", "object_id": "", "intent": "", "frame_id": ""}
+        r[field] = ("x" * n) if field != "request_id" else "i" * n
+        if field == "frame_id":
+            r[field] = "world" + "x" * (n - 5)
+        return Request(
+            r["request_id"],
+            CONTINUOUS,
+            (3.0, 0.0, 0.0),
+            r["object_id"],
+            r["intent"],
+            r["frame_id"],
+        )
+
+    at = filt.decide(make(limit), band(0.0, 0.5))
+    assert "characters long" not in at.reason, at.reason
+    over = make(limit + 1)
+    d = filt.decide(over, band(0.0, 0.5))
+    assert d.status == Status.INVALID and d.request_id == over.request_id
+    assert d.requested is over and d.proposed is None
+    assert d.reason == f"{field} is {limit + 1} characters long (at most {limit})"
+
+
+def test_control_characters_in_the_id_are_invalid_with_the_reason(filt):
+    d = filt.decide(req(0.0, rid="a\nb"), band(0.0, 0.5))
+    assert d.status == Status.INVALID and d.request_id == "a\nb"
+    assert d.reason == "request_id 'a\\nb' holds control characters (newline, tab, ...)"
+
+
+def test_a_continuous_goal_in_another_frame_is_invalid_a_discrete_one_is_not(filt):
+    r = Request("f1", CONTINUOUS, (3.0, 0.0, 0.0), frame_id="map")
+    d = filt.decide(r, band(0.0, 0.5))
+    assert d.status == Status.INVALID and d.request_id == "f1" and d.requested.frame_id == "map"
+    assert d.reason == (
+        "goal frame 'map' is not the world frame 'world' (or empty): transform the goal first"
+    )
+    for frame in ("", "world"):
+        ok = filt.decide(
+            Request(f"f-{frame}", CONTINUOUS, (3.0, 0.0, 0.0), frame_id=frame), band(0.0, 0.5)
+        )
+        assert ok.status == Status.APPROVED, ok.reason
+    # An object has no position to transform: its frame is not checked.
+    from salt_ros.similarity import measure_for_env
+
+    tab = GoalFilter(
+        Tabletop(), FilterConfig(), similarity=measure_for_env(Tabletop(), "euclidean")
+    )
+    obj = Request("f2", DISCRETE, object_id=Tabletop().object_ids()[0], frame_id="map")
+    assert (
+        "frame"
+        not in tab.decide(obj, lambda g: Evaluation(torch.full((g.shape[0],), -1.0), 0.01)).reason
+    )
+
+
+def test_a_state_from_the_future_is_refused_up_to_exactly_the_timeout(filt):
+    def at_age(age):
+        return lambda g: Evaluation((g[:, 0] - 0.0).abs() - 0.5, age, 7)
+
+    edge = filt.decide(req(0.0, rid="edge"), at_age(-0.5))  # exactly the timeout: accepted
+    assert edge.status == Status.APPROVED, edge.reason
+    d = filt.decide(req(0.0, rid="future"), at_age(-0.75))
+    assert d.status == Status.UNAVAILABLE
+    assert d.reason == (
+        "state stamp is 0.750 s in the future: the clocks of the sim_bridge and the monitor "
+        "are not synchronised"
+    )
+
+
+def test_decisions_carry_the_stamp_of_the_state_they_were_checked_at(filt):
+
+    def stamped(ns):
+        return lambda g: Evaluation((g[:, 0] - 1.0).abs() - 0.3, 0.01, ns)
+
+    approved = filt.decide(req(1.0, rid="s1"), stamped(123))
+    assert approved.status == Status.APPROVED and approved.state_stamp_ns == 123
+    alt = filt.decide(req(2.0, rid="s2"), stamped(456))
+    assert alt.status == Status.ALTERNATIVE
+    ok, _, run = filt.respond("s2", True, stamped(789))
+    assert ok and run.state_stamp_ns == 789 and run.status == Status.APPROVED
+
+
+def test_filter_config_refuses_an_unusable_world_frame():
+    for bad in ("", "wor\nld"):
+        with pytest.raises(ValueError, match="world_frame must be a non-empty name, got"):
+            FilterConfig(world_frame=bad)
+    assert FilterConfig(world_frame="odom").world_frame == "odom"

@@ -410,3 +410,22 @@ def test_one_call_gives_the_round_by_round_answer(
         assert out[True, "calls"] == 2 and b.candidates_evaluated == 1 + 40 * 6
     if a.status == NO_SAFE_GOAL:
         assert a.reason == b.reason.replace(str(b.candidates_evaluated - 1), "240")
+
+
+def test_one_call_without_a_generator_draws_from_torch_default_generator(analytic_monitor):
+    """generator=None means torch's default generator, in both modes, with the same answer."""
+    cfg = dict(samples=40, sigma2=0.1, max_rounds=6, threshold=0.0)
+    out = {}
+    for one in (False, True):
+        torch.manual_seed(7)
+        out[one] = continuous_goal_search(
+            analytic_monitor(1.0, 0.2),
+            STATE,
+            torch.tensor([2.0]),
+            ContinuousSearchConfig(**cfg, one_call=one),
+            generator=None,
+        )
+        out[one, "next"] = torch.rand(3)  # the default generator was left where it would be
+    assert out[True].status == out[False].status == ALTERNATIVE
+    assert torch.equal(out[True].goal, out[False].goal)
+    assert torch.equal(out[True, "next"], out[False, "next"])
