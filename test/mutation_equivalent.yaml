@@ -23,12 +23,13 @@ salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_14: "initial _stamp 
 salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_15: "initial _stamp is overwritten before any read"
 
 # A measure without a "notes" attribute: () and None are both falsy, so no note is appended.
-salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_117: "getattr default None or (): both falsy, no note either way"
+salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_134: "getattr default None or (): both falsy, no note either way"
 
 # float() parses case-insensitively: float("NAN") is nan, float("-INF") is -inf.
 salt_ros.safety.goal_search.x_search_goals__mutmut_171: "float(\"NAN\") is float(\"nan\")"
 salt_ros.safety.goal_search.x_enumerate_goals__mutmut_54: "float(\"NAN\") is float(\"nan\")"
 salt_ros.core.metrics.x_calibrate_threshold__mutmut_38: "float(\"-INF\") is float(\"-inf\")"
+salt_ros.core.metrics.x_flag_rates__mutmut_20: "float(\"NAN\") is float(\"nan\")"
 
 # truncated_normal: u drawn in float32 instead of float64 is promoted to float64 at once; the
 # samples differ only below float32 resolution (2^-24 in probability), with the same law.

@@ -353,14 +353,14 @@ def test_the_monitor_heartbeat_is_off_at_zero_and_never_negative(env, clock):
 
 
 def test_refusal_reasons_give_exact_seconds(machine):
-    machine.on_state(FREE, 3, False, STAMP + 1000 * 10**9)
+    machine.on_state(FREE, 3, False, STAMP + 10**15)
     assert admit(machine, token=False) == (
         "not signed by the goal_filter (token missing or wrong): send goals to it"
     )
-    late = admit(machine, deadline=NOW - 1000 * 10**9)
-    assert late == "arrived 1000.000 s after its hand-over deadline (the filter gave up)"
-    assert (
-        admit(machine, stamp=STAMP) == "checked against a state 1000.000 s older than the latest"
+    late = admit(machine, deadline=NOW - 10**15)  # 10^6 s: nanoseconds to seconds exactly
+    assert late == "arrived 1000000.000 s after its hand-over deadline (the filter gave up)"
+    assert admit(machine, stamp=STAMP) == (
+        "checked against a state 1000000.000 s older than the latest"
     )
 
 

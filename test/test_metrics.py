@@ -127,3 +127,11 @@ def test_trivial_monitors_have_the_base_rate_f1_and_undefined_ratios():
     always = flag_rates(torch.ones(10, dtype=torch.bool), success)
     assert always["f1"] == 0.0 and always["recall"] == 1.0 and always["precision"] == 0.1
     assert math.isnan(flag_rates(torch.zeros(3, dtype=torch.bool), torch.ones(3).bool())["recall"])
+
+
+def test_flag_rates_ratios_are_defined_for_rates_below_one_percent():
+    # 1 failure in 1,000 pairs, flagged: TPR 0.1 % and FNR 0; recall is 1, not undefined.
+    success = torch.ones(1000, dtype=torch.bool)
+    success[0] = False
+    r = flag_rates(~success, success)
+    assert r["tpr"] == pytest.approx(0.1) and r["recall"] == 1.0 and r["precision"] == 1.0
