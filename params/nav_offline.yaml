@@ -93,3 +93,12 @@ table2:                       # salt_ros.evaluation.table2 (the paper's protocol
     members: 5
     epsilon: 2.5              # the paper's navigation epsilon (action variance, (rad/s)^2)
     sweep: [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 2.5]
+
+rewardsum:                    # salt_ros.learning.rewardsum: the Table II RewardSum baseline
+  gamma: 0.99                 # discount of the sparse reward (+1 target, -1 failure, 0 else)
+  threshold: 0.05             # flag when V < this (about 0.99^300: success within 300 steps)
+  trajectories: 20000         # uniform free (start, goal) rollouts, exact returns
+  steps: 5000
+  batch_size: 1000
+  lr: 1.0e-3
+  seed: 0

@@ -167,3 +167,17 @@ def test_table2_small_run_counts_match_an_independent_evaluation(tmp_path):
     text = path.read_text()
     assert "| salt |" in text and "epsilon sweep" in text
     assert (path.parent / "table2.png").stat().st_size > 10_000
+
+
+def test_rewardsum_returns_are_the_discounted_sparse_reward_up_to_the_outcome():
+    from salt_ros.core.outcome import Outcome
+    from salt_ros.learning.rewardsum import returns_of
+
+    outcome = torch.tensor([Outcome.REACHED, Outcome.FAILED, Outcome.TIMED_OUT], dtype=torch.int8)
+    end = torch.tensor([2, 1, 3], dtype=torch.int32)
+    g, keep = returns_of(outcome, end, 3, 0.5)
+    assert keep[:, 0].tolist() == [True, True, True, False]  # reached at step 2
+    assert g[:3, 0].tolist() == [0.25, 0.5, 1.0] and g[3, 0] == 0.0
+    assert keep[:, 1].tolist() == [True, True, False, False]
+    assert g[:2, 1].tolist() == [-0.5, -1.0]
+    assert keep[:, 2].all() and (g[:, 2] == 0).all()  # a timeout earns nothing

@@ -26,7 +26,7 @@ import torch
 from tqdm import tqdm
 
 from salt_ros.core.metrics import flag_rates
-from salt_ros.core.model_store import load_model
+from salt_ros.core.model_store import load_model, read_manifest
 from salt_ros.rollouts.batched import rollout_outcomes
 from salt_ros.safety.monitor import EnsembleMonitor, LearnedValueMonitor
 from salt_ros.tasks import get_task
@@ -48,8 +48,13 @@ def seed_pairs(env, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
     return sample(n, gen), env.sample_goals(n, gen)
 
 
-def evaluate_seed(env, policy, value, threshold: float, ensemble, sweep, n: int, seed: int):
-    """One seed: every monitor's rates, and the Ensemble's rates over the epsilon sweep."""
+def evaluate_seed(
+    env, policy, value, threshold: float, ensemble, sweep, n: int, seed: int, rewardsum=None
+):
+    """One seed: every monitor's rates, and the Ensemble's rates over the epsilon sweep.
+
+    ``rewardsum`` is (network, threshold) or None: it flags V < threshold.
+    """
     s, g = seed_pairs(env, n, seed)
     peak = torch.zeros(n)  # the largest disagreement seen along each rollout, to its outcome
 
@@ -63,6 +68,10 @@ def evaluate_seed(env, policy, value, threshold: float, ensemble, sweep, n: int,
         "never flag": torch.zeros(n, dtype=torch.bool),
         "always flag": torch.ones(n, dtype=torch.bool),
     }
+    if rewardsum is not None:
+        net, tau = rewardsum
+        with torch.inference_mode():
+            flags["rewardsum"] = net(torch.cat([s, g], dim=1)).reshape(-1) < tau
     rows = {name: flag_rates(f, success) for name, f in flags.items()}
     swept = {f"{eps:g}": flag_rates(peak > eps, success) for eps in sweep}
     return rows, swept, 100.0 * float((~success).float().mean())
@@ -94,13 +103,19 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
         env, float(ens.get("epsilon", 2.5)), models, int(ens.get("members", 5))
     )
     sweep = [float(e) for e in ens.get("sweep", [])]
+    rewardsum = None
+    if "rewardsum.pt" in read_manifest(models)["models"]:
+        net, entry = load_model(
+            models, "rewardsum.pt", kind="rewardsum", env_description=env.describe()
+        )
+        rewardsum = (net, float(entry["config"]["threshold"]))
     threshold = float(t2.get("salt_threshold", 0.0))
     n, seeds = int(t2.get("pairs", 1000)), int(t2.get("seeds", 10))
     t0 = time.perf_counter()
     per_seed, sweeps, failed = [], [], []
     for seed in tqdm(range(seeds), desc="Table II seeds", disable=not progress):
         rows, swept, fail_pct = evaluate_seed(
-            env, policy, value, threshold, ensemble, sweep, n, seed
+            env, policy, value, threshold, ensemble, sweep, n, seed, rewardsum
         )
         per_seed.append(rows)
         sweeps.append(swept)
@@ -115,6 +130,7 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
         "salt_threshold": threshold,
         "ensemble_epsilon": ensemble.epsilon,
         "ensemble_members": len(ensemble.members),
+        "rewardsum_threshold": rewardsum[1] if rewardsum is not None else None,
         "failed_pct": _mean_std(failed),
         "table": aggregate(per_seed),
         "per_seed": per_seed,
@@ -212,11 +228,19 @@ def save(result: dict, cfg: dict) -> Path:
         f"FPR flag and success, FNR no flag and failure, in percent of pairs, mean ± std over "
         f"seeds. F1 = TNR / (TNR + (FPR + FNR) / 2). SALT flags V > {result['salt_threshold']}; "
         f"the Ensemble ({result['ensemble_members']} members) flags when the members' action "
-        f"variance exceeds epsilon = {result['ensemble_epsilon']:g} at any step of the rollout.",
+        f"variance exceeds epsilon = {result['ensemble_epsilon']:g} at any step of the rollout."
+        + (
+            f" RewardSum (sparse reward: +1 target, -1 failure; discount in the manifest) "
+            f"flags V < {result['rewardsum_threshold']:g}."
+            if result.get("rewardsum_threshold") is not None
+            else ""
+        ),
         "",
         format_table(result),
         "",
         "![Table II](table2.png)",
+        "",
+        "How to read it, and what differs from the paper: [the task README](README.md).",
         "",
     ]
     if result["epsilon_sweep"]:

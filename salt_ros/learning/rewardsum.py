@@ -1,0 +1,134 @@
+"""The RewardSum baseline of Table II: the usual discounted sum of a sparse reward.
+
+The paper gives no reward; this one is sparse: +1 on reaching the target, -1 on entering the
+failure set, 0 otherwise, and an episode ends at either. For the base policy (deterministic, as
+are the dynamics) the value of a state t steps before its rollout's outcome at step T is exactly
+``gamma ** (T - t) * r`` (r = +1, -1, or 0 for a rollout that times out), so, like SALT's rollout
+solver, the network regresses exact returns of uniform rollouts. It has SALT's size (3 x 512,
+tanh, no structure). The monitor flags when V < threshold.
+
+    python -m salt_ros.learning.rewardsum --config params/nav_offline.yaml
+
+writes ``rewardsum.pt`` with its manifest entry (gamma, threshold, training record).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import torch
+from tqdm import tqdm
+
+from salt_ros.core.outcome import Outcome
+from salt_ros.envs.base import Environment
+from salt_ros.learning.networks import build_value
+from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
+
+
+@dataclass
+class RewardSumConfig:
+    """The ``rewardsum`` section of a task's offline config."""
+
+    gamma: float = 0.99
+    threshold: float = 0.05  # flag when V < this (about gamma ** 300: success within 300 steps)
+    trajectories: int = 20000
+    steps: int = 5000
+    batch_size: int = 1000
+    lr: float = 1e-3
+    seed: int = 0
+    network: dict | None = None
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RewardSumConfig:
+        """Build from a config mapping (unknown keys raise TypeError)."""
+        return cls(**d)
+
+
+def returns_of(outcome: torch.Tensor, end_step: torch.Tensor, steps: int, gamma: float):
+    """Exact discounted returns [steps + 1, N] of rollouts, and the mask of states kept.
+
+    State t of rollout n is kept while t <= end_step[n]; its return is
+    gamma ** (end_step[n] - t) times +1 (reached), -1 (failed) or 0 (timed out).
+    """
+    r = torch.zeros(outcome.shape[0])
+    r[outcome == Outcome.REACHED] = 1.0
+    r[outcome == Outcome.FAILED] = -1.0
+    t = torch.arange(steps + 1).unsqueeze(1).float()
+    to_go = end_step.unsqueeze(0).float() - t
+    keep = to_go >= 0
+    g = torch.where(keep, gamma ** to_go.clamp(min=0) * r.unsqueeze(0), torch.zeros(()))
+    return g, keep
+
+
+def train_rewardsum(env: Environment, policy, cfg: RewardSumConfig, progress: bool = True):
+    """Train the RewardSum network on uniform rollouts of ``policy``; returns (net, record)."""
+    t0 = time.perf_counter()
+    gen = torch.Generator().manual_seed(30_000 + cfg.seed)
+    sample = getattr(env, "sample_free_states", env.sample_states)
+    s, g = sample(cfg.trajectories, gen), env.sample_goals(cfg.trajectories, gen)
+    out = rollout_outcomes(env, policy, s, g, progress=progress)
+    traj = rollout_trajectories(env, policy, s, g, progress=progress)
+    ret, keep = returns_of(out.outcome, out.end_step, traj.states.shape[0] - 1, cfg.gamma)
+    goals = g.unsqueeze(0).expand(traj.states.shape[0], -1, -1)
+    x = torch.cat([traj.states, goals], dim=2)[keep]
+    y = ret[keep]
+    data_seconds = time.perf_counter() - t0
+    torch.manual_seed(cfg.seed)
+    net = build_value(
+        env, {"hidden": 512, "layers": 3, "activation": "tanh", **(cfg.network or {})}
+    )
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    losses = []
+    bar = tqdm(range(cfg.steps), desc="RewardSum", disable=not progress)
+    for _ in bar:
+        idx = torch.randint(0, x.shape[0], (cfg.batch_size,), generator=gen)
+        loss = torch.nn.functional.mse_loss(net(x[idx]).reshape(-1), y[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    net.eval()
+    record = {
+        "labelled_states": int(x.shape[0]),
+        "rollouts": cfg.trajectories,
+        "reached_pct": 100.0 * float((out.outcome == Outcome.REACHED).float().mean()),
+        "failed_pct": 100.0 * float((out.outcome == Outcome.FAILED).float().mean()),
+        "final_loss": sum(losses[-100:]) / max(1, len(losses[-100:])),
+        "data_seconds": round(data_seconds, 2),
+        "seconds": round(time.perf_counter() - t0, 2),
+    }
+    return net, record
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: train RewardSum on the task's policy and export it."""
+    from pathlib import Path
+
+    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.model_store import load_model, save_model
+    from salt_ros.envs import make_env
+
+    args = stage_parser(__doc__).parse_args(argv)
+    cfg = load_stage_config(args)
+    env = make_env(cfg["env"])
+    rs = RewardSumConfig.from_dict(cfg.get("rewardsum", {}))
+    models = Path(cfg["paths"]["models"])
+    policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
+    net, record = train_rewardsum(env, policy, rs)
+    path = save_model(
+        net,
+        models,
+        "rewardsum.pt",
+        kind="rewardsum",
+        env_description=env.describe(),
+        config=asdict(rs),
+        seed=rs.seed,
+        metrics=record,
+        input_dim=env.aug_dim,
+    )
+    print(f"{path}: {record}")
+
+
+if __name__ == "__main__":
+    main()
