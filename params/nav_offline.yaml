@@ -89,8 +89,7 @@ table2:                       # salt_ros.evaluation.table2 (the paper's protocol
   pairs: 1000                 # uniform (free start, goal) pairs per seed
   seeds: 10
   salt_threshold: 0.0         # SALT flags V > this
-  ensemble:
-    members: 5
+  ensemble:                   # members: those of the ensemble section above
     epsilon: 2.5              # the paper's navigation epsilon (action variance, (rad/s)^2)
     sweep: [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 2.5]
 

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from salt_ros.core.metrics import flag_rates
 from salt_ros.core.model_store import load_model, read_manifest
+from salt_ros.learning.ensemble import MEMBERS
 from salt_ros.rollouts.batched import rollout_outcomes
 from salt_ros.safety.monitor import EnsembleMonitor, LearnedValueMonitor
 from salt_ros.tasks import get_task
@@ -100,7 +101,11 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     value = LearnedValueMonitor.from_folder(env, models)
     ens = t2.get("ensemble", {})
     ensemble = EnsembleMonitor.from_folder(
-        env, float(ens.get("epsilon", 2.5)), models, int(ens.get("members", 5))
+        env,
+        float(ens.get("epsilon", 2.5)),
+        models,
+        # as many members as were trained (the ensemble section), unless the table says
+        int(ens.get("members", cfg.get("ensemble", {}).get("members", MEMBERS))),
     )
     sweep = [float(e) for e in ens.get("sweep", [])]
     rewardsum = None

@@ -92,8 +92,6 @@ def main(argv: list[str] | None = None) -> None:
     members = int(section.pop("members", MEMBERS))
     resample = bool(section.pop("bootstrap", True))
     seed_base = int(section.pop("seed_base", 1))
-    section.pop("epsilon", None)  # the monitor's setting, not training's
-    section.pop("sweep", None)
     bc = BCConfig.from_dict({**cfg["bc"], **section})
     demos = load_demonstrations(cfg["paths"]["demos"])
     for k, (policy, record) in enumerate(
