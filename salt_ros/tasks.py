@@ -30,6 +30,7 @@ class Task:
     stages: tuple[tuple[str, str], ...]  # (stage, module with a main(argv)), in pipeline order
     simulator: Callable[[Environment, list[float], int], object]  # (env, initial_state, seed)
     session_rtf: float  # real-time factor of the scripted session
+    ensemble_epsilon: float  # the Ensemble baseline's variance threshold (the paper's value)
 
     @property
     def model_dir(self) -> Path:
@@ -76,6 +77,7 @@ TASKS = {
         ),
         simulator=lambda env, init, seed: VectorSimulator(env, init),
         session_rtf=4.0,
+        ensemble_epsilon=2.5,
     ),
     "manip": Task(
         name="manip",
@@ -91,6 +93,7 @@ TASKS = {
         ),
         simulator=lambda env, init, seed: RobosuiteSimulator(env, seed),
         session_rtf=1.0,  # robosuite in real time
+        ensemble_epsilon=0.0175,
     ),
 }
 

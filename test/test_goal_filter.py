@@ -687,3 +687,55 @@ def test_filter_config_refuses_an_unusable_world_frame():
         with pytest.raises(ValueError, match="world_frame must be a non-empty name, got"):
             FilterConfig(world_frame=bad)
     assert FilterConfig(world_frame="odom").world_frame == "odom"
+
+
+def baseline(scores_of, monitor="ensemble", age=0.01):
+    """A baseline monitor's answer: its own scores (flagged above 0), named."""
+
+    def evaluate(goals):
+        return Evaluation(values=scores_of(goals), state_age=age, monitor=monitor)
+
+    return evaluate
+
+
+def test_a_baseline_flag_is_unsafe_whatever_the_filter_threshold_and_is_named():
+    # Threshold -0.125: a SALT value of -0.05 would be refused; a baseline's -0.05 is its own
+    # "not flagged", and a baseline's +0.01 is flagged even though it is below SALT's 0.
+    cfg = FilterConfig(search=ContinuousSearchConfig(threshold=-0.125))
+    filt = GoalFilter(make_env("dubins"), cfg, clock=Clock())
+    ok = filt.decide(req(1.0, "ok"), baseline(lambda g: torch.full((g.shape[0],), -0.05)))
+    assert ok.status == Status.APPROVED
+    assert ok.reason == "not flagged by the ensemble baseline monitor (score -0.0500): executing"
+    assert ok.requested_value == pytest.approx(-0.05) and ok.proposed_value == pytest.approx(-0.05)
+    flagged = filt.decide(
+        req(2.0, "bad"), baseline(lambda g: (g[:, 0] - 1.0).abs() - 0.3 + 0.01, "rewardsum")
+    )
+    assert flagged.status == Status.ALTERNATIVE
+    assert flagged.reason.startswith(
+        "requested goal flagged by the rewardsum baseline monitor (score +0.7100)"
+    )
+    assert flagged.requested_value == pytest.approx(0.71)
+    assert flagged.proposed_value <= 0  # the baseline's own score, not moved
+    # The alternative is one the baseline does not flag: |y - 1| <= 0.29.
+    assert abs(flagged.proposed.position[1] - 1.0) <= 0.29 + 1e-6
+
+
+def test_accepting_under_a_baseline_rechecks_with_its_flag():
+    cfg = FilterConfig(search=ContinuousSearchConfig(threshold=-0.125))
+    filt = GoalFilter(make_env("dubins"), cfg, clock=Clock())
+    d = filt.decide(req(2.0, "x"), baseline(lambda g: (g[:, 0] - 1.0).abs() - 0.3))
+    assert d.status == Status.ALTERNATIVE
+    ok, msg, _ = filt.respond("x", True, baseline(lambda g: torch.full((g.shape[0],), 0.02)))
+    assert not ok
+    assert msg == (
+        "proposed goal is no longer safe (flagged by the ensemble baseline monitor "
+        "(score +0.0200)); nothing executed"
+    )
+    d = filt.decide(req(2.0, "y"), baseline(lambda g: (g[:, 0] - 1.0).abs() - 0.3))
+    ok, msg, run = filt.respond("y", True, baseline(lambda g: torch.full((g.shape[0],), 0.0)))
+    assert ok and run.status == Status.APPROVED
+    assert msg == (
+        "accepted; re-checked not flagged by the ensemble baseline monitor (score +0.0000): "
+        "executing"
+    )
+    assert run.proposed_value == 0.0

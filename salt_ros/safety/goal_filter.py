@@ -96,6 +96,9 @@ class Evaluation:
     values: torch.Tensor
     state_age: float
     state_stamp_ns: int = 0  # the state's own stamp (the sim_bridge's clock)
+    #: Which monitor computed ``values``: "salt" (V, judged against the filter's threshold) or
+    #: a Table II baseline ("ensemble", "rewardsum"), whose scores flag above 0.
+    monitor: str = "salt"
 
 
 #: evaluate(goals [M, goal_dim]) -> Evaluation, for the robot's current state.
@@ -189,6 +192,7 @@ class GoalFilter:
         self._ids = itertools.count(1)
         self._id_lock = threading.Lock()
         self._stamp = 0  # stamp of the state of the last evaluation
+        self._monitor = "salt"  # which monitor made the last evaluation
 
     # ---------------------------------------------------------------- requests
     def goal_of(self, request: Request) -> torch.Tensor:
@@ -261,7 +265,24 @@ class GoalFilter:
             raise EvaluatorUnavailableError(
                 f"monitor returned {v.shape[0]} values for {goals.shape[0]} goals, or non-finite"
             )
+        self._monitor = ev.monitor
+        if ev.monitor != "salt":
+            # A baseline's own boundary is its score's 0: moved onto the filter's threshold,
+            # the search and the re-check apply exactly the baseline's flag.
+            v = v + self.config.search.threshold
         return v
+
+    def _shift(self) -> float:
+        """What ``_evaluate`` added to the last values (a baseline's score: the threshold)."""
+        return 0.0 if self._monitor == "salt" else self.config.search.threshold
+
+    def _judged(self, value: float, salt: str) -> str:
+        """How the monitor judged a value: ``salt`` for SALT's V, else the baseline's score."""
+        if self._monitor == "salt":
+            return salt
+        score = value - self.config.search.threshold
+        verdict = "not flagged" if score <= 0 else "flagged"
+        return f"{verdict} by the {self._monitor} baseline monitor (score {score:+.4f})"
 
     def decide(self, request: Request, evaluate: Evaluator | None) -> Decision:
         """Answer one request. Never raises on bad input: it becomes INVALID or UNAVAILABLE."""
@@ -313,26 +334,32 @@ class GoalFilter:
                 request,
                 reason=f"the request could not be checked ({type(exc).__name__}: {exc})",
             )
+        shift = self._shift()
         d = Decision(
             rid,
             Status.NO_SAFE_GOAL,
             request,
-            requested_value=res.requested_value,
+            requested_value=res.requested_value - shift,
             candidates_evaluated=res.candidates_evaluated,
             reason=res.reason,
         )
+        if self._monitor != "salt" and res.status not in (REQUESTED, ALTERNATIVE):
+            d.reason += f" (judged by the {self._monitor} baseline monitor)"
         if res.status == REQUESTED:
             d.status, d.proposed, d.proposed_goal = Status.APPROVED, request, res.goal
-            d.proposed_value, d.distance = res.value, 0.0
-            d.reason = f"V = {res.value:.4f} <= {self.config.search.threshold}: executing"
+            d.proposed_value, d.distance = res.value - shift, 0.0
+            t = self.config.search.threshold
+            d.reason = f"{self._judged(res.value, f'V = {res.value:.4f} <= {t}')}: executing"
             d.state_stamp_ns = self._stamp
         elif res.status == ALTERNATIVE:
             d.status = Status.ALTERNATIVE
             d.proposed = self.request_of(res.goal, request, rid)
-            d.proposed_goal, d.proposed_value, d.distance = res.goal, res.value, res.distance
+            d.proposed_goal, d.distance = res.goal, res.distance
+            d.proposed_value = res.value - shift
+            v, t = res.requested_value, self.config.search.threshold
             d.reason = (
-                f"requested goal has V = {res.requested_value:.4f} > "
-                f"{self.config.search.threshold}; proposing the closest safe goal"
+                f"requested goal {self._judged(v, f'has V = {v:.4f} > {t}')}; "
+                "proposing the closest safe goal"
             )
             notes = getattr(self.similarity, "notes", ()) if request.kind == DISCRETE else ()
             if notes:  # what the measure had to guess, for the person to see
@@ -425,7 +452,12 @@ class GoalFilter:
                 None,
             )
         if not v <= self.config.search.threshold:
-            return False, f"proposed goal is no longer safe (V = {v:.4f}); nothing executed", None
+            return (
+                False,
+                f"proposed goal is no longer safe ({self._judged(v, f'V = {v:.4f}')}); "
+                "nothing executed",
+                None,
+            )
         d = p.decision
         checked = Decision(
             d.request_id,
@@ -434,10 +466,10 @@ class GoalFilter:
             d.proposed,
             goal,
             d.requested_value,
-            v,
+            v - self._shift(),
             d.distance,
             d.candidates_evaluated + 1,
-            f"accepted; re-checked V = {v:.4f}: executing",
+            f"accepted; re-checked {self._judged(v, f'V = {v:.4f}')}: executing",
             self._stamp,
         )
         return True, checked.reason, checked

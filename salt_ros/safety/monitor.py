@@ -1,12 +1,22 @@
-"""Monitors: the value of (state, goal) pairs, behind one interface.
+"""Runtime monitors behind one interface: a score per (state, goal), and a flag.
 
 A monitor answers "can the policy, asked for goal g from state s, reach it without failing?"
-through a value with the SALT sign convention: ``V <= threshold`` means safe and live. SALT's
-learned value is one implementation; the baselines of later work plug in beside it.
+through a score with the SALT sign convention: ``score > flag_threshold`` raises a flag (predicted
+unsafe). SALT's learned value is one implementation (the score is V); the Table II baselines
+plug in beside it with the threshold folded into the score, so that theirs flag above 0:
+
+- ``EnsembleMonitor``: score = variance of the members' actions - epsilon. It is open loop: at
+  request time it can only judge the current state, and during an execution
+  ``step_flags`` is the per-step check it needs.
+- ``RewardSumMonitor``: score = threshold - R, with R the discounted sparse-reward return.
+
+:func:`load_monitor` builds any of them by name (the ``monitor`` parameter of the
+reach_avoid_monitor node).
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -24,12 +34,27 @@ class MonitorError(RuntimeError):
 
 
 class Monitor(ABC):
-    """Scores (state, goal) pairs; lower is safer, ``<= 0`` is predicted safe and live."""
+    """Scores (state, goal) pairs; lower is safer, ``<= flag_threshold`` predicted safe."""
 
     name: str = ""
+    #: True when the monitor cannot look ahead and must check every step of an execution.
+    open_loop: bool = False
+    flag_threshold: float = 0.0
 
     def __init__(self, env: Environment):
         self.env = env
+
+    def describe(self) -> str:
+        """The monitor and its settings, for messages and diagnostics."""
+        return self.name
+
+    def flags(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """True where the monitor flags (state, goal) as unsafe."""
+        return self.values(states, goals) > self.flag_threshold
+
+    def step_flags(self, aug: torch.Tensor) -> torch.Tensor:
+        """The per-step check at augmented states [N, aug_dim] (closed-loop monitors: none)."""
+        return torch.zeros(aug.shape[0], dtype=torch.bool)
 
     @abstractmethod
     def _values(self, aug: torch.Tensor) -> torch.Tensor:
@@ -56,10 +81,17 @@ class LearnedValueMonitor(Monitor):
 
     name = "salt"
 
-    def __init__(self, env: Environment, module: torch.nn.Module, info: dict | None = None):
+    def __init__(
+        self,
+        env: Environment,
+        module: torch.nn.Module,
+        info: dict | None = None,
+        threshold: float = 0.0,
+    ):
         super().__init__(env)
         self.module = module
         self.info = info or {}
+        self.flag_threshold = float(threshold)
         expected = self.info.get("input_dim", env.aug_dim)
         if expected != env.aug_dim:
             raise InvalidInputError(
@@ -84,24 +116,29 @@ class LearnedValueMonitor(Monitor):
         return out
 
 
-class EnsembleMonitor:
+class EnsembleMonitor(Monitor):
     """The Ensemble baseline: an open-loop check of M policies' disagreement, step by step.
 
     It cannot look ahead: it flags a (state, goal) once, at any step of the execution, the
     variance of the members' actions (population variance over members, summed over action
-    dimensions: the trace of their covariance) exceeds ``epsilon``.
+    dimensions: the trace of their covariance) exceeds ``epsilon``. Its score is
+    variance - epsilon, so that it flags above 0 like the others.
     """
 
     name = "ensemble"
+    open_loop = True
 
-    def __init__(self, env: Environment, members: list[torch.nn.Module], epsilon: float):
+    def __init__(
+        self, env: Environment, members: list[torch.nn.Module], epsilon: float, info=None
+    ):
         if len(members) < 2:
             raise InvalidInputError(f"an ensemble needs at least 2 members, got {len(members)}")
         if not epsilon >= 0:
             raise InvalidInputError(f"epsilon must be >= 0, got {epsilon}")
-        self.env = env
+        super().__init__(env)
         self.members = members
         self.epsilon = float(epsilon)
+        self.info = info or {}
 
     @classmethod
     def from_folder(
@@ -109,13 +146,18 @@ class EnsembleMonitor:
     ) -> EnsembleMonitor:
         """Load ``ensemble_1.pt`` ... ``ensemble_<members>.pt``, each checked by its manifest."""
         folder = Path(folder) if folder is not None else get_task(env.name).model_dir
-        nets = [
+        loaded = [
             load_model(
                 folder, f"ensemble_{k}.pt", kind="ensemble_member", env_description=env.describe()
-            )[0]
+            )
             for k in range(1, members + 1)
         ]
-        return cls(env, nets, epsilon)
+        info = {"sha256": loaded[0][1].get("sha256", "?")}
+        return cls(env, [m for m, _ in loaded], epsilon, info)
+
+    def describe(self) -> str:
+        """Name, member count and epsilon."""
+        return f"ensemble of {len(self.members)}, epsilon {self.epsilon:g}"
 
     def variance(self, aug: torch.Tensor) -> torch.Tensor:
         """Disagreement of the members at augmented states [N, aug_dim] -> [N]."""
@@ -123,6 +165,87 @@ class EnsembleMonitor:
         out = actions.reshape(len(self.members), aug.shape[0], -1).var(dim=0, unbiased=False)
         return out.sum(dim=1)
 
+    def _values(self, aug: torch.Tensor) -> torch.Tensor:
+        out = self.variance(aug) - self.epsilon
+        if not bool(torch.isfinite(out).all()):
+            raise MonitorError("ensemble members returned non-finite actions for finite input")
+        return out
+
     def step_flags(self, aug: torch.Tensor) -> torch.Tensor:
         """The per-step check: True where the members disagree by more than epsilon."""
         return self.variance(aug) > self.epsilon
+
+
+class RewardSumMonitor(Monitor):
+    """The RewardSum baseline: flags when the discounted sparse-reward return R < threshold.
+
+    Its score is threshold - R (flags above 0). The threshold is the one the network was
+    trained and documented with (its manifest entry), unless given.
+    """
+
+    name = "rewardsum"
+
+    def __init__(self, env: Environment, module: torch.nn.Module, threshold: float, info=None):
+        super().__init__(env)
+        if not math.isfinite(threshold):
+            raise InvalidInputError(f"the RewardSum threshold must be finite, got {threshold}")
+        self.module = module
+        self.threshold = float(threshold)
+        self.info = info or {}
+
+    @classmethod
+    def from_folder(
+        cls, env: Environment, folder: Path | None = None, threshold: float | None = None
+    ) -> RewardSumMonitor:
+        """Load ``rewardsum.pt``, checked by its manifest; its threshold from there."""
+        folder = Path(folder) if folder is not None else get_task(env.name).model_dir
+        module, entry = load_model(
+            folder, "rewardsum.pt", kind="rewardsum", env_description=env.describe()
+        )
+        tau = float(entry["config"]["threshold"]) if threshold is None else float(threshold)
+        return cls(env, module, tau, entry)
+
+    def describe(self) -> str:
+        """Name and threshold."""
+        return f"rewardsum, threshold {self.threshold:g}"
+
+    def returns(self, aug: torch.Tensor) -> torch.Tensor:
+        """The predicted discounted return R at augmented states [N, aug_dim] -> [N]."""
+        return batched_forward(self.module, aug).reshape(-1)
+
+    def _values(self, aug: torch.Tensor) -> torch.Tensor:
+        out = self.threshold - self.returns(aug)
+        if not bool(torch.isfinite(out).all()):
+            raise MonitorError("RewardSum model returned non-finite values for finite input")
+        return out
+
+
+MONITORS = ("salt", "ensemble", "rewardsum")
+
+
+def load_monitor(
+    kind: str,
+    env: Environment,
+    folder: Path | None = None,
+    *,
+    value_file: str = "value.pt",
+    threshold: float = 0.0,
+    epsilon: float | None = None,
+    members: int = 5,
+    rewardsum_threshold: float | None = None,
+) -> Monitor:
+    """The monitor called ``kind``, loaded from ``folder`` (default: the shipped models).
+
+    ``epsilon`` None takes the task's (2.5 navigation, 0.0175 manipulation, as in the paper);
+    ``rewardsum_threshold`` None takes the one in the RewardSum manifest entry.
+    """
+    if kind == "salt":
+        mon = LearnedValueMonitor.from_folder(env, folder, value_file)
+        mon.flag_threshold = float(threshold)
+        return mon
+    if kind == "ensemble":
+        eps = get_task(env.name).ensemble_epsilon if epsilon is None else epsilon
+        return EnsembleMonitor.from_folder(env, eps, folder, members)
+    if kind == "rewardsum":
+        return RewardSumMonitor.from_folder(env, folder, rewardsum_threshold)
+    raise InvalidInputError(f"unknown monitor {kind!r}; known: {', '.join(MONITORS)}")

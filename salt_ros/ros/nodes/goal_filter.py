@@ -241,7 +241,7 @@ class GoalFilterNode(Node):
             v = [values[tuple(row)] for row in goals.reshape(goals.shape[0], -1).tolist()]
         except KeyError:
             return None
-        return Evaluation(torch.tensor(v), age, ev.state_stamp_ns)
+        return Evaluation(torch.tensor(v), age, ev.state_stamp_ns, ev.monitor)
 
     def prefetch(self, msgs: list[GoalRequest]) -> None:
         """One monitor call for the requested goals of a whole batch (decided at one state)."""
@@ -289,7 +289,9 @@ class GoalFilterNode(Node):
         self.last_age = resp.state_age
         self.monitor_ms += 1e3 * (time.perf_counter() - t0)
         stamp = Time.from_msg(resp.state_stamp).nanoseconds
-        return Evaluation(torch.tensor(list(resp.values)), resp.state_age, stamp)
+        return Evaluation(
+            torch.tensor(list(resp.values)), resp.state_age, stamp, resp.monitor or "salt"
+        )
 
     def on_request(self, msg: GoalRequest) -> None:
         """Queue a request for the decision thread, or answer at once that there is no room."""

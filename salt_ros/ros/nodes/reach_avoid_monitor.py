@@ -1,9 +1,14 @@
 """reach_avoid_monitor: V(s; g) for the active goal, and batch evaluation of candidate goals.
 
-Loads a monitor implementation (``monitor:=salt`` loads the TorchScript value network from
-``model_dir``/``model_file``, verified against its manifest), publishes /salt/monitor for the
-goal the executor is running, and serves /salt/evaluate_goals for the goal filter, always for
-the latest state and with that state's stamp and age.
+Loads a monitor implementation by its ``monitor`` parameter, every model verified against its
+manifest: ``salt`` (the reach-avoid value network ``model_dir``/``model_file``), or one of the
+Table II baselines, ``ensemble`` (the 5 BC members' action variance against ``epsilon``) and
+``rewardsum`` (the sparse-reward return against its threshold). It publishes /salt/monitor for
+the goal the executor is running (for the open-loop ensemble this is its per-step check) and
+serves /salt/evaluate_goals for the goal filter, always for the latest state and with that
+state's stamp and age. A baseline answers scores that flag above 0 and names itself in the
+answer's ``monitor`` field; the filter then treats a flagged goal as unsafe and says which
+monitor flagged it.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from salt_ros.ros.common import (
 )
 from salt_ros.ros.conversions import age_seconds, request_from_msg, state_tensor
 from salt_ros.safety.goal_filter import goal_tensor
-from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
+from salt_ros.safety.monitor import MONITORS, MonitorError, load_monitor
 
 
 class ReachAvoidMonitor(Node):
@@ -40,21 +45,54 @@ class ReachAvoidMonitor(Node):
 
     def __init__(self):
         super().__init__("reach_avoid_monitor", namespace=names.NAMESPACE)
-        kind = declare(self, "monitor", "salt", "monitor implementation (salt)")
+        kind = declare(
+            self,
+            "monitor",
+            "salt",
+            "monitor implementation: salt, or a Table II baseline (ensemble, rewardsum)",
+            lambda v: None if v in MONITORS else f"unknown monitor; known: {', '.join(MONITORS)}",
+        )
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
+        epsilon = declare(
+            self,
+            "epsilon",
+            -1.0,
+            "ensemble: flag when the action variance exceeds this; < 0: the task's (paper) value",
+            lambda v: None if v == v else "must be a number",
+        )
+        rs_threshold = declare(
+            self,
+            "rewardsum_threshold",
+            float("nan"),
+            "rewardsum: flag when the return is below this; NaN: the one in its manifest",
+        )
         self.threshold = declare_threshold(self)
         self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
-        if kind != "salt":
-            raise ParameterError(f"parameter 'monitor': unknown monitor {kind!r}; known: salt")
         try:
-            self.monitor = LearnedValueMonitor.from_folder(self.env, model_dir or None, model_file)
-        except (ModelError, InvalidInputError) as exc:
-            raise ParameterError(f"cannot load the value model: {exc}") from exc
+            self.monitor = load_monitor(
+                kind,
+                self.env,
+                model_dir or None,
+                value_file=model_file,
+                threshold=self.threshold,
+                epsilon=None if epsilon < 0 else epsilon,
+                rewardsum_threshold=None if math.isnan(rs_threshold) else rs_threshold,
+            )
+        except (ModelError, InvalidInputError, KeyError) as exc:
+            raise ParameterError(f"cannot load the {kind} monitor: {exc}") from exc
+        # A baseline's score has its own threshold folded in: it flags above 0.
+        self.flag_threshold = self.threshold if kind == "salt" else 0.0
         for n in (1, 100, 1, 100):  # TorchScript optimises on first calls: not on a request
             self.monitor.values(self.env.sample_states(n), self.env.sample_goals(n))
-        self.model = f"{kind} {model_file} sha256:{self.monitor.info.get('sha256', '?')[:12]}"
+        file = (
+            model_file
+            if kind == "salt"
+            else {"ensemble": "ensemble_*.pt"}.get(kind, "rewardsum.pt")
+        )
+        sha = self.monitor.info.get("sha256", "?")[:12]
+        self.model = f"{self.monitor.describe()}: {file} sha256:{sha}"
         self.lock = threading.Lock()
         self.state: torch.Tensor | None = None
         self.state_stamp = None
@@ -94,14 +132,14 @@ class ReachAvoidMonitor(Node):
         out.header.stamp = self.get_clock().now().to_msg()
         out.state_stamp = msg.header.stamp
         out.goal = goal_msg
-        out.threshold = self.threshold
+        out.threshold = self.flag_threshold
         out.model = self.model
         try:
             out.value = float(self.monitor.values_at(s, goal.reshape(1, -1))[0])
         except (InvalidInputError, MonitorError) as exc:
             self.get_logger().warn(f"cannot evaluate the active goal: {exc}")
             out.value = math.nan
-        out.safe = bool(out.value <= self.threshold)
+        out.safe = bool(out.value <= self.flag_threshold)
         self.pub.publish(out)
         self.loop_ms = 1e3 * (time.perf_counter() - t0)
 
@@ -109,7 +147,7 @@ class ReachAvoidMonitor(Node):
         """Values of candidate goals for the latest state; ok=False with a reason otherwise."""
         with self.lock:
             state, stamp, step, done = self.state, self.state_stamp, self.step, self.done
-        resp.ok, resp.values = False, []
+        resp.ok, resp.values, resp.monitor = False, [], self.monitor.name
         if state is None:
             resp.message = "no state received yet"
             return resp
@@ -159,6 +197,7 @@ class ReachAvoidMonitor(Node):
                     "loop_ms": f"{self.loop_ms:.3f}",
                     "model_loaded": True,
                     "model": self.model,
+                    "monitor": self.monitor.name,
                 },
             )
         )
