@@ -20,7 +20,12 @@ from salt_ros.envs import make_env
 from salt_ros.learning.bc import BCConfig, load_demonstrations
 from salt_ros.learning.ensemble import bootstrap, train_ensemble
 from salt_ros.rollouts.batched import rollout_outcomes
-from salt_ros.safety.monitor import EnsembleMonitor
+from salt_ros.safety.monitor import (
+    EnsembleMonitor,
+    LearnedValueMonitor,
+    RewardSumMonitor,
+    load_monitor,
+)
 from salt_ros.tasks import get_task
 
 
@@ -67,6 +72,50 @@ def test_ensemble_variance_is_the_trace_of_the_members_population_covariance():
         EnsembleMonitor(env, [Const([0.0])], 1.0)
     with pytest.raises(InvalidInputError, match="epsilon"):
         EnsembleMonitor(env, m.members, float("nan"))
+    # Behind the common interface its score is variance - epsilon and it flags above 0.
+    s, g = env.sample_states(4), env.sample_goals(4)
+    assert torch.allclose(m.values(s, g), torch.full((4,), 0.5))
+    assert bool(m.flags(s, g).all()) and m.open_loop
+    assert not bool(EnsembleMonitor(env, m.members, epsilon=2.0).flags(s, g).any())
+
+
+class Ret(torch.nn.Module):
+    """A RewardSum stand-in: the return is the first input column."""
+
+    def forward(self, aug):
+        return aug[:, :1]
+
+
+def test_rewardsum_scores_threshold_minus_return_and_flags_below_its_threshold():
+    env = make_env("dubins")
+    m = RewardSumMonitor(env, Ret(), threshold=0.05)
+    s = env.sample_states(3)
+    s[:, 0] = torch.tensor([0.04, 0.05, 0.5])
+    g = env.sample_goals(3)
+    assert torch.allclose(m.values(s, g), torch.tensor([0.01, 0.0, -0.45]), atol=1e-6)
+    assert m.flags(s, g).tolist() == [True, False, False]  # exactly at the threshold: no flag
+    assert not m.open_loop and not bool(m.step_flags(torch.zeros(3, env.aug_dim)).any())
+    with pytest.raises(InvalidInputError, match="finite"):
+        RewardSumMonitor(env, Ret(), threshold=float("nan"))
+
+
+def test_every_monitor_loads_by_name_from_the_shipped_models_and_flags_like_its_rule():
+    env = make_env("dubins")
+    s, g = env.sample_free_states(256, torch.Generator().manual_seed(0)), env.sample_goals(256)
+    salt = load_monitor("salt", env, threshold=-0.1)
+    assert isinstance(salt, LearnedValueMonitor)
+    assert torch.equal(salt.flags(s, g), salt.values(s, g) > -0.1)
+    ens = load_monitor("ensemble", env)
+    assert ens.epsilon == get_task("nav").ensemble_epsilon == 2.5
+    aug = env.augment(s, g)
+    assert torch.equal(ens.flags(s, g), ens.variance(aug) > 2.5)
+    rs = load_monitor("rewardsum", env)
+    entry = read_manifest(get_task("nav").model_dir)["models"]["rewardsum.pt"]
+    assert rs.threshold == entry["config"]["threshold"]
+    assert torch.equal(rs.flags(s, g), rs.returns(aug) < rs.threshold)
+    assert load_monitor("rewardsum", env, rewardsum_threshold=0.5).threshold == 0.5
+    with pytest.raises(InvalidInputError, match="unknown monitor 'oracle'; known: salt"):
+        load_monitor("oracle", env)
 
 
 def test_the_rollout_observer_sees_each_acting_state_of_live_rollouts_only():
@@ -181,3 +230,30 @@ def test_rewardsum_returns_are_the_discounted_sparse_reward_up_to_the_outcome():
     assert keep[:, 1].tolist() == [True, True, False, False]
     assert g[:2, 1].tolist() == [-0.5, -1.0]
     assert keep[:, 2].all() and (g[:, 2] == 0).all()  # a timeout earns nothing
+
+
+def test_rewardsum_returns_of_recorded_episodes_sit_on_their_final_rows():
+    from salt_ros.learning.rewardsum import batch_returns
+    from salt_ros.learning.trajectories import TrajectoryBatch
+
+    # Three episodes of 3, 2 and 2 rows: lifted (l <= 0 at the end), failed (h > 0), timed out.
+    traj = torch.tensor([0, 0, 0, 1, 1, 2, 2])
+    final = torch.tensor([False, False, True, False, True, False, True])
+    lm = torch.tensor([0.07, 0.03, -0.001, 0.07, 0.05, 0.07, 0.06])
+    h = torch.tensor([-0.1, -0.1, -0.1, -0.1, 0.2, -0.1, -0.1])
+    # A final row both failed and in the target counts as failed (as step_outcome says).
+    lm[4] = -0.01
+    batch = TrajectoryBatch(
+        x=torch.zeros(7, 2),
+        l=lm,
+        h=h,
+        value=torch.zeros(7),
+        next_index=torch.zeros(7, dtype=torch.long),
+        final=final,
+        start=torch.tensor([True, False, False, True, False, True, False]),
+        pool=torch.ones(7, dtype=torch.bool),
+        trajectory=traj,
+    )
+    g = 0.9
+    expected = [g**2, g, 1.0, -g, -1.0, 0.0, 0.0]
+    assert torch.allclose(batch_returns(batch, g), torch.tensor(expected))

@@ -29,7 +29,7 @@ from salt_ros.core.metrics import flag_rates
 from salt_ros.core.model_store import load_model, read_manifest
 from salt_ros.learning.ensemble import MEMBERS
 from salt_ros.rollouts.batched import rollout_outcomes
-from salt_ros.safety.monitor import EnsembleMonitor, LearnedValueMonitor
+from salt_ros.safety.monitor import EnsembleMonitor, LearnedValueMonitor, RewardSumMonitor
 from salt_ros.tasks import get_task
 
 #: The paper's Table II F1 column, for the report.
@@ -54,7 +54,7 @@ def evaluate_seed(
 ):
     """One seed: every monitor's rates, and the Ensemble's rates over the epsilon sweep.
 
-    ``rewardsum`` is (network, threshold) or None: it flags V < threshold.
+    ``rewardsum`` is a ``RewardSumMonitor`` or None.
     """
     s, g = seed_pairs(env, n, seed)
     peak = torch.zeros(n)  # the largest disagreement seen along each rollout, to its outcome
@@ -70,9 +70,7 @@ def evaluate_seed(
         "always flag": torch.ones(n, dtype=torch.bool),
     }
     if rewardsum is not None:
-        net, tau = rewardsum
-        with torch.inference_mode():
-            flags["rewardsum"] = net(torch.cat([s, g], dim=1)).reshape(-1) < tau
+        flags["rewardsum"] = rewardsum.flags(s, g)
     rows = {name: flag_rates(f, success) for name, f in flags.items()}
     swept = {f"{eps:g}": flag_rates(peak > eps, success) for eps in sweep}
     return rows, swept, 100.0 * float((~success).float().mean())
@@ -92,8 +90,10 @@ def aggregate(per_seed: list[dict]) -> dict:
 
 
 def evaluate(cfg: dict, progress: bool = True) -> dict:
-    """Table II for the config's task (navigation: the batched simulator)."""
+    """Table II for the config's task, by its rollouts (batched tensors or the simulator pool)."""
     task = get_task(cfg["env"]["name"])
+    if task.rollouts == "pool":
+        return evaluate_pool(cfg, progress)
     env = task.make_env()
     t2 = cfg.get("table2", {})
     models = Path(cfg["paths"]["models"])
@@ -110,10 +110,7 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     sweep = [float(e) for e in ens.get("sweep", [])]
     rewardsum = None
     if "rewardsum.pt" in read_manifest(models)["models"]:
-        net, entry = load_model(
-            models, "rewardsum.pt", kind="rewardsum", env_description=env.describe()
-        )
-        rewardsum = (net, float(entry["config"]["threshold"]))
+        rewardsum = RewardSumMonitor.from_folder(env, models)
     threshold = float(t2.get("salt_threshold", 0.0))
     n, seeds = int(t2.get("pairs", 1000)), int(t2.get("seeds", 10))
     t0 = time.perf_counter()
@@ -135,7 +132,170 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
         "salt_threshold": threshold,
         "ensemble_epsilon": ensemble.epsilon,
         "ensemble_members": len(ensemble.members),
-        "rewardsum_threshold": rewardsum[1] if rewardsum is not None else None,
+        "rewardsum_threshold": rewardsum.threshold if rewardsum is not None else None,
+        "failed_pct": _mean_std(failed),
+        "table": aggregate(per_seed),
+        "per_seed": per_seed,
+        "epsilon_sweep": sweep_table,
+        "best_epsilon": best,
+        "paper_f1": PAPER_F1.get(env.name, {}),
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+
+
+# ------------------------------------------------------------------ the simulator (tabletop)
+
+#: Episode seeds of the tabletop's Table II: seed k uses POOL_SEED_BASE + 1,000,000 k + i,
+#: apart from the demonstrations (1e6), BC (2e6, 3e6), value (4e6, 4.5e6), Fig. 6 (9e6) and
+#: Table I's candidates (1e7 (k + 1)).
+POOL_SEED_BASE = 200_000_000
+
+
+def pool_seed_tasks(n: int, seed: int, horizon: int) -> list:
+    """The ``n`` recorded episodes of one seed: fresh starts, goals uniform over the objects."""
+    from salt_ros.envs.tabletop_spec import OBJECT_IDS
+    from salt_ros.rollouts.pool import EpisodeTask
+
+    gen = torch.Generator().manual_seed(SEED_OFFSET + seed)
+    goals = torch.randint(0, len(OBJECT_IDS), (n,), generator=gen).tolist()
+    base = POOL_SEED_BASE + 1_000_000 * seed
+    return [EpisodeTask(base + i, g, horizon, record=True) for i, g in enumerate(goals)]
+
+
+def cached_seed(cfg: dict, spec, seed: int):
+    """(the cached episodes of ``seed`` if their settings match, else None; the key; path)."""
+    n = int(cfg["table2"].get("pairs", 1000))
+    key = {"seed": seed, "pairs": n, "sim": cfg["sim"], "policy": spec.version}
+    path = Path(cfg["paths"]["artifacts"]) / f"table2_seed{seed}.pt"
+    if path.is_file():
+        cached = torch.load(path, weights_only=False)
+        if cached.get("key") == key:
+            return cached, key, path
+    return None, key, path
+
+
+def pool_seed_episodes(cfg: dict, pool, spec, seed: int, progress: bool) -> dict:
+    """One seed's episodes, from the cache in the artifacts when it matches, else simulated.
+
+    What is kept per episode is what every monitor needs: the start scene, the scenes the
+    policy acted in (the Ensemble's per-step check), the goal and the outcome.
+    """
+    from salt_ros.core.outcome import Outcome
+
+    cached, key, path = cached_seed(cfg, spec, seed)
+    if cached is not None:
+        return cached
+    n, horizon = key["pairs"], int(cfg["sim"]["horizon"])
+    res = pool.run(
+        pool_seed_tasks(n, seed, horizon), spec, progress, desc=f"Table II rollouts (seed {seed})"
+    )
+    data = {
+        "key": key,
+        "goal": torch.tensor([r.goal for r in res], dtype=torch.float32).unsqueeze(1),
+        "success": torch.tensor([r.outcome == Outcome.REACHED for r in res]),
+        "outcome": torch.tensor([r.outcome for r in res]),
+        "start": torch.stack(
+            [
+                torch.as_tensor(r.scenes[0] if r.steps else r.final_scene, dtype=torch.float32)
+                for r in res
+            ]
+        ),
+        "acting": [torch.as_tensor(r.scenes, dtype=torch.float32) for r in res],
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(data, path)
+    return data
+
+
+def pool_seed_rows(env, data: dict, value, threshold: float, ensemble, sweep, rewardsum):
+    """Every monitor's rates on one seed's recorded episodes, and the Ensemble's sweep."""
+    s, g, success = data["start"], data["goal"], data["success"]
+    n = s.shape[0]
+    peak = torch.zeros(n)  # largest disagreement over the states the policy acted in
+    for i, scenes in enumerate(data["acting"]):
+        if scenes.shape[0]:
+            aug = env.augment(scenes, g[i].expand(scenes.shape[0], 1))
+            peak[i] = ensemble.variance(aug).max()
+    flags = {
+        "salt": value.values(s, g) > threshold,
+        "ensemble": peak > ensemble.epsilon,
+        "never flag": torch.zeros(n, dtype=torch.bool),
+        "always flag": torch.ones(n, dtype=torch.bool),
+    }
+    if rewardsum is not None:
+        flags["rewardsum"] = rewardsum.flags(s, g)
+    rows = {name: flag_rates(f, success) for name, f in flags.items()}
+    swept = {f"{eps:g}": flag_rates(peak > eps, success) for eps in sweep}
+    return rows, swept, 100.0 * float((~success).float().mean())
+
+
+def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
+    """Table II in the simulator, on the config's deployment distribution.
+
+    Seeds ``table2.first_seed`` .. + ``table2.seeds`` are simulated (or read from their cache);
+    every cached seed of the same settings is reported beside them.
+    """
+    from salt_ros.core.config import deployment_config
+    from salt_ros.envs.robosuite_tabletop import SimConfig
+    from salt_ros.rollouts.pool import PolicySpec, RolloutPool
+
+    cfg = deployment_config(cfg)
+    task = get_task(cfg["env"]["name"])
+    env = task.make_env()
+    t2 = cfg["table2"]
+    models = Path(cfg["paths"]["models"])
+    policy, pentry = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
+    value_file = cfg.get("value_file", "value.pt")
+    value = LearnedValueMonitor.from_folder(env, models, value_file)
+    ens = t2.get("ensemble", {})
+    ensemble = EnsembleMonitor.from_folder(
+        env,
+        float(ens.get("epsilon", task.ensemble_epsilon)),
+        models,
+        int(ens.get("members", cfg.get("ensemble", {}).get("members", MEMBERS))),
+    )
+    sweep = [float(e) for e in ens.get("sweep", [])]
+    rewardsum = (
+        RewardSumMonitor.from_folder(env, models)
+        if "rewardsum.pt" in read_manifest(models)["models"]
+        else None
+    )
+    threshold = float(t2.get("salt_threshold", 0.0))
+    first, count = int(t2.get("first_seed", 0)), int(t2.get("seeds", 1))
+    spec = PolicySpec.of_module(policy, pentry["sha256"])
+    t0 = time.perf_counter()
+    art = Path(cfg["paths"]["artifacts"])
+    wanted = set(range(first, first + count))
+    cached = {int(p.stem.removeprefix("table2_seed")) for p in art.glob("table2_seed*.pt")}
+    per_seed, sweeps, failed, seeds_done = [], [], [], []
+    with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
+        for seed in sorted(wanted | cached):
+            if seed in wanted:
+                data = pool_seed_episodes(cfg, pool, spec, seed, progress)
+            else:  # an earlier run's seed: reported only if it had these settings
+                data = cached_seed(cfg, spec, seed)[0]
+                if data is None:
+                    continue
+            rows, swept, fail_pct = pool_seed_rows(
+                env, data, value, threshold, ensemble, sweep, rewardsum
+            )
+            per_seed.append(rows)
+            sweeps.append(swept)
+            failed.append(fail_pct)
+            seeds_done.append(seed)
+    sweep_table = aggregate(sweeps) if sweep else {}
+    best = max(sweep_table, key=lambda e: sweep_table[e]["f1"]["mean"]) if sweep else None
+    return {
+        "task": task.name,
+        "env": env.name,
+        "pairs_per_seed": int(t2.get("pairs", 1000)),
+        "seeds": len(seeds_done),
+        "seed_list": seeds_done,
+        "distribution": {"sim": cfg["sim"], "value_file": value_file},
+        "salt_threshold": threshold,
+        "ensemble_epsilon": ensemble.epsilon,
+        "ensemble_members": len(ensemble.members),
+        "rewardsum_threshold": rewardsum.threshold if rewardsum is not None else None,
         "failed_pct": _mean_std(failed),
         "table": aggregate(per_seed),
         "per_seed": per_seed,
