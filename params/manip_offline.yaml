@@ -5,6 +5,7 @@ paths:
   demos: salt_ros/models/manip/demos.npz   # shipped: the BC data
   models: salt_ros/models/manip             # policy.pt, value.pt, value_rarl.pt, manifest.json
   artifacts: artifacts/manip                # not shipped: training logs
+  report: docs/manip                        # Table II's report
 
 env:
   name: robosuite
@@ -32,6 +33,19 @@ demos:
   per_object: 100           # successful demonstrations kept per object
   max_steps: 200            # the expert lifts in about 40 steps
   seed_base: 1000000        # episode seeds of the demonstrations (evaluations use others)
+
+# Where the robot is deployed: wider than the demonstrations' starts (objects +-4 cm instead of
+# +-3 cm, the arm's joints with 0.15 rad of noise instead of 0.02), so that about a quarter of
+# uniform starts fail, most of them on the mug. The demonstrations and the BC policy stay on
+# `sim`; the deployment value, Table II, Fig. 6 and calibration read these overrides
+# (salt_ros.core.config.deployment_config). Seeds stay apart from every other stage's.
+deployment:
+  sim:
+    position_noise: 0.04
+    joint_noise: 0.15
+  value:
+    seed_base: 4500000
+  value_file: value_deploy.pt   # the deployment value (value.pt stays the demonstrations')
 
 bc:
   epochs: 100
@@ -81,3 +95,26 @@ table1:                     # salt_ros.evaluation.table1_manip
   candidates: 10000         # starts drawn per seed; the pairs with the smallest |V| are kept
   first_seed: 0
   value_file: value.pt
+
+ensemble:                   # salt_ros.learning.ensemble: the Table II Ensemble baseline
+  members: 5                # the paper's M
+  bootstrap: true           # each member on a resample of the demonstration trajectories
+  seed_base: 1              # member k trains with seed seed_base + k - 1 (the policy: 0)
+  patience: 20              # no rollout selection for members: the lowest held-out MSE
+
+table2:                     # salt_ros.evaluation.table2, on the deployment distribution
+  pairs: 1000               # episodes per seed: fresh starts, goals uniform over the objects
+  seeds: 1                  # simulated in this run (the paper: 10; about 17 min each here)
+  first_seed: 0             # earlier seeds cached in the artifacts are reported beside them
+  salt_threshold: 0.0       # SALT flags V > this
+  ensemble:
+    epsilon: 0.0175         # the paper's manipulation epsilon (summed action variance)
+    sweep: [0.0001, 0.0003, 0.001, 0.003, 0.01, 0.0175, 0.03, 0.1, 0.3]
+
+rewardsum:                  # salt_ros.learning.rewardsum, on the deployment value's episodes
+  gamma: 0.99               # discount of the sparse reward (+1 lifted, -1 failed, 0 else)
+  threshold: 0.05           # flag when V < this (about 0.99^300: lifted within 300 steps)
+  steps: 5000
+  batch_size: 1000
+  lr: 1.0e-3
+  seed: 0

@@ -178,3 +178,26 @@ def test_shared_graph_parameters_have_one_home(path):
             own = section["ros__parameters"]
             assert not {"env", "threshold", "state_timeout"} & set(own), node
             assert "threshold" not in own.get("search", {}), node
+
+
+def test_the_deployment_section_overrides_key_by_key_and_leaves_the_rest():
+    from salt_ros.core.config import deployment_config
+
+    cfg = {
+        "sim": {"position_noise": 0.03, "joint_noise": 0.02, "horizon": 500},
+        "value": {"seed_base": 4, "steps": 10},
+        "deployment": {"sim": {"joint_noise": 0.15}, "value_file": "v.pt"},
+    }
+    out = deployment_config(cfg)
+    assert out["sim"] == {"position_noise": 0.03, "joint_noise": 0.15, "horizon": 500}
+    assert out["value"] == cfg["value"] and out["value_file"] == "v.pt"
+    assert cfg["sim"]["joint_noise"] == 0.02  # the original is not touched
+    assert deployment_config({"sim": {"a": 1}}) == {"sim": {"a": 1}}
+    with pytest.raises(ConfigError, match="deployment.paths"):
+        deployment_config({"paths": "x", "deployment": {"paths": {"a": 1}}})
+    # The shipped manipulation config deploys wider than its demonstrations.
+    shipped = deployment_config(load_config("params/manip_offline.yaml"))
+    base = load_config("params/manip_offline.yaml")
+    assert shipped["sim"]["position_noise"] > base["sim"]["position_noise"]
+    assert shipped["sim"]["joint_noise"] > base["sim"]["joint_noise"]
+    assert shipped["value"]["seed_base"] != base["value"]["seed_base"]

@@ -102,3 +102,21 @@ def load_stage_config(args: argparse.Namespace) -> dict:
     if "threads" in cfg:
         torch.set_num_threads(int(cfg["threads"]))
     return cfg
+
+
+def deployment_config(cfg: dict) -> dict:
+    """The config with its ``deployment`` section's overrides merged in, section by section.
+
+    The manipulation task deploys on starts wider than its demonstrations'; Table II, Fig. 6,
+    calibration and the deployment value read the config through this, the demonstrations and
+    behaviour cloning without it. A config without the section is returned unchanged (a copy).
+    """
+    out = copy.deepcopy(cfg)
+    for section, values in cfg.get("deployment", {}).items():
+        if isinstance(values, dict):
+            if not isinstance(out.get(section, {}), dict):
+                raise ConfigError(f"deployment.{section}: {section!r} is not a section")
+            out[section] = {**out.get(section, {}), **values}
+        else:
+            out[section] = values
+    return out

@@ -275,15 +275,15 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     return PROTOCOLS[get_task(cfg["env"]["name"]).table1](cfg, progress)
 
 
-def save(result: dict, cfg: dict, extend: bool = False) -> Path:
-    """Write ``table1.json`` to the artifacts and the metrics to the manifest.
+def save(result: dict, cfg: dict, extend: bool = False, tag: str = "") -> Path:
+    """Write ``table1<tag>.json`` to the artifacts and the metrics to the manifest.
 
     With ``extend`` (near-boundary only) the seeds of an earlier run of the same network and
     sampling are kept beside the new ones.
     """
     art = Path(cfg["paths"]["artifacts"])
     art.mkdir(parents=True, exist_ok=True)
-    out = art / "table1.json"
+    out = art / f"table1{tag}.json"
     if extend and result["protocol"] == "near_boundary" and out.is_file():
         result["seeds"] = merge(json.loads(out.read_text())["seeds"], result["seeds"])
         with_aggregate(result)
@@ -341,7 +341,7 @@ def format_table(result: dict) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: compute Table I of the config's task, write it and print it."""
-    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.config import deployment_config, load_stage_config, stage_parser
 
     ap = stage_parser(__doc__)
     ap.add_argument(
@@ -349,10 +349,20 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="near-boundary: add these seeds to the earlier run's (same network and sampling)",
     )
+    ap.add_argument(
+        "--deployment",
+        action="store_true",
+        help="near-boundary: the deployment distribution and its value_file (config section)",
+    )
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
+    if args.deployment:
+        cfg = deployment_config(cfg)
+        cfg["table1"]["value_file"] = cfg["value_file"]
     result = evaluate(cfg)
-    path = save(result, cfg, extend=args.extend)
+    if args.deployment:
+        result["distribution"] = {"sim": cfg["sim"]}
+    path = save(result, cfg, extend=args.extend, tag="_deploy" if args.deployment else "")
     print(format_table(result))
     if "ground_truth" in result:
         print(f"ground truth: {result['ground_truth']}")

@@ -9,7 +9,10 @@ tanh, no structure). The monitor flags when V < threshold.
 
     python -m salt_ros.learning.rewardsum --config params/nav_offline.yaml
 
-writes ``rewardsum.pt`` with its manifest entry (gamma, threshold, training record).
+writes ``rewardsum.pt`` with its manifest entry (gamma, threshold, training record). In the
+tabletop it trains on the episodes that ``python -m salt_ros.learning.value --deployment``
+recorded (``artifacts/manip/value_train_deploy.pt``), with exact returns along them
+(:func:`batch_returns`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ from tqdm import tqdm
 from salt_ros.core.outcome import Outcome
 from salt_ros.envs.base import Environment
 from salt_ros.learning.networks import build_value
+from salt_ros.learning.trajectories import TrajectoryBatch
 from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
+from salt_ros.tasks import get_task
 
 
 @dataclass
@@ -61,6 +66,42 @@ def returns_of(outcome: torch.Tensor, end_step: torch.Tensor, steps: int, gamma:
     return g, keep
 
 
+def batch_returns(batch, gamma: float) -> torch.Tensor:
+    """Exact discounted returns [M] of the rows of a recorded ``TrajectoryBatch``.
+
+    A recorded episode stops at its outcome, so the reward sits on its final row: -1 if that
+    row failed (h > 0), +1 if it reached the target (l <= 0), 0 if the episode timed out.
+    """
+    traj = batch.trajectory
+    last = torch.zeros(int(traj.max()) + 1, dtype=torch.long)
+    last[traj[batch.final]] = torch.nonzero(batch.final)[:, 0]
+    end = last[traj]
+    r = torch.zeros(traj.shape[0])
+    r[batch.l[end] <= 0] = 1.0
+    r[batch.h[end] > 0] = -1.0  # a failure counts first, as in step_outcome
+    to_go = (end - torch.arange(traj.shape[0])).float()
+    return gamma**to_go * r
+
+
+def fit_rewardsum(env: Environment, x, y, cfg: RewardSumConfig, gen, progress: bool = True):
+    """Regress returns ``y`` on augmented states ``x`` with SALT's network size."""
+    torch.manual_seed(cfg.seed)
+    net = build_value(
+        env, {"hidden": 512, "layers": 3, "activation": "tanh", **(cfg.network or {})}
+    )
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    losses = []
+    for _ in tqdm(range(cfg.steps), desc="RewardSum", disable=not progress):
+        idx = torch.randint(0, x.shape[0], (cfg.batch_size,), generator=gen)
+        loss = torch.nn.functional.mse_loss(net(x[idx]).reshape(-1), y[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    net.eval()
+    return net, sum(losses[-100:]) / max(1, len(losses[-100:]))
+
+
 def train_rewardsum(env: Environment, policy, cfg: RewardSumConfig, progress: bool = True):
     """Train the RewardSum network on uniform rollouts of ``policy``; returns (net, record)."""
     t0 = time.perf_counter()
@@ -74,28 +115,32 @@ def train_rewardsum(env: Environment, policy, cfg: RewardSumConfig, progress: bo
     x = torch.cat([traj.states, goals], dim=2)[keep]
     y = ret[keep]
     data_seconds = time.perf_counter() - t0
-    torch.manual_seed(cfg.seed)
-    net = build_value(
-        env, {"hidden": 512, "layers": 3, "activation": "tanh", **(cfg.network or {})}
-    )
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-    losses = []
-    bar = tqdm(range(cfg.steps), desc="RewardSum", disable=not progress)
-    for _ in bar:
-        idx = torch.randint(0, x.shape[0], (cfg.batch_size,), generator=gen)
-        loss = torch.nn.functional.mse_loss(net(x[idx]).reshape(-1), y[idx])
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
-    net.eval()
+    net, final_loss = fit_rewardsum(env, x, y, cfg, gen, progress)
     record = {
         "labelled_states": int(x.shape[0]),
         "rollouts": cfg.trajectories,
         "reached_pct": 100.0 * float((out.outcome == Outcome.REACHED).float().mean()),
         "failed_pct": 100.0 * float((out.outcome == Outcome.FAILED).float().mean()),
-        "final_loss": sum(losses[-100:]) / max(1, len(losses[-100:])),
+        "final_loss": final_loss,
         "data_seconds": round(data_seconds, 2),
+        "seconds": round(time.perf_counter() - t0, 2),
+    }
+    return net, record
+
+
+def train_rewardsum_on_batch(env: Environment, batch, cfg: RewardSumConfig, progress=True):
+    """Train the RewardSum network on recorded episodes (the value stage's); (net, record)."""
+    t0 = time.perf_counter()
+    gen = torch.Generator().manual_seed(30_000 + cfg.seed)
+    y = batch_returns(batch, cfg.gamma)
+    net, final_loss = fit_rewardsum(env, batch.x, y, cfg, gen, progress)
+    ends = y[batch.final]
+    record = {
+        "labelled_states": int(batch.x.shape[0]),
+        "rollouts": int(batch.final.sum()),
+        "reached_pct": 100.0 * float((ends > 0).float().mean()),
+        "failed_pct": 100.0 * float((ends < 0).float().mean()),
+        "final_loss": final_loss,
         "seconds": round(time.perf_counter() - t0, 2),
     }
     return net, record
@@ -114,8 +159,17 @@ def main(argv: list[str] | None = None) -> None:
     env = make_env(cfg["env"])
     rs = RewardSumConfig.from_dict(cfg.get("rewardsum", {}))
     models = Path(cfg["paths"]["models"])
-    policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
-    net, record = train_rewardsum(env, policy, rs)
+    if get_task(env.name).rollouts == "pool":
+        # Simulator tasks: the episodes the deployment value stage recorded (Table II's
+        # distribution), so that RewardSum and SALT learn from the same rollouts.
+        data = Path(cfg["paths"]["artifacts"]) / "value_train_deploy.pt"
+        if not data.is_file():
+            raise SystemExit(f"{data} not found: run the value stage with --deployment first")
+        batch = TrajectoryBatch(**torch.load(data))
+        net, record = train_rewardsum_on_batch(env, batch, rs)
+    else:
+        policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
+        net, record = train_rewardsum(env, policy, rs)
     path = save_model(
         net,
         models,

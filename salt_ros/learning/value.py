@@ -378,14 +378,23 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: train the value network with each solver and export it."""
     import json
 
-    from salt_ros.core.config import load_stage_config, stage_parser
+    from salt_ros.core.config import deployment_config, load_stage_config, stage_parser
     from salt_ros.core.model_store import load_model, save_model
     from salt_ros.tasks import get_task
 
     ap = stage_parser(__doc__)
-    ap.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS))
+    ap.add_argument("--solvers", nargs="+", choices=SOLVERS, default=None)
+    ap.add_argument(
+        "--deployment",
+        action="store_true",
+        help="train on the config's deployment distribution and export its value_file",
+    )
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
+    if args.deployment:
+        if "deployment" not in cfg:
+            raise SystemExit(f"{args.config} has no deployment section")
+        cfg = deployment_config(cfg)
     task = get_task(cfg["env"]["name"])
     env = task.make_env()
     models = Path(cfg["paths"]["models"])
@@ -393,8 +402,9 @@ def main(argv: list[str] | None = None) -> None:
     art.mkdir(parents=True, exist_ok=True)
     policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
     shared = ValueConfig.from_dict(cfg["value"])
+    solvers = args.solvers or ([shared.chosen] if args.deployment else list(SOLVERS))
     recorded: dict[tuple, tuple] = {}
-    for solver in args.solvers:
+    for solver in solvers:
         vcfg = shared.for_solver(solver)
         if task.rollouts == "batched":
             data = rollout_source(env, policy, vcfg)
@@ -403,9 +413,14 @@ def main(argv: list[str] | None = None) -> None:
             key = (vcfg.trajectories, vcfg.validation, vcfg.seed_base, vcfg.length)
             if key not in recorded:
                 recorded[key] = recorded_batches(env, policy, vcfg, cfg)
+                # The RewardSum baseline trains on these same episodes.
+                tag = "_deploy" if args.deployment else ""
+                torch.save(dataclasses.asdict(recorded[key][0]), art / f"value_train{tag}.pt")
             data, val = recorded[key]
         fit = train_value(env, vcfg, data, val)
         name = value_filename(solver, shared.chosen)
+        if args.deployment:
+            name = cfg["value_file"] if solver == shared.chosen else f"value_{solver}_deploy.pt"
         curve = {**fit.info, "curve": fit.curve}
         (art / f"curve_{solver}.json").write_text(json.dumps(curve, indent=1))
         save_model(
@@ -414,7 +429,11 @@ def main(argv: list[str] | None = None) -> None:
             name,
             kind="value",
             env_description=env.describe(),
-            config={**cfg["value"], "solver": solver},
+            config={
+                **cfg["value"],
+                "solver": solver,
+                **({"sim": cfg["sim"]} if args.deployment else {}),
+            },
             seed=vcfg.seed,
             metrics=fit.metrics(),
             input_dim=env.aug_dim,
