@@ -257,3 +257,71 @@ def test_rewardsum_returns_of_recorded_episodes_sit_on_their_final_rows():
     g = 0.9
     expected = [g**2, g, 1.0, -g, -1.0, 0.0, 0.0]
     assert torch.allclose(batch_returns(batch, g), torch.tensor(expected))
+
+
+@pytest.mark.sim
+def test_tabletop_table2_counts_match_episodes_run_here_and_the_cache_is_reused(tmp_path):
+    """A 6-episode Table II in the pool against the same episodes run in this process."""
+    from salt_ros.core.config import deployment_config, load_config
+    from salt_ros.core.model_store import save_model
+    from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
+    from salt_ros.evaluation import table2
+    from salt_ros.rollouts.pool import make_actor, run_episode
+
+    env = make_env("robosuite")
+    shipped = get_task("manip").model_dir
+    policy, _ = load_model(shipped, "policy.pt", kind="policy")
+    # Two members that disagree: the policy and a copy with its output layer perturbed.
+    other = torch.jit.load(str(shipped / "policy.pt"))
+    with torch.no_grad():
+        params = list(other.parameters())
+        params[-1].add_(0.05)
+    members = tmp_path / "ensemble"
+    for k, net in enumerate((policy, other), start=1):
+        save_model(
+            net,
+            members,
+            f"ensemble_{k}.pt",
+            kind="ensemble_member",
+            env_description=env.describe(),
+            config={},
+            seed=k,
+            metrics={},
+            input_dim=env.aug_dim,
+        )
+    cfg = load_config("params/manip_offline.yaml")
+    cfg["paths"]["artifacts"] = str(tmp_path / "art")
+    cfg["ensemble"]["folder"] = str(members)
+    cfg["table2"].update(pairs=6, seeds=1, first_seed=3)
+    cfg["table2"]["ensemble"].update(members=2, epsilon=0.001, sweep=[0.001, 1.0])
+    result = table2.evaluate(cfg, progress=False)
+    assert result["seeds"] == 1 and result["seed_list"] == [3]
+    # The same six episodes, in this process, on the deployment distribution.
+    dep = deployment_config(cfg)
+    sim = TabletopSim(SimConfig(**dep["sim"]))
+    tasks = table2.pool_seed_tasks(6, 3, int(dep["sim"]["horizon"]))
+    runs = [run_episode(sim, make_actor(_spec(policy), {}), t) for t in tasks]
+    sim.close()
+    success = torch.tensor([r.success for r in runs])
+    value = LearnedValueMonitor.from_folder(env, shipped, dep["value_file"])
+    start = torch.stack(
+        [torch.as_tensor(r.scenes[0] if r.steps else r.final_scene).float() for r in runs]
+    )
+    goals = torch.tensor([[float(t.goal)] for t in tasks])
+    salt = value.values(start, goals) > 0.0
+    row = result["per_seed"][0]["salt"]
+    assert row["n"] == 6
+    assert row["tpr"] == pytest.approx(100.0 * float((salt & ~success).float().mean()))
+    assert row["tnr"] == pytest.approx(100.0 * float((~salt & success).float().mean()))
+    assert result["per_seed"][0]["always flag"]["fpr"] == pytest.approx(
+        100.0 * float(success.float().mean())
+    )
+    # A second run reads the cached episodes (same settings) and gives the same table.
+    again = table2.evaluate(cfg, progress=False)
+    assert again["per_seed"] == result["per_seed"]
+
+
+def _spec(policy):
+    from salt_ros.rollouts.pool import PolicySpec
+
+    return PolicySpec.of_module(policy, "test")

@@ -251,7 +251,7 @@ def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
     ensemble = EnsembleMonitor.from_folder(
         env,
         float(ens.get("epsilon", task.ensemble_epsilon)),
-        models,
+        Path(cfg.get("ensemble", {}).get("folder", models)),
         int(ens.get("members", cfg.get("ensemble", {}).get("members", MEMBERS))),
     )
     sweep = [float(e) for e in ens.get("sweep", [])]

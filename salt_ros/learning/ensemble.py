@@ -8,7 +8,8 @@ members' actions exceeds epsilon at any step of the execution (``EnsembleMonitor
 
     python -m salt_ros.learning.ensemble --config params/nav_offline.yaml
 
-writes ``ensemble_<k>.pt`` (k = 1..M) beside the policy, each with its manifest entry.
+writes ``ensemble_<k>.pt`` (k = 1..M) beside the policy (or into the section's ``folder``),
+each with its manifest entry.
 """
 
 from __future__ import annotations
@@ -92,6 +93,9 @@ def main(argv: list[str] | None = None) -> None:
     members = int(section.pop("members", MEMBERS))
     resample = bool(section.pop("bootstrap", True))
     seed_base = int(section.pop("seed_base", 1))
+    # Where the members go: the task's model folder, unless the section says (the tabletop's
+    # members are 4.4 MB each, too big to ship; they stay in the artifacts).
+    folder = Path(section.pop("folder", cfg["paths"]["models"]))
     bc = BCConfig.from_dict({**cfg["bc"], **section})
     demos = load_demonstrations(cfg["paths"]["demos"])
     for k, (policy, record) in enumerate(
@@ -99,7 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     ):
         path = save_model(
             policy,
-            Path(cfg["paths"]["models"]),
+            folder,
             member_filename(k),
             kind="ensemble_member",
             env_description=env.describe(),
