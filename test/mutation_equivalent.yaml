@@ -21,9 +21,14 @@ salt_ros.safety.executor.xǁExecutionMachineǁstart__mutmut_20: "popitem(last=No
 # re-checked suggestion) evaluates first and so overwrites it: its initial value is never read.
 salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_14: "initial _stamp is overwritten before any read"
 salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_15: "initial _stamp is overwritten before any read"
+# Likewise the name of the last evaluation's monitor: every reason that reads it follows an
+# evaluation, which sets it.
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_16: "initial _monitor is overwritten before any read"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_17: "initial _monitor is overwritten before any read"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_18: "initial _monitor is overwritten before any read"
 
 # A measure without a "notes" attribute: () and None are both falsy, so no note is appended.
-salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_134: "getattr default None or (): both falsy, no note either way"
+salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_158: "getattr default None or (): both falsy, no note either way"
 
 # float() parses case-insensitively: float("NAN") is nan, float("-INF") is -inf.
 salt_ros.safety.goal_search.x_search_goals__mutmut_171: "float(\"NAN\") is float(\"nan\")"

@@ -739,3 +739,27 @@ def test_accepting_under_a_baseline_rechecks_with_its_flag():
         "executing"
     )
     assert run.proposed_value == 0.0
+
+
+def test_no_safe_goal_names_a_baseline_and_only_a_baseline():
+    cfg = FilterConfig(search=ContinuousSearchConfig(threshold=-0.125))
+    filt = GoalFilter(make_env("dubins"), cfg, clock=Clock())
+    everything = baseline(lambda g: torch.full((g.shape[0],), 0.5), "rewardsum")
+    d = filt.decide(req(2.0, "n1"), everything)
+    assert d.status == Status.NO_SAFE_GOAL
+    assert d.reason == (
+        f"no safe goal: the rewardsum baseline monitor flagged all {d.candidates_evaluated} "
+        "candidates evaluated"
+    )
+    assert d.candidates_evaluated > 1
+    assert d.requested_value == pytest.approx(0.5)  # the baseline's own score
+    salt = filt.decide(req(2.0, "n2"), band(1.0, -1.0))
+    assert salt.status == Status.NO_SAFE_GOAL and salt.reason.startswith("no feasible goal")
+
+
+def test_a_baseline_alternative_reports_the_baseline_score_of_the_proposed_goal():
+    cfg = FilterConfig(search=ContinuousSearchConfig(threshold=-0.125))
+    filt = GoalFilter(make_env("dubins"), cfg, clock=Clock())
+    d = filt.decide(req(2.0, "p"), baseline(lambda g: (g[:, 0] - 1.0).abs() - 0.3))
+    y = d.proposed.position[1]
+    assert d.proposed_value == pytest.approx(abs(y - 1.0) - 0.3, abs=1e-5)

@@ -36,7 +36,7 @@ def test_rewardsum_that_flags_everything_approves_nothing_and_says_why():
         assert all(v > 0 for v in resp.values), list(resp.values)  # 2 - R > 0
         s = c.request("rs-1", 0.0)
         assert s.status == GoalSuggestion.NO_SAFE_GOAL, s.reason
-        assert "judged by the rewardsum baseline monitor" in s.reason, s.reason
+        assert "the rewardsum baseline monitor flagged all" in s.reason, s.reason
 
 
 def test_an_ensemble_that_flags_nothing_approves_and_monitors_the_run():

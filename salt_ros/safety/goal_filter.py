@@ -344,7 +344,11 @@ class GoalFilter:
             reason=res.reason,
         )
         if self._monitor != "salt" and res.status not in (REQUESTED, ALTERNATIVE):
-            d.reason += f" (judged by the {self._monitor} baseline monitor)"
+            # The search's own reason quotes values moved onto the threshold: say it plainly.
+            d.reason = (
+                f"no safe goal: the {self._monitor} baseline monitor flagged all "
+                f"{res.candidates_evaluated} candidates evaluated"
+            )
         if res.status == REQUESTED:
             d.status, d.proposed, d.proposed_goal = Status.APPROVED, request, res.goal
             d.proposed_value, d.distance = res.value - shift, 0.0
