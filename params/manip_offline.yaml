@@ -112,7 +112,7 @@ table2:                     # salt_ros.evaluation.table2, on the deployment dist
   salt_threshold: 0.0       # SALT flags V > this
   ensemble:
     epsilon: 0.0175         # the paper's manipulation epsilon (summed action variance)
-    sweep: [0.0001, 0.0003, 0.001, 0.003, 0.01, 0.0175, 0.03, 0.1, 0.3]
+    sweep: [0.001, 0.01, 0.0175, 0.1, 0.3, 0.5, 1.0, 2.0, 3.0]  # 7 actions in [-1, 1]: <= 7
 
 rewardsum:                  # salt_ros.learning.rewardsum, on the deployment value's episodes
   gamma: 0.99               # discount of the sparse reward (+1 lifted, -1 failed, 0 else)

@@ -28,7 +28,7 @@ salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_17: "initial _monito
 salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_18: "initial _monitor is overwritten before any read"
 
 # A measure without a "notes" attribute: () and None are both falsy, so no note is appended.
-salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_158: "getattr default None or (): both falsy, no note either way"
+salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_157: "getattr default None or (): both falsy, no note either way"
 
 # float() parses case-insensitively: float("NAN") is nan, float("-INF") is -inf.
 salt_ros.safety.goal_search.x_search_goals__mutmut_171: "float(\"NAN\") is float(\"nan\")"
