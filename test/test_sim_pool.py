@@ -1,8 +1,10 @@
-"""The rollout pool: real robosuite workers, episodes reproducible by seed, crash recovery.
+"""The rollout pool: robosuite workers on a local Ray, episodes reproducible, crash recovery.
 
 Protects the rollout pool the manipulation results come from: episodes reproducible by seed
-and worker crashes retried, never dropped.
+and equal to the same episodes run in this process, worker crashes retried, never dropped.
 """
+
+import os
 
 import numpy as np
 import pytest
@@ -16,6 +18,9 @@ from salt_ros.rollouts.pool import (
     PolicySpec,
     RolloutError,
     RolloutPool,
+    connect_ray,
+    make_actor,
+    run_episode,
 )
 
 pytestmark = pytest.mark.sim
@@ -23,7 +28,7 @@ pytestmark = pytest.mark.sim
 
 @pytest.fixture(scope="module")
 def pool():
-    with RolloutPool(workers=2) as p:
+    with RolloutPool(workers=2) as p:  # starts a local Ray, shut down again on close
         yield p
 
 
@@ -35,6 +40,61 @@ def test_expert_episodes_are_reproducible_and_recorded(pool):
         assert ra.outcome == Outcome.REACHED and ra.steps == rb.steps
         assert ra.scenes.shape == (ra.steps, 30) and ra.actions.shape == (ra.steps, 7)
         assert np.allclose(ra.scenes, rb.scenes) and np.allclose(ra.actions, rb.actions)
+
+
+def test_pool_episodes_equal_the_same_episodes_run_in_this_process(pool):
+    from salt_ros.envs.robosuite_tabletop import TabletopSim
+
+    tasks = [
+        EpisodeTask(seed=s, goal=s % 3, max_steps=60, record=True, noise_seed=s) for s in (7, 8)
+    ]
+    pooled = pool.run(tasks, PolicySpec("expert"), progress=False)
+    sim, cache = TabletopSim(), {}
+    try:
+        local = [
+            run_episode(sim, make_actor(PolicySpec("expert"), cache, t.noise_seed), t)
+            for t in tasks
+        ]
+    finally:
+        sim.close()
+    for rp, rl in zip(pooled, local, strict=True):
+        assert (rp.seed, rp.goal, rp.outcome, rp.steps) == (rl.seed, rl.goal, rl.outcome, rl.steps)
+        assert np.array_equal(rp.scenes, rl.scenes) and np.array_equal(rp.actions, rl.actions)
+        assert np.array_equal(rp.final_scene, rl.final_scene)
+        assert rp.scenes.flags.writeable  # copies of their own, not views of Ray's store
+
+
+def test_an_initialised_ray_is_reused(pool):
+    import ray
+
+    assert ray.is_initialized()
+    assert connect_ray(1) is False  # the pool's Ray, not a second one
+    assert ray.cluster_resources()["CPU"] >= 2
+
+
+def test_more_workers_than_ray_has_cpus_is_an_error_and_leaves_ray_running(pool):
+    with pytest.raises(RolloutError, match="99 workers need 99 CPUs"):
+        RolloutPool(workers=99)  # joins the pool's Ray, so must not shut it down
+    res = pool.run(
+        [EpisodeTask(seed=1, goal=0, max_steps=3)], PolicySpec("expert"), progress=False
+    )
+    assert res[0].steps == 3
+
+
+def test_ray_address_option_is_exported_for_the_pool(tmp_path, monkeypatch):
+    from salt_ros.core.config import load_stage_config, stage_parser
+
+    monkeypatch.setenv("RAY_ADDRESS", "")  # restored after the test
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("a: 1\n")
+    args = stage_parser("A stage.").parse_args(["--config", str(cfg)])
+    load_stage_config(args)
+    assert os.environ["RAY_ADDRESS"] == ""  # not given: left alone
+    args = stage_parser("A stage.").parse_args(
+        ["--config", str(cfg), "--ray-address", "127.0.0.1:6390"]
+    )
+    assert load_stage_config(args) == {"a": 1}
+    assert os.environ["RAY_ADDRESS"] == "127.0.0.1:6390"
 
 
 def test_a_crashed_worker_is_restarted_and_its_episode_run_again(pool):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import copy
 import difflib
+import os
 from pathlib import Path
 
 import yaml
@@ -91,13 +92,24 @@ def stage_parser(doc: str | None) -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="overrides, section.key=value (repeatable; several after one --set)",
     )
+    ap.add_argument(
+        "--ray-address",
+        metavar="HOST:PORT",
+        help="run the simulator rollouts on this Ray cluster (sets RAY_ADDRESS; default: "
+        "RAY_ADDRESS if set, else a local Ray)",
+    )
     return ap
 
 
 def load_stage_config(args: argparse.Namespace) -> dict:
-    """Load the config named by parsed stage arguments and apply its ``threads`` setting."""
+    """Load the config named by parsed stage arguments and apply its ``threads`` setting.
+
+    ``--ray-address`` goes to the environment, where the rollout pool reads it.
+    """
     import torch
 
+    if getattr(args, "ray_address", None):
+        os.environ["RAY_ADDRESS"] = args.ray_address
     cfg = load_config(args.config, args.set)
     if "threads" in cfg:
         torch.set_num_threads(int(cfg["threads"]))

@@ -1,11 +1,16 @@
-"""Simulated tabletop episodes in parallel worker processes, with crash recovery.
+"""Simulated tabletop episodes in parallel on Ray actors, with crash recovery.
 
 Every evaluation script that needs robosuite rollouts (demonstrations, BC checkpoint
-selection, value labels, Table I) goes through :class:`RolloutPool`. Each worker process owns
-one :class:`~salt_ros.envs.robosuite_tabletop.TabletopSim`; an episode is fully determined by
-its task (seed, goal, policy), so results do not depend on which worker ran it. A worker that
-dies is restarted and its episode run again; an episode that kills workers ``max_attempts``
-times raises :class:`RolloutError`. Nothing is dropped silently.
+selection, value labels, Table I) goes through :class:`RolloutPool`. Each worker is a Ray actor
+that owns one :class:`~salt_ros.envs.robosuite_tabletop.TabletopSim`; an episode is fully
+determined by its task (seed, goal, policy), so results do not depend on which worker ran it.
+A worker that dies surfaces as Ray's ``RayActorError``: the pool starts a new actor in its
+place and submits the episode again with the next attempt number; an episode that kills
+workers ``max_attempts`` times raises :class:`RolloutError`. Nothing is dropped silently.
+
+Ray runs locally by default (started here, sized to the machine, no dashboard, quiet); an
+existing cluster is used when ``address`` or ``RAY_ADDRESS`` names one (the offline commands'
+``--ray-address``). A Ray already initialised in this process is reused as it is.
 
 Ground truth per step is :func:`salt_ros.rollouts.batched.step_outcome` on the 20D state:
 REACHED when the goal object is lifted with no failure before, FAILED when h > 0, TIMED_OUT at
@@ -15,11 +20,12 @@ REACHED when the goal object is lifted with no failure before, FAILED when h > 0
 from __future__ import annotations
 
 import io
-import multiprocessing as mp
+import logging
 import os
+import sys
 import traceback
+from collections import deque
 from dataclasses import asdict, dataclass, field
-from multiprocessing.connection import Connection, wait
 
 import numpy as np
 import torch
@@ -27,9 +33,14 @@ from tqdm import tqdm
 
 from salt_ros.core.outcome import Outcome, step_outcome
 
+RAY_TEMP_DIR = "/tmp/ray"  # Ray's sockets live below it: a long path breaks the 107-byte limit
+# A local Ray's node address: loopback, so that Ray's processes talk over loopback only. Not
+# 127.0.0.1, which Ray replaces with the machine's network address.
+LOCAL_NODE_IP = "127.0.0.2"
+
 
 class RolloutError(RuntimeError):
-    """An episode could not be run (its worker crashed every time)."""
+    """An episode could not be run (its worker crashed every time, or it raised)."""
 
 
 @dataclass(frozen=True)
@@ -138,160 +149,206 @@ def make_actor(spec: PolicySpec, cache: dict, noise_seed: int = 0):
     raise ValueError(f"unknown policy kind {spec.kind!r}")
 
 
-def _worker(conn: Connection, sim_config: dict) -> None:
-    torch.set_num_threads(1)
-    from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
-    from salt_ros.envs.tabletop_spec import TabletopTask
+class SimWorker:
+    """One simulator; the body of a pool's Ray actor (``ray.remote`` is applied by the pool)."""
 
-    sim = TabletopSim(SimConfig(**sim_config))
-    env = TabletopTask()
-    cache: dict = {}
-    conn.send("ready")
-    while True:
-        msg = conn.recv()
-        if msg is None:
-            break
-        task, spec, attempt = msg
+    def __init__(self, sim_config: dict):
+        torch.set_num_threads(1)  # one core per simulator: the actor reserves one CPU
+        from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
+        from salt_ros.envs.tabletop_spec import TabletopTask
+
+        self.sim = TabletopSim(SimConfig(**sim_config))
+        self.env = TabletopTask()
+        self.cache: dict = {}
+
+    def ready(self) -> bool:
+        """True once the simulator is built (the pool waits for it)."""
+        return True
+
+    def episode(self, task: EpisodeTask, spec: PolicySpec, attempt: int) -> EpisodeResult | str:
+        """The episode's result, or the traceback of the exception it raised."""
         if attempt < task.crash_on_attempts:
             os._exit(17)  # a real crash: the process is gone without a word
         try:
-            conn.send(run_episode(sim, make_actor(spec, cache, task.noise_seed), task, env))
+            return run_episode(
+                self.sim, make_actor(spec, self.cache, task.noise_seed), task, self.env
+            )
         except Exception:  # noqa: BLE001 - a bug, not a crash: report it with its traceback
-            conn.send(traceback.format_exc())
-    sim.close()
+            return traceback.format_exc()
+
+
+def connect_ray(workers: int, address: str | None = None) -> bool:
+    """Make sure Ray is initialised; True when this call started it.
+
+    An initialised Ray is kept as it is. Otherwise ``address`` (or ``RAY_ADDRESS``) names a
+    cluster to join; without one a local Ray starts with ``max(workers, cores)`` CPUs, no
+    dashboard, and workers' output kept out of this terminal.
+    """
+    import ray
+
+    if ray.is_initialized():
+        return False
+    quiet = {"log_to_driver": False, "configure_logging": True, "logging_level": logging.WARNING}
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address:
+        ray.init(address=address, **quiet)
+    else:
+        # "local", not None: None would join a cluster left running by ``ray start``.
+        local = {
+            "include_dashboard": False,
+            "num_cpus": max(workers, os.cpu_count() or 1),
+            "_temp_dir": RAY_TEMP_DIR,
+            # Ray runs workers at nice 15; simulators are the work here, not background jobs.
+            "_system_config": {"worker_niceness": 0},
+        }
+        if sys.platform == "linux":  # elsewhere Ray keeps to 127.0.0.1 by itself
+            local["_node_ip_address"] = LOCAL_NODE_IP
+        ray.init(address="local", **local, **quiet)
+    return True
 
 
 class RolloutPool:
-    """``workers`` processes running episodes; use as a context manager."""
+    """``workers`` Ray actors running episodes; use as a context manager.
 
-    def __init__(self, workers: int = 2, sim_config=None, max_attempts: int = 3):
+    ``address``: a Ray cluster (``host:port``) to run on; default ``RAY_ADDRESS``, else a Ray
+    started on this machine for the pool's lifetime.
+    """
+
+    # Building a simulator or running an episode takes seconds: this long without any answer
+    # means the workers are stuck (or wait for CPUs that Ray does not have free).
+    timeout_s = 600.0
+
+    def __init__(
+        self, workers: int = 2, sim_config=None, max_attempts: int = 3, address: str | None = None
+    ):
+        import ray
+
         from salt_ros.envs.robosuite_tabletop import SimConfig
 
         if workers < 1 or max_attempts < 1:
             raise ValueError("need at least one worker and one attempt")
         self.sim_config = asdict(sim_config or SimConfig())
         self.max_attempts = max_attempts
-        self.ctx = mp.get_context("spawn")  # robosuite and torch are not fork-safe together
-        self.workers: list[tuple[mp.Process, Connection] | None] = [None] * workers
         self.restarts = 0
-        for i in range(workers):
-            self._start(i)
-
-    def _start(self, i: int) -> None:
-        parent, child = self.ctx.Pipe()
-        p = self.ctx.Process(target=_worker, args=(child, self.sim_config), daemon=True)
-        p.start()
-        child.close()
+        self.actors: list = []
+        self._starting: dict[int, object] = {}  # actor index -> its ready call, until answered
+        self._owns_ray = connect_ray(workers, address)
         try:
-            ready = parent.recv()
-        except (EOFError, OSError) as exc:
-            raise RolloutError(f"worker {i} died while starting (exit code {p.exitcode})") from exc
-        if ready != "ready":
-            raise RolloutError(f"worker {i} did not start: {ready}")
-        self.workers[i] = (p, parent)
+            cpus = ray.cluster_resources().get("CPU", 0)
+            if cpus < workers:  # the extra actors would wait forever for a CPU
+                raise RolloutError(f"{workers} workers need {workers} CPUs; Ray has {cpus:g}")
+            # No Ray restarts or task retries: the pool replaces a dead actor and re-submits the
+            # episode itself, so that the attempt number reaches the worker. (Calls to a
+            # restarting actor fail at once, each a retry used up; calls to a new actor wait.)
+            self._actor = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(SimWorker)
+            self.actors = [self._actor.remote(self.sim_config) for _ in range(workers)]
+            refs = [a.ready.remote() for a in self.actors]
+            _, late = ray.wait(refs, num_returns=len(refs), timeout=self.timeout_s)
+            if late:
+                raise RolloutError(
+                    f"{len(late)} of {workers} workers did not start: {self._why()}"
+                )
+            for i, ref in enumerate(refs):
+                try:
+                    ray.get(ref)
+                except ray.exceptions.RayError as exc:
+                    raise RolloutError(f"worker {i} did not start: {exc}") from exc
+        except BaseException:
+            self.close()
+            raise
 
-    def _restart(self, i: int) -> None:
-        p, conn = self.workers[i]
-        conn.close()
-        p.join(timeout=5)
-        if p.is_alive():
-            p.kill()
+    def _why(self) -> str:
+        import ray
+
+        free = ray.available_resources().get("CPU", 0)
+        return f"no answer in {self.timeout_s:g} s ({free:g} CPUs free in Ray)"
+
+    def _replace(self, w: int):
+        """Put a new actor in place of dead actor ``w``; its ready call, answered once built."""
+        import ray
+
+        ray.kill(self.actors[w], no_restart=True)  # if only unreachable, free its CPU
+        self.actors[w] = self._actor.remote(self.sim_config)
         self.restarts += 1
-        self._start(i)
+        self._starting[w] = self.actors[w].ready.remote()
+        return self._starting[w]
 
     def run(
         self, tasks: list[EpisodeTask], policy: PolicySpec, progress: bool = True, desc="episodes"
     ) -> list[EpisodeResult]:
         """Run every task; results in the tasks' order.
 
-        If the run fails, every worker still busy is replaced, so that no late answer of this
-        run can be read as an answer of the next.
+        If the run fails, episodes still running finish on their actors and are ignored: each
+        answer belongs to its own call, so none can be read as an answer of the next run.
         """
-        busy: dict[int, int] = {}
-        try:
-            return self._run(tasks, policy, progress, desc, busy)
-        except BaseException:
-            for w in list(busy):
-                self._restart(w)
-            raise
+        import ray
+        from ray.exceptions import RayActorError, RayTaskError
 
-    def _run(self, tasks, policy, progress, desc, busy) -> list[EpisodeResult]:
         results: list[EpisodeResult | None] = [None] * len(tasks)
-        queue = list(range(len(tasks)))[::-1]
         attempts = [0] * len(tasks)
+        queue = deque(range(len(tasks)))
+        idle = deque(w for w in range(len(self.actors)) if w not in self._starting)
+        # ObjectRef -> (task index, actor index); task None: a new actor's ready call
+        running: dict = {ref: (None, w) for w, ref in self._starting.items()}
+        spec = ray.put(policy)  # the policy's bytes go to the object store once per run
         bar = tqdm(total=len(tasks), desc=desc, disable=not progress)
-
-        def dispatch(w: int) -> None:
-            t = queue.pop()
-            busy[w] = t
-            try:
-                self.workers[w][1].send((tasks[t], policy, attempts[t]))
-            except (OSError, BrokenPipeError):  # it died between tasks: a fresh one takes it
-                self._restart(w)
-                self.workers[w][1].send((tasks[t], policy, attempts[t]))
-
-        for w in range(len(self.workers)):
-            if queue:
-                dispatch(w)
-        while busy:
-            conns = {self.workers[w][1]: w for w in busy}
-            sentinels = {self.workers[w][0].sentinel: w for w in busy}
-            handled: set[int] = set()  # a dead worker shows up twice: pipe and sentinel
-            for ready in wait(list(conns) + list(sentinels)):
-                w = conns.get(ready, sentinels.get(ready))
-                if w in handled or w not in busy:
+        try:
+            while queue or len(running) > len(self._starting):  # episodes still out
+                while queue and idle:  # one episode per actor: the fast ones take more
+                    t, w = queue.popleft(), idle.popleft()
+                    ref = self.actors[w].episode.remote(tasks[t], spec, attempts[t])
+                    running[ref] = (t, w)
+                ready, _ = ray.wait(list(running), num_returns=1, timeout=self.timeout_s)
+                if not ready:
+                    raise RolloutError(f"the workers are stuck: {self._why()}")
+                done = ready[0]
+                t, w = running.pop(done)
+                if t is None:
+                    try:
+                        ray.get(done)
+                    except RayActorError as exc:
+                        raise RolloutError(f"worker {w} could not be restarted: {exc}") from exc
+                    del self._starting[w]
+                    idle.append(w)
                     continue
-                handled.add(w)
-                t = busy[w]
+                task = tasks[t]
                 try:
-                    res = self.workers[w][1].recv()
-                except (EOFError, OSError):
-                    res = None
-                if isinstance(res, str):  # the worker caught an exception: not worth retrying
-                    del busy[w]
-                    bar.close()
-                    raise RolloutError(
-                        f"episode seed={tasks[t].seed} goal={tasks[t].goal} raised:\n{res}"
-                    )
-                if res is not None and (res.seed, res.goal) != (tasks[t].seed, tasks[t].goal):
-                    raise RolloutError(f"worker {w} answered for another episode ({res.seed})")
-                if res is None:
+                    res = ray.get(done)
+                except RayActorError as exc:  # the actor's process died (or is unreachable)
                     attempts[t] += 1
-                    code = self.workers[w][0].exitcode
+                    running[self._replace(w)] = (None, w)
+                    why = str(exc).strip().splitlines()[0][:160]
                     if attempts[t] >= self.max_attempts:
-                        bar.close()
                         raise RolloutError(
-                            f"episode seed={tasks[t].seed} goal={tasks[t].goal} crashed its "
-                            f"worker {attempts[t]} times (last exit code {code})"
-                        )
-                    bar.write(f"worker {w} died (exit code {code}); restarting, re-running")
-                    del busy[w]
-                    self._restart(w)
-                    queue.append(t)
-                else:
-                    res.attempts = attempts[t] + 1
-                    results[t] = res
-                    del busy[w]
-                    bar.update(1)
-                if queue and w not in busy:
-                    dispatch(w)
-        bar.close()
+                            f"episode seed={task.seed} goal={task.goal} crashed its worker "
+                            f"{attempts[t]} times (last: {why})"
+                        ) from exc
+                    bar.write(f"worker {w} died ({why}); restarting, re-running")
+                    queue.appendleft(t)
+                    continue
+                except RayTaskError as exc:  # e.g. the task's arguments did not deserialise
+                    res = str(exc)
+                if isinstance(res, str):  # the episode raised: a bug, not worth retrying
+                    raise RolloutError(f"episode seed={task.seed} goal={task.goal} raised:\n{res}")
+                idle.append(w)
+                results[t] = _owned(res, attempts[t] + 1)
+                bar.update(1)
+        finally:
+            bar.close()
         return results  # type: ignore[return-value]
 
     def close(self) -> None:
-        """Stop the workers."""
-        for slot in self.workers:
-            if slot is None:
-                continue
-            p, conn = slot
-            try:
-                conn.send(None)
-            except (OSError, BrokenPipeError):
-                pass
-            p.join(timeout=10)
-            if p.is_alive():
-                p.kill()
-        self.workers = []
+        """Stop the actors, and Ray itself when this pool started it."""
+        import ray
+
+        if ray.is_initialized():  # else the actors went with it
+            for a in self.actors:
+                ray.kill(a, no_restart=True)
+        self.actors = []
+        self._starting = {}
+        if self._owns_ray:
+            ray.shutdown()
+            self._owns_ray = False
 
     def __enter__(self) -> RolloutPool:
         return self
@@ -300,4 +357,25 @@ class RolloutPool:
         self.close()
 
 
-__all__ = ["EpisodeResult", "EpisodeTask", "PolicySpec"]
+def _owned(res: EpisodeResult, attempts: int) -> EpisodeResult:
+    """``res`` with its attempt count and arrays of its own.
+
+    Ray hands numpy arrays out as read-only views of its object store: copies keep them
+    writable, as the episode's own arrays are, and let the store free the object.
+    """
+    res.attempts = attempts
+    for name in ("scenes", "actions", "final_scene"):
+        if getattr(res, name) is not None:
+            setattr(res, name, np.array(getattr(res, name)))
+    return res
+
+
+__all__ = [
+    "EpisodeResult",
+    "EpisodeTask",
+    "PolicySpec",
+    "RolloutError",
+    "RolloutPool",
+    "make_actor",
+    "run_episode",
+]
