@@ -81,6 +81,7 @@ bench: $(STAMP)
 	$(PY) bench/graph_latency.py
 	$(PY) bench/similarity.py
 	$(PY) bench/manip_sim.py
+	$(PY) bench/rollout_pool.py
 
 lock: $(STAMP)
 	$(PY) tools/freeze_requirements.py > requirements.lock && mv requirements.lock requirements.txt
