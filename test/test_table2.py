@@ -318,7 +318,7 @@ def test_tabletop_table2_counts_match_episodes_run_here_and_the_cache_is_reused(
     )
     # A second run reads the cached episodes (same settings) and gives the same table.
     again = table2.evaluate(cfg, progress=False)
-    assert again["per_seed"] == result["per_seed"]
+    assert json.dumps(again["per_seed"]) == json.dumps(result["per_seed"])  # NaN == NaN here
 
 
 def _spec(policy):

@@ -81,7 +81,8 @@ class ReachAvoidMonitor(Node):
                 rewardsum_threshold=None if math.isnan(rs_threshold) else rs_threshold,
             )
         except (ModelError, InvalidInputError, KeyError) as exc:
-            raise ParameterError(f"cannot load the {kind} monitor: {exc}") from exc
+            what = {"salt": "value model", "ensemble": "ensemble members"}.get(kind, "model")
+            raise ParameterError(f"cannot load the {what} of the {kind} monitor: {exc}") from exc
         # A baseline's score has its own threshold folded in: it flags above 0.
         self.flag_threshold = self.threshold if kind == "salt" else 0.0
         for n in (1, 100, 1, 100):  # TorchScript optimises on first calls: not on a request
