@@ -1,9 +1,11 @@
 # Parameters of the manipulation node graph (robosuite Panda tabletop), shipped models.
-# Shared by every node (one home): the environment, the safety threshold and the state age.
+# Shared by every node (one home): the environment and the state age.
 /**:
   ros__parameters:
     env: robosuite
-    threshold: 0.0              # V <= threshold is safe (monitor and filter)
+    # threshold: unset, so the monitor and the filter run at the calibrated operating point
+    # in the value model's manifest (python -m salt_ros.evaluation.calibrate). A number
+    # here overrides it, and every decision then says the failure bound does not hold.
     state_timeout: 0.5          # s: no approval with an older state; the executor stops
 /**/sim_bridge:
   ros__parameters:

@@ -147,3 +147,18 @@ fig6:                       # salt_ros.evaluation.fig6: alignment of suggestions
     tolerance_sigma: 0.25
     selectivity_median: 0.5 # reject beyond kappa x the closest alternative, kappa = 1 + lognormal
     selectivity_sigma: 0.5
+
+calibration:                  # salt_ros.evaluation.calibrate (issue 13): see docs/manip/calibration.md
+  value_file: value.pt        # the graph's value, on the graph's starts (the sim section)
+  similarity: euclidean       # the graph's measure: which alternative the filter proposes
+  alpha: 0.01
+  delta: 0.05
+  method: fixed_sequence
+  approve_grid: {start: -0.07, stop: 0.05, step: 0.0025}
+  suggest_grid: {start: -0.07, stop: 0.05, step: 0.0025}
+  approve_requests: 400       # episodes; 299 clean approvals certify 1 % at 95 %
+  suggest_requests: 1200      # starts drawn; those tau_a rejects get suggestions (episodes)
+  max_rejected: 350           # at most this many rejected starts per set (two episodes each)
+  test_requests: 300
+  test_suggest_requests: 600
+  seed: 0

@@ -1,9 +1,11 @@
 # Parameters of the navigation node graph (ROS 2 params-file format), shipped models.
-# Shared by every node (one home): the environment, the safety threshold and the state age.
+# Shared by every node (one home): the environment and the state age.
 /**:
   ros__parameters:
     env: dubins
-    threshold: -0.1             # V <= threshold is safe (monitor and filter); docs/nav/README.md
+    # threshold: unset, so the monitor and the filter run at the calibrated operating point
+    # in the value model's manifest (python -m salt_ros.evaluation.calibrate). A number
+    # here overrides it, and every decision then says the failure bound does not hold.
     state_timeout: 0.5          # s: no approval with an older state; the executor stops
 /**/sim_bridge:
   ros__parameters:

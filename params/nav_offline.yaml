@@ -101,3 +101,16 @@ rewardsum:                    # salt_ros.learning.rewardsum: the Table II Reward
   batch_size: 1000
   lr: 1.0e-3
   seed: 0
+
+calibration:                  # salt_ros.evaluation.calibrate (issue 13): see docs/nav/calibration.md
+  value_file: value.pt
+  alpha: 0.01                 # failure rate bound among executed goals
+  delta: 0.05                 # 1 - confidence
+  method: fixed_sequence      # or bonferroni (every grid threshold at delta / m)
+  approve_grid: {start: -0.30, stop: 0.05, step: 0.005}   # fixed before any outcome is seen
+  suggest_grid: {start: -0.30, stop: 0.05, step: 0.02}
+  approve_requests: 20000     # uniform (free start, goal) rollouts: cheap here
+  suggest_requests: 3000      # requests rejected at tau_a (about a third get a suggestion)
+  test_requests: 20000
+  test_suggest_requests: 2000
+  seed: 0                     # the goal filter's sampler

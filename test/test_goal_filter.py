@@ -33,6 +33,9 @@ class Clock:
         return self.t
 
 
+OVERRIDE = "; uncalibrated: threshold {} set by parameter, no failure bound holds"
+
+
 def band(centre, half, age=0.01):
     """Safe exactly for g_y within `half` of `centre`: V = |g_y - centre| - half."""
 
@@ -381,7 +384,7 @@ def test_approval_carries_the_request_and_its_value_in_full():
     d = f.decide(r, band(1.0, 0.375))
     assert d.status == Status.APPROVED and d.request_id == "full"
     assert d.requested == r and d.proposed == r
-    assert d.reason == "V = -0.3750 <= -0.125: executing"
+    assert d.reason == "V = -0.3750 <= -0.125: executing" + OVERRIDE.format("-0.125")
     assert torch.equal(d.proposed_goal, torch.tensor([1.0]))
 
 
@@ -392,7 +395,9 @@ def test_an_alternative_keeps_the_kind_intent_and_id_of_the_request(filt):
     assert d.status == Status.ALTERNATIVE and d.requested == r
     assert p.request_id == "alt" and p.kind == CONTINUOUS and p.intent == "somewhere dry"
     assert p.object_id == "" and p.position[0] == 3.0 and p.position[2] == 0.0
-    assert d.reason == ("requested goal has V = 0.7000 > 0.0; proposing the closest safe goal")
+    assert d.reason == (
+        "requested goal has V = 0.7000 > 0; proposing the closest safe goal" + OVERRIDE.format(0)
+    )
 
 
 def test_refusals_carry_the_request_with_its_assigned_id(filt):
@@ -450,7 +455,9 @@ def test_the_checked_decision_after_accepting_carries_everything_the_person_saw(
     assert run.candidates_evaluated == d.candidates_evaluated + 1
     v = float(band(1.0, 0.3)(d.proposed_goal.reshape(1, -1)).values[0])
     assert run.proposed_value == pytest.approx(v)
-    assert msg == run.reason == f"accepted; re-checked V = {v:.4f}: executing"
+    assert msg == run.reason == (
+        f"accepted; re-checked V = {v:.4f} <= 0: executing" + OVERRIDE.format(0)
+    )
 
 
 def test_the_same_seed_gives_the_same_alternative_and_another_seed_another():
@@ -481,8 +488,8 @@ def test_notes_of_the_measure_are_appended_only_for_object_goals():
     f = GoalFilter(Tabletop(), FilterConfig(), similarity=notes)
     d = f.decide(req(0, "n", kind=DISCRETE, obj="red_mug"), band(1.5, 0.6))
     assert d.reason == (
-        "requested goal has V = 0.9000 > 0.0; proposing the closest safe goal"
-        " (similarity: a guess; another)"
+        "requested goal has V = 0.9000 > 0; proposing the closest safe goal"
+        " (similarity: a guess; another)" + OVERRIDE.format(0)
     )
     g = GoalFilter(make_env("dubins"), FilterConfig(), similarity=notes)
     d = g.decide(req(2.0, "c"), band(1.0, 0.3))
@@ -705,7 +712,10 @@ def test_a_baseline_flag_is_unsafe_whatever_the_filter_threshold_and_is_named():
     filt = GoalFilter(make_env("dubins"), cfg, clock=Clock())
     ok = filt.decide(req(1.0, "ok"), baseline(lambda g: torch.full((g.shape[0],), -0.05)))
     assert ok.status == Status.APPROVED
-    assert ok.reason == "not flagged by the ensemble baseline monitor (score -0.0500): executing"
+    assert ok.reason == (
+        "not flagged by the ensemble baseline monitor (score -0.0500): executing; "
+        "the ensemble baseline monitor flags above 0 (uncalibrated)"
+    )
     assert ok.requested_value == pytest.approx(-0.05) and ok.proposed_value == pytest.approx(-0.05)
     flagged = filt.decide(
         req(2.0, "bad"), baseline(lambda g: (g[:, 0] - 1.0).abs() - 0.3 + 0.01, "rewardsum")
@@ -736,7 +746,7 @@ def test_accepting_under_a_baseline_rechecks_with_its_flag():
     assert ok and run.status == Status.APPROVED
     assert msg == (
         "accepted; re-checked not flagged by the ensemble baseline monitor (score +0.0000): "
-        "executing"
+        "executing; the ensemble baseline monitor flags above 0 (uncalibrated)"
     )
     assert run.proposed_value == 0.0
 
@@ -763,3 +773,91 @@ def test_a_baseline_alternative_reports_the_baseline_score_of_the_proposed_goal(
     d = filt.decide(req(2.0, "p"), baseline(lambda g: (g[:, 0] - 1.0).abs() - 0.3))
     y = d.proposed.position[1]
     assert d.proposed_value == pytest.approx(abs(y - 1.0) - 0.3, abs=1e-5)
+
+
+# ---------------------------------------------------------------- the calibrated operating point
+def calibrated(centre, half, ta, tb, op="calibrated: failure <= 1 % at 95 %, test", age=0.01):
+    """A SALT monitor's answer at its operating point (ta, tb), as the monitor node serves it."""
+
+    def evaluate(goals):
+        v = (goals[:, 0] - centre).abs() - half
+        return Evaluation(v, age, 0, "salt", ta, tb, op)
+
+    return evaluate
+
+
+def own_threshold_none():
+    return FilterConfig(search=ContinuousSearchConfig(threshold=math.nan))
+
+
+def test_the_request_is_judged_at_the_approval_threshold_and_candidates_at_the_suggestion_one():
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    # V(request) = -0.05: approved at tau_a = 0, refused at tau_a = -0.1 (whatever tau_b is).
+    ok = f.decide(req(1.25, "a"), calibrated(1.0, 0.3, 0.0, -0.2))
+    assert ok.status == Status.APPROVED and ok.proposed_value == pytest.approx(-0.05)
+    assert ok.reason == "V = -0.0500 <= 0: executing; calibrated: failure <= 1 % at 95 %, test"
+    no = f.decide(req(1.25, "b"), calibrated(1.0, 0.3, -0.1, 0.5))
+    assert no.status == Status.ALTERNATIVE
+    assert no.reason.startswith("requested goal has V = -0.0500 > -0.1;")
+    assert no.reason.endswith("; calibrated: failure <= 1 % at 95 %, test")
+    # The suggestion must meet tau_b = -0.2: V = |y - 1| - 0.3 <= -0.2, so |y - 1| <= 0.1.
+    strict = f.decide(req(2.0, "c"), calibrated(1.0, 0.3, 0.0, -0.2))
+    assert strict.status == Status.ALTERNATIVE
+    assert abs(strict.proposed.position[1] - 1.0) <= 0.1 + 1e-6
+    assert strict.proposed_value <= -0.2 and strict.requested_value == pytest.approx(0.7)
+    # The accept path re-checks at tau_b: the same goal at V = -0.15 (> -0.2) is refused.
+    ok2, msg, run = f.respond("c", True, calibrated(1.0, 0.25, 0.0, -0.2))
+    assert not ok2 and run is None and "no longer safe" in msg and "> -0.2" in msg
+    again = f.decide(req(2.0, "d"), calibrated(1.0, 0.3, 0.0, -0.2))
+    ok3, msg3, run3 = f.respond("d", True, calibrated(1.0, 0.3, 0.0, -0.2))
+    assert ok3 and run3.status == Status.APPROVED and again.status == Status.ALTERNATIVE
+    assert msg3.endswith("<= -0.2: executing; calibrated: failure <= 1 % at 95 %, test")
+    assert f.operating_point == "calibrated: failure <= 1 % at 95 %, test"
+
+
+def test_discrete_goals_use_both_thresholds_too():
+    class Nearest:
+        def __call__(self, ids, requested, intent):
+            return torch.tensor([0.0, 1.0, 2.0])
+
+    f = GoalFilter(make_env("robosuite"), own_threshold_none(), similarity=Nearest())
+    values = torch.tensor([0.05, -0.01, -0.03])  # red_mug, brown_bowl, red_bowl
+
+    def ev(ta, tb):
+        return lambda g: Evaluation(values.clone(), 0.01, 0, "salt", ta, tb, "op")
+
+    mug = Request("", DISCRETE, object_id="red_mug")
+    assert f.decide(mug, ev(0.1, -0.02)).status == Status.APPROVED  # 0.05 <= 0.1
+    d = f.decide(mug, ev(0.0, -0.02))  # brown_bowl's -0.01 misses tau_b: red_bowl
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "red_bowl"
+    d = f.decide(mug, ev(0.0, 0.0))
+    assert d.status == Status.ALTERNATIVE and d.proposed.object_id == "brown_bowl"
+    d = f.decide(mug, ev(0.0, -0.05))
+    assert d.status == Status.NO_SAFE_GOAL
+    assert d.reason == (
+        "no feasible goal: the request has V = 0.0500 > 0, and none of the other 2 objects "
+        "has V <= -0.05; op"
+    )
+
+
+def test_nothing_certified_approves_and_suggests_nothing():
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    op = "calibrated: failure <= 1 % at 95 %, no approval threshold certified: nothing approved"
+    d = f.decide(req(1.0, "a"), calibrated(1.0, 100.0, -math.inf, -math.inf, op))
+    assert d.status == Status.NO_SAFE_GOAL and d.proposed is None
+    assert d.requested_value == pytest.approx(-100.0) and d.reason.endswith(op)
+    assert "V = -100.0000 > -inf" in d.reason
+
+
+def test_no_operating_point_and_no_threshold_of_its_own_is_unavailable():
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    for ta, tb in ((math.nan, 0.0), (0.0, math.nan), (math.inf, 0.0), (0.0, math.inf)):
+        d = f.decide(req(1.0), calibrated(1.0, 0.3, ta, tb))
+        assert d.status == Status.UNAVAILABLE and "no usable operating point" in d.reason
+
+
+def test_the_filter_threshold_overrides_the_monitor_and_says_the_bound_does_not_hold():
+    f = GoalFilter(make_env("dubins"), FilterConfig(search=ContinuousSearchConfig(threshold=0.2)))
+    d = f.decide(req(1.45, "a"), calibrated(1.0, 0.3, -0.5, -0.5))  # V = 0.15 <= 0.2
+    assert d.status == Status.APPROVED
+    assert d.reason == "V = 0.1500 <= 0.2: executing" + OVERRIDE.format(0.2)

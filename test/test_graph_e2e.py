@@ -1,7 +1,7 @@
 """The node graph end to end: real processes, real DDS, the shipped navigation models.
 
 Protects the graph as a user runs it: approve and reach, propose and accept, reject and stay
-still, the shipped threshold (-0.1) end to end, bad input refused with nodes alive. The bridge
+still, the calibrated operating point end to end, bad input refused with nodes alive. The bridge
 runs in lockstep, so a loaded machine slows the test instead of changing its result.
 """
 
@@ -14,9 +14,12 @@ import rclpy
 from salt_msgs.msg import GoalSuggestion
 from salt_msgs.srv import RespondToSuggestion
 
+from salt_ros.core.calibration import operating_point
+from salt_ros.core.model_store import read_manifest
 from salt_ros.ros import interfaces
 from salt_ros.ros.client import GraphClient
 from salt_ros.ros.graph import Graph
+from salt_ros.tasks import get_task
 
 pytestmark = pytest.mark.graph
 
@@ -99,20 +102,22 @@ def test_ood_goal_gets_an_alternative_and_accepting_reaches_it(graph):
     assert out.outcome == 0, out.reason
 
 
-def test_the_shipped_threshold_holds_end_to_end(graph):
-    """A goal with -0.1 < V <= 0 (safe by the sign alone) is not approved by the graph."""
+def test_the_calibrated_operating_point_holds_end_to_end(graph):
+    """A goal with tau_a < V <= 0 (safe by the sign alone) is not approved, and says why."""
+    op = operating_point(read_manifest(get_task("nav").model_dir)["models"]["value.pt"])
+    assert op.calibrated and op.approve < 0, op.text  # the shipped value is calibrated
     g, c = graph
     c.reset(OOD_START)
-    ys = [-3.0 + 0.05 * k for k in range(121)]
+    ys = [-3.0 + 0.01 * k for k in range(601)]
     values = c.values([[y] for y in ys])
     assert values is not None
-    band = [(y, v) for y, v in zip(ys, values, strict=True) if -0.1 < v <= -0.01]
-    assert band, "no goal in the band (-0.1, -0.01] from this start: pick another start"
+    band = [(y, v) for y, v in zip(ys, values, strict=True) if op.approve < v <= 0.0]
+    assert band, "no goal in the band (tau_a, 0] from this start: pick another start"
     y, v = band[len(band) // 2]
     s = c.request("band-1", y)
     assert s.status == GoalSuggestion.ALTERNATIVE, (y, v, s.status, s.reason)
-    assert -0.1 < s.requested_value <= 0 and s.proposed_value <= -0.1
-    assert "-0.1" in s.reason
+    assert op.approve < s.requested_value <= 0 and s.proposed_value <= op.suggest
+    assert s.reason.endswith(op.text) and s.reason.startswith("requested goal has V = ")
     assert c.respond("band-1", False).ok
 
 

@@ -125,6 +125,15 @@ def update_metrics(folder: Path, filename: str, metrics: dict) -> None:
     (Path(folder) / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
 
 
+def set_calibration(folder: Path, filename: str, record: dict) -> None:
+    """Record a value model's calibrated operating point in its manifest entry."""
+    manifest = read_manifest(folder)
+    if filename not in manifest["models"]:
+        raise ModelError(f"{filename} is not listed in {Path(folder) / MANIFEST}")
+    manifest["models"][filename]["calibration"] = record
+    (Path(folder) / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+
+
 def load_model(
     folder: Path,
     filename: str,

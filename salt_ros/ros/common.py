@@ -66,7 +66,15 @@ def declare_env(node: Node):
 
 def declare_threshold(node: Node) -> float:
     """The shared ``threshold`` parameter (monitor and filter read the same one)."""
-    return declare(node, "threshold", -0.1, "V <= threshold counts as safe (shared)")
+    return declare(
+        node,
+        "threshold",
+        float("nan"),
+        "V <= threshold counts as safe (shared); NaN: the calibrated operating point in the "
+        "value model's manifest. A number overrides it, and every decision then says that the "
+        "calibrated failure bound does not hold",
+        lambda v: None if v != v or abs(v) < float("inf") else "must be finite or NaN",
+    )
 
 
 def declare_state_timeout(node: Node) -> float:

@@ -96,9 +96,16 @@ class Evaluation:
     values: torch.Tensor
     state_age: float
     state_stamp_ns: int = 0  # the state's own stamp (the sim_bridge's clock)
-    #: Which monitor computed ``values``: "salt" (V, judged against the filter's threshold) or
-    #: a Table II baseline ("ensemble", "rewardsum"), whose scores flag above 0.
+    #: Which monitor computed ``values``: "salt" (V, judged against the thresholds) or a
+    #: Table II baseline ("ensemble", "rewardsum"), whose scores flag above 0.
     monitor: str = "salt"
+    #: The monitor's operating point (from the value's calibration): a requested goal is
+    #: approved when V <= approve_threshold, a goal is suggested when V <= suggest_threshold
+    #: (-inf: nothing certified, nothing approved). NaN: none given; the filter then needs a
+    #: threshold of its own (``ContinuousSearchConfig.threshold``) or answers UNAVAILABLE.
+    approve_threshold: float = math.nan
+    suggest_threshold: float = math.nan
+    operating_point: str = ""  # what the thresholds rest on, quoted in every reason
 
 
 #: evaluate(goals [M, goal_dim]) -> Evaluation, for the robot's current state.
@@ -193,6 +200,14 @@ class GoalFilter:
         self._id_lock = threading.Lock()
         self._stamp = 0  # stamp of the state of the last evaluation
         self._monitor = "salt"  # which monitor made the last evaluation
+        # The operating point of the last evaluation: (approve, suggest) thresholds and text.
+        self._ta, self._tb, self._op = math.nan, math.nan, ""
+        self._requested_v = math.nan  # V of the requested goal in the last evaluation
+
+    @property
+    def operating_point(self) -> str:
+        """What the last decision's thresholds rested on ("" before the first evaluation)."""
+        return self._op
 
     # ---------------------------------------------------------------- requests
     def goal_of(self, request: Request) -> torch.Tensor:
@@ -222,12 +237,14 @@ class GoalFilter:
         ids = self.env.object_ids()
         cands = torch.stack([self.env.goal_from_object(i) for i in ids])
         similarity = self.similarity
+        index = ids.index(request.object_id)
+        requested = torch.arange(len(ids)) == index
         return enumerate_goals(
-            lambda g: self._evaluate(evaluate, g),
+            lambda g: self._evaluate(evaluate, g, requested),
             cands,
-            ids.index(request.object_id),
+            index,
             lambda: similarity(ids, request.object_id, request.intent),
-            self.config.search.threshold,
+            0.0,  # on margins (see _evaluate)
         )
 
     def _register_id(self, request: Request) -> str | None:
@@ -245,7 +262,15 @@ class GoalFilter:
                 self._seen.popitem(last=False)
             return rid
 
-    def _evaluate(self, evaluate: Evaluator | None, goals: torch.Tensor) -> torch.Tensor:
+    def _evaluate(
+        self, evaluate: Evaluator | None, goals: torch.Tensor, requested: bool | torch.Tensor
+    ) -> torch.Tensor:
+        """Margins of ``goals`` (<= 0: feasible) for the current state, and the operating point.
+
+        ``requested`` marks the requested goal's rows: they are judged against the approval
+        threshold, every other row against the suggestion threshold. A baseline's score is its
+        own margin (it flags above 0); SALT's margin is V minus the row's threshold.
+        """
         if evaluate is None:
             raise EvaluatorUnavailableError("no reach-avoid monitor is available")
         ev = evaluate(goals)
@@ -267,22 +292,46 @@ class GoalFilter:
             )
         self._monitor = ev.monitor
         if ev.monitor != "salt":
-            # A baseline's own boundary is its score's 0: moved onto the filter's threshold,
-            # the search and the re-check apply exactly the baseline's flag.
-            v = v + self.config.search.threshold
-        return v
+            self._ta = self._tb = 0.0
+            self._op = f"the {ev.monitor} baseline monitor flags above 0 (uncalibrated)"
+            return v
+        self._ta, self._tb, self._op = self._thresholds(ev)
+        mask = torch.as_tensor(requested, dtype=torch.bool).expand(v.shape[0])
+        if bool(mask.any()):  # kept as it is: a margin to -inf cannot give it back
+            self._requested_v = float(v[mask][0])
+        return v - torch.where(mask, self._ta, self._tb).to(v.dtype)
 
-    def _shift(self) -> float:
-        """What ``_evaluate`` added to the last values (a baseline's score: the threshold)."""
-        return 0.0 if self._monitor == "salt" else self.config.search.threshold
+    def _thresholds(self, ev: Evaluation) -> tuple[float, float, str]:
+        """(approve, suggest, basis): the filter's own threshold, else the monitor's."""
+        own = self.config.search.threshold
+        if math.isfinite(own):
+            return (
+                own,
+                own,
+                f"uncalibrated: threshold {own:g} set by parameter, no failure bound holds",
+            )
+        ta, tb = float(ev.approve_threshold), float(ev.suggest_threshold)
+        if math.isnan(ta) or math.isnan(tb) or ta == math.inf or tb == math.inf:
+            raise EvaluatorUnavailableError(
+                "the monitor stated no usable operating point (thresholds "
+                f"{ta:g}, {tb:g}) and the filter has no threshold of its own"
+            )
+        return ta, tb, ev.operating_point or "operating point not stated by the monitor"
 
-    def _judged(self, value: float, salt: str) -> str:
-        """How the monitor judged a value: ``salt`` for SALT's V, else the baseline's score."""
+    def _value(self, margin: float, requested: bool) -> float:
+        """The monitor's own number behind a margin: V for SALT, the score for a baseline."""
+        if self._monitor != "salt":
+            return margin
+        return self._requested_v if requested else margin + self._tb
+
+    def _judged(self, margin: float, requested: bool) -> str:
+        """How the monitor judged a goal: V against its threshold, or a baseline's score."""
+        value = self._value(margin, requested)
         if self._monitor == "salt":
-            return salt
-        score = value - self.config.search.threshold
-        verdict = "not flagged" if score <= 0 else "flagged"
-        return f"{verdict} by the {self._monitor} baseline monitor (score {score:+.4f})"
+            t = self._ta if requested else self._tb
+            return f"V = {value:.4f} {'<=' if margin <= 0 else '>'} {t:g}"
+        verdict = "not flagged" if value <= 0 else "flagged"
+        return f"{verdict} by the {self._monitor} baseline monitor (score {value:+.4f})"
 
     def decide(self, request: Request, evaluate: Evaluator | None) -> Decision:
         """Answer one request. Never raises on bad input: it becomes INVALID or UNAVAILABLE."""
@@ -312,17 +361,17 @@ class GoalFilter:
             goal = self.goal_of(request)
         except InvalidInputError as exc:
             return Decision(rid, Status.INVALID, request, reason=str(exc))
+        calls = itertools.count()  # the continuous search asks for the requested goal first
+
+        def margins(g: torch.Tensor) -> torch.Tensor:
+            return self._evaluate(evaluate, g, next(calls) == 0)
+
         try:
             if request.kind == DISCRETE:
                 res = self._enumerate(request, evaluate)
             else:
-                res = search_goals(
-                    self.env,
-                    lambda g: self._evaluate(evaluate, g),
-                    goal,
-                    self.config.search,
-                    self.generator,
-                )
+                on_margins = dataclasses.replace(self.config.search, threshold=0.0)
+                res = search_goals(self.env, margins, goal, on_margins, self.generator)
         except (EvaluatorUnavailableError, SimilarityUnavailableError) as exc:
             return Decision(rid, Status.UNAVAILABLE, request, reason=str(exc))
         except InvalidInputError as exc:
@@ -334,42 +383,49 @@ class GoalFilter:
                 request,
                 reason=f"the request could not be checked ({type(exc).__name__}: {exc})",
             )
-        shift = self._shift()
+        op = self._op
         d = Decision(
             rid,
             Status.NO_SAFE_GOAL,
             request,
-            requested_value=res.requested_value - shift,
+            requested_value=self._value(res.requested_value, True),
             candidates_evaluated=res.candidates_evaluated,
-            reason=res.reason,
         )
-        if self._monitor != "salt" and res.status not in (REQUESTED, ALTERNATIVE):
-            # The search's own reason quotes values moved onto the threshold: say it plainly.
-            d.reason = (
-                f"no safe goal: the {self._monitor} baseline monitor flagged all "
-                f"{res.candidates_evaluated} candidates evaluated"
-            )
         if res.status == REQUESTED:
             d.status, d.proposed, d.proposed_goal = Status.APPROVED, request, res.goal
-            d.proposed_value, d.distance = res.value - shift, 0.0
-            t = self.config.search.threshold
-            d.reason = f"{self._judged(res.value, f'V = {res.value:.4f} <= {t}')}: executing"
+            d.proposed_value, d.distance = self._value(res.value, True), 0.0
+            d.reason = f"{self._judged(res.value, True)}: executing; {op}"
             d.state_stamp_ns = self._stamp
         elif res.status == ALTERNATIVE:
             d.status = Status.ALTERNATIVE
             d.proposed = self.request_of(res.goal, request, rid)
             d.proposed_goal, d.distance = res.goal, res.distance
-            d.proposed_value = res.value - shift
-            v, t = res.requested_value, self.config.search.threshold
+            d.proposed_value = self._value(res.value, False)
             d.reason = (
-                f"requested goal {self._judged(v, f'has V = {v:.4f} > {t}')}; "
-                "proposing the closest safe goal"
+                f"requested goal {'has ' if self._monitor == 'salt' else ''}"
+                f"{self._judged(res.requested_value, True)}; proposing the closest safe goal"
             )
             notes = getattr(self.similarity, "notes", ()) if request.kind == DISCRETE else ()
             if notes:  # what the measure had to guess, for the person to see
                 d.reason += f" (similarity: {'; '.join(notes)})"
+            d.reason += f"; {op}"
             self._expire()
             self._pending[rid] = _Pending(d, self.clock() + self.config.suggestion_ttl)
+        elif self._monitor != "salt":
+            d.reason = (
+                f"no safe goal: the {self._monitor} baseline monitor flagged all "
+                f"{res.candidates_evaluated} candidates evaluated"
+            )
+        else:
+            others = (
+                f"none of the other {res.candidates_evaluated - 1} objects"
+                if request.kind == DISCRETE
+                else f"none of {res.candidates_evaluated - 1} samples over {res.rounds} rounds"
+            )
+            d.reason = (
+                f"no feasible goal: the request has {self._judged(res.requested_value, True)}, "
+                f"and {others} has V <= {self._tb:g}; {op}"
+            )
         return d
 
     def unavailable(self, request: Request, missing: list[str]) -> Decision:
@@ -445,7 +501,7 @@ class GoalFilter:
             return True, "suggestion rejected; the robot stays idle", None
         goal = p.decision.proposed_goal
         try:
-            v = float(self._evaluate(evaluate, goal.reshape(1, -1))[0])
+            m = float(self._evaluate(evaluate, goal.reshape(1, -1), False)[0])
         except EvaluatorUnavailableError as exc:
             return False, f"cannot re-check the proposed goal: {exc}; nothing executed", None
         except Exception as exc:  # noqa: BLE001 - a bug below must not execute or crash
@@ -455,11 +511,10 @@ class GoalFilter:
                 "nothing executed",
                 None,
             )
-        if not v <= self.config.search.threshold:
+        if not m <= 0.0:
             return (
                 False,
-                f"proposed goal is no longer safe ({self._judged(v, f'V = {v:.4f}')}); "
-                "nothing executed",
+                f"proposed goal is no longer safe ({self._judged(m, False)}); nothing executed",
                 None,
             )
         d = p.decision
@@ -470,10 +525,10 @@ class GoalFilter:
             d.proposed,
             goal,
             d.requested_value,
-            v - self._shift(),
+            self._value(m, False),
             d.distance,
             d.candidates_evaluated + 1,
-            f"accepted; re-checked {self._judged(v, f'V = {v:.4f}')}: executing",
+            f"accepted; re-checked {self._judged(m, False)}: executing; {self._op}",
             self._stamp,
         )
         return True, checked.reason, checked

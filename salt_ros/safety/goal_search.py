@@ -124,6 +124,56 @@ def continuous_goal_search(
     )
 
 
+def draw_round(
+    env: Environment,
+    requested: torch.Tensor,
+    cfg: ContinuousSearchConfig,
+    r: int,
+    generator: torch.Generator | None,
+) -> torch.Tensor:
+    """The candidates [samples, goal_dim] of round r (1-based): sigma^2 doubled r - 1 times."""
+    sd = (cfg.sigma2 * 2.0 ** (r - 1)) ** 0.5
+    low, high = env.goal_space.low_tensor(), env.goal_space.high_tensor()
+    return truncated_normal(requested, sd, low, high, cfg.samples, generator)
+
+
+def alternatives_at_thresholds(
+    env: Environment,
+    evaluate: Callable[[torch.Tensor], torch.Tensor],
+    requested: torch.Tensor,
+    thresholds: list[float],
+    config: ContinuousSearchConfig | None = None,
+    generator: torch.Generator | None = None,
+    distance: Distance = euclidean,
+) -> list[tuple[torch.Tensor, float, float] | None]:
+    """The search's alternative at each of many thresholds, from one set of draws.
+
+    For each threshold, (goal, distance, value) or None: what :func:`search_goals` returns
+    for a request it rejects, with the same generator state (the draws do not depend on the
+    values, so one evaluator call of every round's candidates answers every threshold). For
+    calibrating the suggestion threshold, where one search per threshold would cost |grid|
+    times as much.
+    """
+    cfg = config or ContinuousSearchConfig()
+    requested = env.check_goals(requested.reshape(1, -1)).to(torch.float32)
+    drawn = [
+        draw_round(env, requested[0], cfg, r, generator) for r in range(1, cfg.max_rounds + 1)
+    ]
+    values = evaluate(torch.cat(drawn)).split(cfg.samples)
+    out: list[tuple[torch.Tensor, float, float] | None] = []
+    for t in thresholds:
+        found = None
+        for cand, v in zip(drawn, values, strict=True):
+            ok = v <= t
+            if bool(ok.any()):
+                d = distance(cand[ok], requested[0])
+                i = closest(d, v[ok])
+                found = (cand[ok][i], float(d[i]), float(v[ok][i]))
+                break
+        out.append(found)
+    return out
+
+
 def search_goals(
     env: Environment,
     evaluate: Callable[[torch.Tensor], torch.Tensor],
@@ -145,12 +195,9 @@ def search_goals(
     v_req = float(evaluate(requested)[0])
     if v_req <= cfg.threshold:
         return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
-    low = env.goal_space.low_tensor()
-    high = env.goal_space.high_tensor()
 
-    def draw(r: int) -> torch.Tensor:  # round r (1-based): sigma^2 doubled r - 1 times
-        sd = (cfg.sigma2 * 2.0 ** (r - 1)) ** 0.5
-        return truncated_normal(requested[0], sd, low, high, cfg.samples, generator)
+    def draw(r: int) -> torch.Tensor:
+        return draw_round(env, requested[0], cfg, r, generator)
 
     if cfg.one_call:
         gen = generator if generator is not None else torch.default_generator

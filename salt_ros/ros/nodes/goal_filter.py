@@ -241,7 +241,7 @@ class GoalFilterNode(Node):
             v = [values[tuple(row)] for row in goals.reshape(goals.shape[0], -1).tolist()]
         except KeyError:
             return None
-        return Evaluation(torch.tensor(v), age, ev.state_stamp_ns, ev.monitor)
+        return dataclasses.replace(ev, values=torch.tensor(v), state_age=age)
 
     def prefetch(self, msgs: list[GoalRequest]) -> None:
         """One monitor call for the requested goals of a whole batch (decided at one state)."""
@@ -290,7 +290,13 @@ class GoalFilterNode(Node):
         self.monitor_ms += 1e3 * (time.perf_counter() - t0)
         stamp = Time.from_msg(resp.state_stamp).nanoseconds
         return Evaluation(
-            torch.tensor(list(resp.values)), resp.state_age, stamp, resp.monitor or "salt"
+            torch.tensor(list(resp.values)),
+            resp.state_age,
+            stamp,
+            resp.monitor or "salt",
+            resp.approve_threshold,
+            resp.suggest_threshold,
+            resp.operating_point,
         )
 
     def on_request(self, msg: GoalRequest) -> None:
@@ -556,6 +562,7 @@ class GoalFilterNode(Node):
                     "late_handovers_cancelled": self.late_cancelled,
                     "waiting": len(self.waiting),
                     "busy_answers": self.busy_answers,
+                    "operating_point": self.core.operating_point or "not known yet (no decision)",
                     **self.stage_medians(),
                 },
             )

@@ -23,6 +23,7 @@ from rclpy.node import Node
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
 from salt_msgs.srv import EvaluateGoals
 
+from salt_ros.core.calibration import OperatingPoint, operating_point
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
 from salt_ros.ros import interfaces as names
@@ -76,15 +77,25 @@ class ReachAvoidMonitor(Node):
                 self.env,
                 model_dir or None,
                 value_file=model_file,
-                threshold=self.threshold,
+                threshold=0.0,  # set below, from the operating point
                 epsilon=None if epsilon < 0 else epsilon,
                 rewardsum_threshold=None if math.isnan(rs_threshold) else rs_threshold,
             )
         except (ModelError, InvalidInputError, KeyError) as exc:
             what = {"salt": "value model", "ensemble": "ensemble members"}.get(kind, "model")
             raise ParameterError(f"cannot load the {what} of the {kind} monitor: {exc}") from exc
-        # A baseline's score has its own threshold folded in: it flags above 0.
-        self.flag_threshold = self.threshold if kind == "salt" else 0.0
+        if kind == "salt":
+            try:
+                self.op = operating_point(self.monitor.info, self.threshold)
+            except ValueError as exc:
+                raise ParameterError(f"cannot use the value model's calibration: {exc}") from exc
+        else:  # a baseline's score has its own threshold folded in: it flags above 0
+            self.op = OperatingPoint(
+                0.0, 0.0, f"the {kind} baseline monitor flags above 0 (uncalibrated)", False
+            )
+        self.flag_threshold = self.op.approve
+        self.monitor.flag_threshold = self.op.approve
+        self.get_logger().info(f"operating point: {self.op.text}")
         for n in (1, 100, 1, 100):  # TorchScript optimises on first calls: not on a request
             self.monitor.values(self.env.sample_states(n), self.env.sample_goals(n))
         file = (
@@ -149,6 +160,8 @@ class ReachAvoidMonitor(Node):
         with self.lock:
             state, stamp, step, done = self.state, self.state_stamp, self.step, self.done
         resp.ok, resp.values, resp.monitor = False, [], self.monitor.name
+        resp.approve_threshold, resp.suggest_threshold = self.op.approve, self.op.suggest
+        resp.operating_point = self.op.text
         if state is None:
             resp.message = "no state received yet"
             return resp
@@ -199,6 +212,10 @@ class ReachAvoidMonitor(Node):
                     "model_loaded": True,
                     "model": self.model,
                     "monitor": self.monitor.name,
+                    "operating_point": self.op.text,
+                    "calibrated": self.op.calibrated,
+                    "approve_threshold": f"{self.op.approve:g}",
+                    "suggest_threshold": f"{self.op.suggest:g}",
                 },
             )
         )

@@ -1,0 +1,534 @@
+"""Calibration: thresholds whose approvals and suggestions fail at most alpha of the time.
+
+Two operating points, calibrated apart because their goals come from different distributions:
+
+- (a) approval: a request (uniform start and goal) is executed when V(s; g) <= tau_a;
+- (b) suggestion: a request rejected at tau_a gets the goal filter's closest goal with
+  V <= tau_b, and that goal is executed when the person accepts.
+
+From rollouts on seeds that no training, selection or Table I run used, each threshold is
+chosen by ``salt_ros.core.calibration`` (Clopper-Pearson bounds, fixed-sequence testing over a
+grid fixed in the config), then checked on further fresh seeds: the measured failure rates with
+their confidence intervals, and the cost (requests still approved, suggestions still made,
+how far they move). The result goes into the value model's manifest, where the monitor and the
+goal filter take their thresholds from.
+
+    python -m salt_ros.evaluation.calibrate --task nav
+    python -m salt_ros.evaluation.calibrate --task manip
+
+writes ``calibration.md``, ``calibration.json`` and ``calibration.png`` into the task's report
+folder. The manipulation task also reports its deployment distribution (Table II's starts).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from salt_ros.core.calibration import (
+    choose,
+    clopper_pearson_interval,
+    clopper_pearson_upper,
+    make_grid,
+    min_approved,
+)
+from salt_ros.core.config import load_stage_config, stage_parser
+from salt_ros.core.model_store import load_model, set_calibration, sha256_of
+from salt_ros.safety.goal_filter import (
+    DISCRETE,
+    Evaluation,
+    FilterConfig,
+    GoalFilter,
+    Request,
+    Status,
+)
+from salt_ros.safety.goal_search import ContinuousSearchConfig, alternatives_at_thresholds
+from salt_ros.safety.monitor import LearnedValueMonitor
+from salt_ros.tasks import get_task
+
+#: Generator seeds of the batched task's calibration and test draws (apart from Table II's
+#: 20,000 + k and every training seed).
+NAV_SEEDS = {"approve": 30_001, "suggest": 30_002, "test": 30_003, "test_suggest": 30_004}
+#: Episode seeds of the simulated task: calibration and test starts (apart from Table II's
+#: 200,000,000 + 1,000,000 k and every other stage's).
+POOL_SEEDS = {
+    "approve": 300_000_000,
+    "suggest": 301_000_000,
+    "test": 302_000_000,
+    "test_suggest": 303_000_000,
+}
+
+
+@dataclass
+class Suggestions:
+    """What the goal filter did with rejected requests at one suggestion threshold."""
+
+    made: torch.Tensor  # bool [R]: a suggestion was made
+    failed: torch.Tensor  # bool [R]: it was made and its rollout failed
+    distance: torch.Tensor  # [R]: its distance from the request (NaN where none)
+
+
+def grid_of(section: dict) -> list[float]:
+    """The config's grid, ``{start, stop, step}``."""
+    return make_grid(float(section["start"]), float(section["stop"]), float(section["step"]))
+
+
+def counts(values: torch.Tensor, failed: torch.Tensor, grid: list[float]) -> list[tuple]:
+    """(approved, failed among them) at each threshold of the grid."""
+    return [(int((values <= t).sum()), int(((values <= t) & failed).sum())) for t in grid]
+
+
+def measured(k: int, n: int, delta: float) -> dict:
+    """A measured failure rate with its two-sided (1 - delta) Clopper-Pearson interval."""
+    lo, hi = clopper_pearson_interval(k, n, delta) if n else (0.0, 1.0)
+    return {"failures": k, "n": n, "rate": k / n if n else math.nan, "ci": [lo, hi]}
+
+
+def _filter(env, ta: float, tb: float, search: ContinuousSearchConfig, seed: int, sim=None):
+    """A goal filter on the monitor's operating point (ta, tb): what the graph runs."""
+    own = dataclasses.replace(search, threshold=math.nan)  # the monitor's thresholds rule
+    return GoalFilter(env, FilterConfig(search=own, seed=seed), similarity=sim)
+
+
+def _evaluator(monitor, state, ta: float, tb: float):
+    def evaluate(goals: torch.Tensor) -> Evaluation:
+        return Evaluation(monitor.values_at(state, goals), 0.0, 0, "salt", ta, tb, "calibration")
+
+    return evaluate
+
+
+def finite(t: float | None) -> float:
+    """A certified threshold, or -inf where none is (nothing approved)."""
+    return -math.inf if t is None else float(t)
+
+
+# ----------------------------------------------------------------------------- batched task
+class BatchedTask:
+    """Calibration draws of a task with tensor dynamics (navigation): rollouts are cheap."""
+
+    def __init__(self, cfg: dict, progress: bool):
+        task = get_task(cfg["env"]["name"])
+        self.env = task.make_env()
+        self.cfg, self.progress = cfg, progress
+        models = Path(cfg["paths"]["models"])
+        self.policy, _ = load_model(
+            models, "policy.pt", kind="policy", env_description=self.env.describe()
+        )
+        self.value_file = cfg["calibration"].get("value_file", "value.pt")
+        self.monitor = LearnedValueMonitor.from_folder(self.env, models, self.value_file)
+        self.search = ContinuousSearchConfig(
+            **{k: v for k, v in cfg.get("search", {}).items() if k != "threshold"}
+        )
+        self.rollouts = 0
+        self._found: dict = {}
+
+    def outcomes(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """Failed [N] (not reached safely) of the policy's rollouts."""
+        from salt_ros.rollouts.batched import rollout_outcomes
+
+        self.rollouts += s.shape[0]
+        return ~rollout_outcomes(self.env, self.policy, s, g).success
+
+    def requests(self, n: int, which: str):
+        """``n`` uniform requests (free starts, goals) of a seed set, their V and failures."""
+        gen = torch.Generator().manual_seed(NAV_SEEDS[which])
+        s = self.env.sample_free_states(n, gen)
+        g = self.env.sample_goals(n, gen)
+        return s, g, self.monitor.values(s, g), self.outcomes(s, g)
+
+    def rejected(self, n: int, which: str, ta: float):
+        """Requests of a seed set that tau_a rejects (drawn until ``n``; no rollout needed)."""
+        gen = torch.Generator().manual_seed(NAV_SEEDS[which])
+        s = self.env.sample_free_states(8 * n, gen)
+        g = self.env.sample_goals(8 * n, gen)
+        keep = torch.nonzero(self.monitor.values(s, g) > ta)[:, 0][:n]
+        return s[keep], g[keep]
+
+    def suggestions(self, s, g, ta: float, tb: float, seed: int) -> Suggestions:
+        """The goal filter's suggestion for each rejected request at (ta, tb), and its rollout.
+
+        Request i is searched with the filter's generator seeded ``seed + i`` (so the draws are
+        independent of the other requests'), and every grid threshold is answered from one set
+        of draws (``alternatives_at_thresholds``: what the filter proposes, one call instead of
+        one per threshold; ``test_calibrate_stage`` checks it against the filter itself).
+        """
+        key = (id(s), seed)
+        if key not in self._found or tb not in self._found[key][0]:
+            grid = sorted(set(grid_of(self.cfg["calibration"]["suggest_grid"])) | {tb})
+            rows = []
+            for i in tqdm(range(s.shape[0]), desc="searches", disable=not self.progress):
+                gen = torch.Generator().manual_seed(seed + i)
+                rows.append(
+                    alternatives_at_thresholds(
+                        self.env,
+                        lambda goals, i=i: self.monitor.values_at(s[i], goals),
+                        g[i],
+                        grid,
+                        self.search,
+                        gen,
+                    )
+                )
+            self._found = {key: (grid, rows)}
+        grid, rows = self._found[key]
+        col = grid.index(tb)
+        made = torch.tensor([r[col] is not None for r in rows], dtype=torch.bool)
+        dist = torch.tensor([r[col][1] if r[col] is not None else math.nan for r in rows])
+        failed = torch.zeros_like(made)
+        if bool(made.any()):
+            goals = torch.stack([r[col][0] for r in rows if r[col] is not None])
+            failed[made] = self.outcomes(s[made], goals.reshape(-1, g.shape[1]))
+        return Suggestions(made, failed, dist)
+
+    def feasible_somewhere(self, s: torch.Tensor, k: int = 41) -> torch.Tensor:
+        """Whether some goal of a k-point grid over the goal space succeeds from each start."""
+        lo, hi = self.env.goal_space.low_tensor(), self.env.goal_space.high_tensor()
+        goals = lo + (hi - lo) * torch.linspace(0, 1, k).unsqueeze(1)
+        ss = s.repeat_interleave(k, 0)
+        gg = goals.repeat(s.shape[0], 1)
+        return (~self.outcomes(ss, gg)).reshape(s.shape[0], k).any(1)
+
+
+# --------------------------------------------------------------------------- simulated task
+class PoolTask:
+    """Calibration draws of a simulated task (manipulation): every rollout is an episode."""
+
+    def __init__(self, cfg: dict, progress: bool, pool):
+        from salt_ros.rollouts.pool import PolicySpec
+        from salt_ros.similarity import measure_for_env
+
+        task = get_task(cfg["env"]["name"])
+        self.env = task.make_env()
+        self.cfg, self.progress, self.pool = cfg, progress, pool
+        models = Path(cfg["paths"]["models"])
+        policy, pentry = load_model(
+            models, "policy.pt", kind="policy", env_description=self.env.describe()
+        )
+        self.spec = PolicySpec.of_module(policy, pentry["sha256"])
+        self.value_file = cfg["calibration"].get("value_file", "value.pt")
+        self.monitor = LearnedValueMonitor.from_folder(self.env, models, self.value_file)
+        self.similarity = measure_for_env(
+            self.env, cfg["calibration"].get("similarity", "euclidean")
+        )
+        self.search = ContinuousSearchConfig()
+        self.horizon = int(cfg["sim"]["horizon"])
+        self.rollouts = 0
+        self.cache_path = Path(cfg["paths"]["artifacts"]) / "calibration_episodes.pt"
+        key = {"sim": cfg["sim"], "policy": pentry["sha256"]}
+        self.cache: dict = {}
+        if self.cache_path.is_file():
+            saved = torch.load(self.cache_path, weights_only=False)
+            if saved.get("key") == key:
+                self.cache = saved["episodes"]
+        self.key = key
+
+    def _run(self, pairs: list[tuple[int, int]], max_steps: int | None, desc: str) -> dict:
+        """Outcomes (or start scenes, ``max_steps`` 0) of (seed, goal) episodes, cached."""
+        from salt_ros.rollouts.pool import EpisodeTask
+
+        steps = self.horizon if max_steps is None else max_steps
+        todo = sorted({p for p in pairs if (p[0], p[1], steps) not in self.cache})
+        if todo:
+            tasks = [EpisodeTask(seed, goal, steps, record=steps == 0) for seed, goal in todo]
+            for t, r in zip(
+                todo, self.pool.run(tasks, self.spec, self.progress, desc), strict=True
+            ):
+                self.cache[(t[0], t[1], steps)] = (
+                    torch.as_tensor(r.final_scene, dtype=torch.float32)
+                    if steps == 0
+                    else not r.success
+                )
+            if steps:
+                self.rollouts += len(todo)
+            self.cache_path.parent.mkdir(parents=True, exist_ok=True)
+            torch.save({"key": self.key, "episodes": self.cache}, self.cache_path)
+        return {p: self.cache[(p[0], p[1], steps)] for p in pairs}
+
+    def starts(self, which: str, n: int):
+        """``n`` start scenes of a seed set, with a uniform requested object each."""
+        seeds = [POOL_SEEDS[which] + i for i in range(n)]
+        scenes = self._run([(s, 0) for s in seeds], 0, f"{which} starts")
+        gen = torch.Generator().manual_seed(POOL_SEEDS[which])
+        goals = torch.randint(0, len(self.env.object_ids()), (n,), generator=gen)
+        return seeds, torch.stack([scenes[(s, 0)] for s in seeds]), goals
+
+    def requests(self, n: int, which: str):
+        """Requests of a seed set, their V and the outcomes of their episodes."""
+        seeds, s, g = self.starts(which, n)
+        out = self._run(list(zip(seeds, g.tolist(), strict=True)), None, f"{which} episodes")
+        failed = torch.tensor([out[(a, b)] for a, b in zip(seeds, g.tolist(), strict=True)])
+        return s, g.float().unsqueeze(1), self.monitor.values(s, g.float().unsqueeze(1)), failed
+
+    def rejected(self, n: int, which: str, ta: float):
+        """Starts of a seed set whose request tau_a rejects (``n`` drawn: V needs no episode)."""
+        seeds, s, g = self.starts(which, n)
+        v = self.monitor.values(s, g.float().unsqueeze(1))
+        keep = torch.nonzero(v > ta)[:, 0][: int(self.cfg["calibration"].get("max_rejected", n))]
+        self._rejected_seeds = [seeds[i] for i in keep.tolist()]
+        return s[keep], g[keep].float().unsqueeze(1)
+
+    def suggestions(self, s, g, ta: float, tb: float, seed: int) -> Suggestions:
+        """The filter's suggestion (the most similar object with V <= tb) and its episode."""
+        filt = _filter(self.env, ta, tb, self.search, seed, self.similarity)
+        ids = self.env.object_ids()
+        made = torch.zeros(s.shape[0], dtype=torch.bool)
+        chosen: list[tuple[int, int] | None] = []
+        dist = torch.full((s.shape[0],), math.nan)
+        for i in range(s.shape[0]):
+            req = Request(f"c{i}", DISCRETE, object_id=ids[int(g[i, 0])])
+            d = filt.decide(req, _evaluator(self.monitor, s[i], ta, tb))
+            if d.status == Status.ALTERNATIVE:
+                made[i], dist[i] = True, d.distance
+                chosen.append((self._rejected_seeds[i], ids.index(d.proposed.object_id)))
+            else:
+                chosen.append(None)
+        out = self._run([c for c in chosen if c], None, "suggestion episodes")
+        failed = torch.tensor([bool(out[c]) if c else False for c in chosen])
+        return Suggestions(made, failed, dist)
+
+    def feasible_somewhere(self, s: torch.Tensor) -> torch.Tensor:
+        """Whether some object can be lifted from each rejected start (all three episodes)."""
+        n_obj = len(self.env.object_ids())
+        pairs = [(seed, o) for seed in self._rejected_seeds for o in range(n_obj)]
+        out = self._run(pairs, None, "feasibility episodes")
+        return torch.tensor(
+            [any(not out[(seed, o)] for o in range(n_obj)) for seed in self._rejected_seeds]
+        )
+
+
+# -------------------------------------------------------------------------------- protocol
+def calibrate_task(draws, cfg: dict) -> dict:
+    """Both operating points from calibration draws, then the test on fresh ones."""
+    c = cfg["calibration"]
+    alpha, delta, method = float(c["alpha"]), float(c["delta"]), c.get("method", "fixed_sequence")
+    grid_a, grid_b = grid_of(c["approve_grid"]), grid_of(c["suggest_grid"])
+    t0 = time.perf_counter()
+    # (a) approvals, on uniform requests
+    s, g, v, failed = draws.requests(int(c["approve_requests"]), "approve")
+    cal_a = choose(counts(v, failed, grid_a), grid_a, alpha, delta, method, total=v.shape[0])
+    rollouts_a = draws.rollouts
+    ta = finite(cal_a.tau)
+    # (b) suggestions, on the requests tau_a rejects; one filter run per threshold tested
+    sb, gb = draws.rejected(int(c["suggest_requests"]), "suggest", ta)
+    need = min_approved(alpha, delta)
+    per_tau: dict[float, Suggestions] = {}
+    rows = []
+    for tb in tqdm(grid_b, desc="suggestion thresholds", disable=not draws.progress):
+        sug = draws.suggestions(sb, gb, ta, tb, seed=int(c.get("seed", 0)))
+        per_tau[tb] = sug
+        n, k = int(sug.made.sum()), int(sug.failed.sum())
+        rows.append((n, k))
+        if method == "fixed_sequence" and n >= need and clopper_pearson_upper(k, n, delta) > alpha:
+            break  # the sequence stops here: larger thresholds are not tested
+    grid_b_tested = grid_b[: len(rows)]
+    cal_b = choose(rows, grid_b_tested, alpha, delta, method, total=sb.shape[0])
+    cal_b.grid = list(grid_b)
+    tb = finite(cal_b.tau)
+    rollouts_b = draws.rollouts - rollouts_a
+    # the test, on fresh seeds
+    test = test_point(draws, c, ta, tb, grid_a, delta)
+    return {
+        "env": draws.env.name,
+        "value_file": draws.value_file,
+        "approve": cal_a.as_dict() | {"rollouts": rollouts_a, "seed": _seed(draws, "approve")},
+        "suggest": cal_b.as_dict()
+        | {"rollouts": rollouts_b, "seed": _seed(draws, "suggest"), "rejected": sb.shape[0]},
+        "min_approved": need,
+        "test": test,
+        "rollouts": draws.rollouts,
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def _seed(draws, which: str) -> int:
+    return (NAV_SEEDS if isinstance(draws, BatchedTask) else POOL_SEEDS)[which]
+
+
+def test_point(draws, c: dict, ta: float, tb: float, grid_a: list[float], delta: float) -> dict:
+    """Failure rates and availability at (ta, tb) on fresh seeds, and the trade-off curves."""
+    s, g, v, failed = draws.requests(int(c["test_requests"]), "test")
+    ok = v <= ta
+    feasible = ~failed
+    curve_a = [
+        {
+            "tau": t,
+            "bound": clopper_pearson_upper(
+                int(((v <= t) & failed).sum()), int((v <= t).sum()), delta
+            ),
+            "availability": float(((v <= t) & feasible).sum() / max(1, int(feasible.sum()))),
+        }
+        for t in grid_a
+    ]
+    sr, gr = draws.rejected(int(c["test_suggest_requests"]), "test_suggest", ta)
+    sug = draws.suggestions(sr, gr, ta, tb, seed=int(c.get("seed", 0)) + 1)
+    somewhere = draws.feasible_somewhere(sr)
+    made = sug.made
+    return {
+        "seed": _seed(draws, "test"),
+        "approve": measured(int((ok & failed).sum()), int(ok.sum()), delta)
+        | {
+            "requests": v.shape[0],
+            "feasible": int(feasible.sum()),
+            "approved_of_feasible": float((ok & feasible).sum() / max(1, int(feasible.sum()))),
+        },
+        "suggest": measured(int(sug.failed.sum()), int(made.sum()), delta)
+        | {
+            "rejected": sr.shape[0],
+            "suggested_of_rejected": float(made.float().mean()) if sr.shape[0] else math.nan,
+            "feasible_somewhere": int(somewhere.sum()),
+            "suggested_of_feasible_somewhere": float(
+                (made & somewhere).sum() / max(1, int(somewhere.sum()))
+            ),
+            "median_distance": statistics.median(sug.distance[made].tolist())
+            if bool(made.any())
+            else math.nan,
+        },
+        "curve_approve": curve_a,
+    }
+
+
+def manifest_record(result: dict, folder: Path) -> dict:
+    """The calibration record of the value model's manifest (what the monitor reads)."""
+    a, b = result["approve"], result["suggest"]
+    return {
+        "approve_threshold": a["tau"],
+        "suggest_threshold": b["tau"],
+        "alpha": a["alpha"],
+        "delta": a["delta"],
+        "method": f"Clopper-Pearson, {a['method']}",
+        "approve_n": a["n"],
+        "approve_approved": a["approved"],
+        "approve_failures": a["failures"],
+        "approve_bound": a["bound"],
+        "suggest_n": b["n"],
+        "suggest_made": b["approved"],
+        "suggest_failures": b["failures"],
+        "suggest_bound": b["bound"],
+        "rollouts": result["rollouts"],
+        "seeds": {"approve": a["seed"], "suggest": b["seed"], "test": result["test"]["seed"]},
+        "value_sha256": sha256_of(folder / result["value_file"]),
+        "test": {
+            "approve_rate": result["test"]["approve"]["rate"],
+            "approve_ci": result["test"]["approve"]["ci"],
+            "suggest_rate": result["test"]["suggest"]["rate"],
+            "suggest_ci": result["test"]["suggest"]["ci"],
+        },
+    }
+
+
+def _pct(x: float) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.2f} %"
+
+
+def format_report(result: dict) -> str:
+    """The calibration report (Markdown)."""
+    a, b, t = result["approve"], result["suggest"], result["test"]
+    lines = [
+        f"Calibration of `{result['value_file']}` ({result['env']}): failure <= "
+        f"{100 * a['alpha']:g} % at {100 * (1 - a['delta']):g} % confidence "
+        f"(Clopper-Pearson, {a['method'].replace('_', '-')}).",
+        "",
+        "| operating point | tau | calibration goals | approved | failed | bound | rollouts |",
+        "|---|---|---|---|---|---|---|",
+        f"| (a) approve a request | {a['tau']} | {a['n']} | {a['approved']} | {a['failures']} | "
+        f"{_pct(a['bound'])} | {a['rollouts']} |",
+        f"| (b) suggest an alternative | {b['tau']} | {b['n']} rejected | {b['approved']} | "
+        f"{b['failures']} | {_pct(b['bound'])} | {b['rollouts']} |",
+        "",
+        f"At least {result['min_approved']} approved goals without a failure are needed to "
+        "certify at all.",
+        "",
+        "Test on fresh seeds:",
+        "",
+        "| | measured failure rate | 95 % CI | n |",
+        "|---|---|---|---|",
+        f"| approved requests | {_pct(t['approve']['rate'])} | "
+        f"{_pct(t['approve']['ci'][0])} - {_pct(t['approve']['ci'][1])} | {t['approve']['n']} |",
+        f"| accepted suggestions | {_pct(t['suggest']['rate'])} | "
+        f"{_pct(t['suggest']['ci'][0])} - {_pct(t['suggest']['ci'][1])} | {t['suggest']['n']} |",
+        "",
+        f"- Truly feasible requests approved: {_pct(t['approve']['approved_of_feasible'])} "
+        f"({t['approve']['feasible']} of {t['approve']['requests']} requests feasible).",
+        f"- Rejected requests given a suggestion: {_pct(t['suggest']['suggested_of_rejected'])}; "
+        f"of those where some goal is truly feasible ({t['suggest']['feasible_somewhere']} of "
+        f"{t['suggest']['rejected']}): {_pct(t['suggest']['suggested_of_feasible_somewhere'])}.",
+        f"- Median distance of a suggestion from its request: "
+        f"{t['suggest']['median_distance']:.3f}.",
+        f"- Rollouts in all: {result['rollouts']} ({result['seconds']:.0f} s).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def plot(result: dict, path: Path) -> None:
+    """Failure bound and availability against tau (approvals), with the chosen tau."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curve = result["test"]["curve_approve"]
+    taus = [r["tau"] for r in curve]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(taus, [100 * r["bound"] for r in curve], label="failure bound of approvals (test)")
+    ax.plot(taus, [100 * r["availability"] for r in curve], label="feasible requests approved")
+    ax.axhline(100 * result["approve"]["alpha"], color="grey", ls=":", label="alpha")
+    if result["approve"]["tau"] is not None:
+        ax.axvline(result["approve"]["tau"], color="k", ls="--", label="calibrated tau_a")
+    ax.set_xlabel("approval threshold tau (V <= tau approved)")
+    ax.set_ylabel("%")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_title(f"Calibration trade-off ({result['env']}, {result['value_file']})")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def save(result: dict, cfg: dict, name: str = "calibration") -> Path:
+    """Write the report files and the manifest record."""
+    out = Path(cfg["paths"]["report"])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
+    (out / f"{name}.md").write_text(f"# Calibration\n\n{format_report(result)}")
+    plot(result, out / f"{name}.png")
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: calibrate a task's value and record the operating point in its manifest."""
+    ap = stage_parser(__doc__)
+    ap.add_argument("--task", choices=["nav", "manip"], help="the task (its offline config)")
+    args = ap.parse_args(argv)
+    if args.task:
+        args.config = get_task(args.task).offline_config
+    cfg = load_stage_config(args)
+    task = get_task(cfg["env"]["name"])
+    models = Path(cfg["paths"]["models"])
+    if task.rollouts == "batched":
+        draws = BatchedTask(cfg, progress=True)
+        result = calibrate_task(draws, cfg)
+    else:
+        from salt_ros.envs.robosuite_tabletop import SimConfig
+        from salt_ros.rollouts.pool import RolloutPool
+
+        with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
+            draws = PoolTask(cfg, True, pool)
+            result = calibrate_task(draws, cfg)
+    set_calibration(models, result["value_file"], manifest_record(result, models))
+    out = save(result, cfg)
+    print(format_report(result))
+    print(
+        f"wrote {out}/calibration.md, .json, .png; the operating point is in "
+        f"{models}/manifest.json ({result['value_file']})"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,126 @@
+"""The calibration stage on the real navigation models (a small run): what it writes is usable.
+
+Protects the path from rollouts to the graph: the stage's approval threshold is the one the
+fixed-sequence rule gives on the same draws (recomputed here from independent rollouts), the
+record it writes into the manifest is read back by the monitor's ``operating_point`` with the
+same thresholds, the test's intervals contain their rates, and a calibration recorded for
+another file is refused.
+"""
+
+import json
+import shutil
+
+import pytest
+import torch
+
+from salt_ros.core.calibration import calibrate, make_grid, operating_point
+from salt_ros.core.config import load_config
+from salt_ros.core.model_store import read_manifest, set_calibration
+from salt_ros.evaluation import calibrate as stage
+from salt_ros.rollouts.batched import rollout_outcomes
+from salt_ros.tasks import get_task
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    models = tmp_path_factory.mktemp("models")
+    for f in get_task("nav").model_dir.iterdir():
+        shutil.copy(f, models / f.name)
+    cfg = load_config(
+        "params/nav_offline.yaml",
+        [
+            f"paths.models={models}",
+            f"paths.report={models / 'report'}",
+            "calibration.approve_requests=1500",
+            "calibration.suggest_requests=40",
+            "calibration.test_requests=800",
+            "calibration.test_suggest_requests=20",
+            "calibration.suggest_grid.start=-0.1",
+            "calibration.suggest_grid.stop=0.0",
+            "calibration.suggest_grid.step=0.05",
+        ],
+    )
+    draws = stage.BatchedTask(cfg, progress=False)
+    result = stage.calibrate_task(draws, cfg)
+    return cfg, models, draws, result
+
+
+def test_the_approval_threshold_is_the_fixed_sequence_choice_on_the_same_draws(small_run):
+    cfg, models, draws, result = small_run
+    c = cfg["calibration"]
+    gen = torch.Generator().manual_seed(stage.NAV_SEEDS["approve"])
+    s = draws.env.sample_free_states(int(c["approve_requests"]), gen)
+    g = draws.env.sample_goals(s.shape[0], gen)
+    failed = ~rollout_outcomes(draws.env, draws.policy, s, g).success
+    grid = make_grid(**c["approve_grid"])
+    again = calibrate(draws.monitor.values(s, g), failed, grid, c["alpha"], c["delta"])
+    a = result["approve"]
+    assert a["tau"] == again.tau and a["approved"] == again.approved
+    assert a["failures"] == again.failures and a["n"] == 1500
+    assert a["tau"] is not None and a["bound"] <= 0.01
+    for row in (result["test"]["approve"], result["test"]["suggest"]):
+        lo, hi = row["ci"]
+        assert lo <= hi and (row["n"] == 0 or lo <= row["rate"] <= hi)
+
+
+def test_the_manifest_record_is_what_the_monitor_runs_at(small_run):
+    cfg, models, draws, result = small_run
+    rec = stage.manifest_record(result, models)
+    set_calibration(models, "value.pt", rec)
+    entry = read_manifest(models)["models"]["value.pt"]
+    op = operating_point(entry)
+    assert op.calibrated and op.approve == result["approve"]["tau"]
+    tb = result["suggest"]["tau"]
+    assert op.suggest == (tb if tb is not None else float("-inf"))
+    assert f"n = {result['approve']['n']}" in op.text and "failure <= 1 % at 95 %" in op.text
+    json.dumps(result, default=str)  # the report is serialisable
+    entry["calibration"]["value_sha256"] = "0" * 64  # recorded for another file
+    with pytest.raises(ValueError, match="another value file"):
+        operating_point(entry)
+
+
+def test_alternatives_at_many_thresholds_are_what_the_filter_proposes_at_each():
+    from salt_ros.safety.goal_filter import CONTINUOUS, Evaluation, FilterConfig, GoalFilter
+    from salt_ros.safety.goal_filter import Request, Status
+    from salt_ros.safety.goal_search import ContinuousSearchConfig, alternatives_at_thresholds
+
+    env = get_task("nav").make_env()
+    mon = stage.LearnedValueMonitor.from_folder(env)
+    gen = torch.Generator().manual_seed(7)
+    starts = env.sample_free_states(12, gen)
+    goals = env.sample_goals(12, gen)
+    grid = [-0.3, -0.2, -0.1, 0.0]
+    search = ContinuousSearchConfig(threshold=float("nan"), one_call=True)
+    compared = 0
+    for i in range(12):
+        found = alternatives_at_thresholds(
+            env,
+            lambda g, i=i: mon.values_at(starts[i], g),
+            goals[i],
+            grid,
+            search,
+            torch.Generator().manual_seed(100 + i),
+        )
+        for tb, alt in zip(grid, found, strict=True):
+            filt = GoalFilter(env, FilterConfig(search=search, seed=100 + i))
+
+            def ev(g, i=i, tb=tb):
+                return Evaluation(mon.values_at(starts[i], g), 0.0, 0, "salt", 10.0, tb, "op")
+
+            # tau_a = 10 would approve: ask with tau_a below the request's V instead.
+            v_req = float(mon.values_at(starts[i], goals[i].reshape(1, -1))[0])
+
+            def ev_rejecting(g, i=i, tb=tb, v_req=v_req):
+                e = ev(g)
+                e.approve_threshold = v_req - 1.0
+                return e
+
+            d = filt.decide(Request("r", CONTINUOUS, env.position_of_goal(goals[i])), ev_rejecting)
+            if alt is None:
+                assert d.status == Status.NO_SAFE_GOAL
+            else:
+                compared += 1
+                assert d.status == Status.ALTERNATIVE
+                assert torch.equal(d.proposed_goal.reshape(-1), alt[0].reshape(-1))
+                assert d.distance == pytest.approx(alt[1]) and d.proposed_value == pytest.approx(alt[2])
+    assert compared >= 10
