@@ -455,8 +455,10 @@ def test_the_checked_decision_after_accepting_carries_everything_the_person_saw(
     assert run.candidates_evaluated == d.candidates_evaluated + 1
     v = float(band(1.0, 0.3)(d.proposed_goal.reshape(1, -1)).values[0])
     assert run.proposed_value == pytest.approx(v)
-    assert msg == run.reason == (
-        f"accepted; re-checked V = {v:.4f} <= 0: executing" + OVERRIDE.format(0)
+    assert (
+        msg
+        == run.reason
+        == (f"accepted; re-checked V = {v:.4f} <= 0: executing" + OVERRIDE.format(0))
     )
 
 

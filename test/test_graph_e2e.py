@@ -25,7 +25,9 @@ pytestmark = pytest.mark.graph
 
 NODES = tuple(n for n in interfaces.NODES if n != "human_interface")  # the test is the human
 SAFE_START = [-3.0, 0.0, 1.5707963]  # heading east; (3, 0) is safe from here
-OOD_START = [-1.604, 0.639, 5.718]  # the Fig. 3 start: asked for (3, 2) the policy collides
+# Asked for (3, 2) from here the policy collides (V = 0.12), and the calibrated search finds
+# (3, 1.17) at V <= -0.18, which it reaches. (From the Fig. 3 start no goal has V <= -0.18.)
+OOD_START = [1.391, 2.514, 0.506]
 
 
 class Client(GraphClient):

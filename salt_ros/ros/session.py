@@ -25,10 +25,11 @@ from salt_ros.core.outcome import Outcome, outcome_name
 from salt_ros.safety.goal_filter import status_name
 from salt_ros.tasks import TASKS, get_task
 
-#: (label, start state, requested goal position): the Fig. 3 start for the unsafe request.
+#: (label, start state, requested goal position). The unsafe request starts where the calibrated
+#: search (V <= -0.18) has an alternative; from the Fig. 3 start it has none.
 REQUESTS = [
     ("safe", [-3.0, 0.0, 1.5707963], (3.0, 0.0)),
-    ("out_of_distribution", [-1.604, 0.639, 5.718], (3.0, 2.0)),
+    ("out_of_distribution", [1.391, 2.514, 0.506], (3.0, 2.0)),
     ("malformed", [-3.0, 0.0, 1.5707963], (2.0, 1.0)),
 ]
 
