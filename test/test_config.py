@@ -171,7 +171,7 @@ def test_shared_graph_parameters_have_one_home(path):
 
     cfg = yaml.safe_load(open(path))
     shared = cfg["/**"]["ros__parameters"]
-    assert {"env", "threshold", "state_timeout"} <= set(shared)
+    assert {"env", "state_timeout"} <= set(shared)  # threshold: only to override calibration
     for node, section in cfg.items():
         if node != "/**":
             assert node.startswith("/**/"), node  # matches the node in any namespace
