@@ -203,6 +203,7 @@ class GoalFilter:
         # The operating point of the last evaluation: (approve, suggest) thresholds and text.
         self._ta, self._tb, self._op = math.nan, math.nan, ""
         self._requested_v = math.nan  # V of the requested goal in the last evaluation
+        self._last = (torch.zeros(0), torch.zeros(0))  # margins and values of the last call
 
     @property
     def operating_point(self) -> str:
@@ -299,7 +300,9 @@ class GoalFilter:
         mask = torch.as_tensor(requested, dtype=torch.bool).expand(v.shape[0])
         if bool(mask.any()):  # kept as it is: a margin to -inf cannot give it back
             self._requested_v = float(v[mask][0])
-        return v - torch.where(mask, self._ta, self._tb).to(v.dtype)
+        margins = v - torch.where(mask, self._ta, self._tb).to(v.dtype)
+        self._last = (margins, v)  # to give back a margin's own V exactly (see _value)
+        return margins
 
     def _thresholds(self, ev: Evaluation) -> tuple[float, float, str]:
         """(approve, suggest, basis): the filter's own threshold, else the monitor's."""
@@ -322,7 +325,11 @@ class GoalFilter:
         """The monitor's own number behind a margin: V for SALT, the score for a baseline."""
         if self._monitor != "salt":
             return margin
-        return self._requested_v if requested else margin + self._tb
+        if requested:
+            return self._requested_v
+        margins, raw = self._last
+        hit = torch.nonzero(margins == margin)
+        return float(raw[hit[0, 0]]) if hit.numel() else margin + self._tb
 
     def _judged(self, margin: float, requested: bool) -> str:
         """How the monitor judged a goal: V against its threshold, or a baseline's score."""
