@@ -133,29 +133,40 @@ def choose(
         raise ValueError(f"alpha must be in (0, 1), got {alpha}")
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
-    level = delta / len(grid) if method == "bonferroni" else delta
-    best, tested = None, 0
     if method == "bonferroni":
-        for tau, (n, k) in zip(grid, counts, strict=True):
-            tested += 1
-            bound = clopper_pearson_upper(k, n, level)
-            if bound <= alpha:
-                best = (tau, n, k, bound)
+        level = delta / len(grid)
+        passed = [
+            i for i, (n, k) in enumerate(counts) if clopper_pearson_upper(k, n, level) <= alpha
+        ]
+        best, tested = (passed[-1] if passed else None), len(grid)
     else:
-        need = min_approved(alpha, delta)
-        for tau, (n, k) in zip(grid, counts, strict=True):
-            if best is None and tested == 0 and n < need:
-                continue  # too few approvals to certify anything: not yet in the sequence
-            tested += 1
-            bound = clopper_pearson_upper(k, n, level)
-            if bound > alpha:
-                break
-            best = (tau, n, k, bound)
+        level = delta
+        best, tested, _ = _fixed_sequence(counts, alpha, delta)
     if best is None:
         tau, n, k, bound = None, 0, 0, 1.0
     else:
-        tau, n, k, bound = best
+        (n, k), tau = counts[best], grid[best]
+        bound = clopper_pearson_upper(k, n, level)
     return Calibration(tau, alpha, delta, total, n, k, bound, list(grid), method, tested)
+
+
+def _fixed_sequence(counts: list[tuple[int, int]], alpha: float, delta: float):
+    """(index certified last or None, thresholds tested, whether the sequence has stopped)."""
+    need = min_approved(alpha, delta)
+    best, tested = None, 0
+    for i, (n, k) in enumerate(counts):
+        if tested == 0 and n < need:
+            continue  # too few approvals to certify anything: not yet in the sequence
+        tested += 1
+        if clopper_pearson_upper(k, n, delta) > alpha:
+            return best, tested, True
+        best = i
+    return best, tested, False
+
+
+def sequence_stopped(counts: list[tuple[int, int]], alpha: float, delta: float) -> bool:
+    """Whether the fixed sequence over these counts has stopped (later thresholds are moot)."""
+    return _fixed_sequence(counts, alpha, delta)[2]
 
 
 @dataclass(frozen=True)

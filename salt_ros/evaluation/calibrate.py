@@ -34,11 +34,13 @@ import torch
 from tqdm import tqdm
 
 from salt_ros.core.calibration import (
+    calibrate,
     choose,
     clopper_pearson_interval,
     clopper_pearson_upper,
     make_grid,
     min_approved,
+    sequence_stopped,
 )
 from salt_ros.core.config import load_stage_config, stage_parser
 from salt_ros.core.model_store import load_model, set_calibration, sha256_of
@@ -81,11 +83,6 @@ def grid_of(section: dict) -> list[float]:
     return make_grid(float(section["start"]), float(section["stop"]), float(section["step"]))
 
 
-def counts(values: torch.Tensor, failed: torch.Tensor, grid: list[float]) -> list[tuple]:
-    """(approved, failed among them) at each threshold of the grid."""
-    return [(int((values <= t).sum()), int(((values <= t) & failed).sum())) for t in grid]
-
-
 def measured(k: int, n: int, delta: float) -> dict:
     """A measured failure rate with its two-sided (1 - delta) Clopper-Pearson interval."""
     lo, hi = clopper_pearson_interval(k, n, delta) if n else (0.0, 1.0)
@@ -105,7 +102,7 @@ def _evaluator(monitor, state, ta: float, tb: float):
     return evaluate
 
 
-def finite(t: float | None) -> float:
+def or_never(t: float | None) -> float:
     """A certified threshold, or -inf where none is (nothing approved)."""
     return -math.inf if t is None else float(t)
 
@@ -113,6 +110,8 @@ def finite(t: float | None) -> float:
 # ----------------------------------------------------------------------------- batched task
 class BatchedTask:
     """Calibration draws of a task with tensor dynamics (navigation): rollouts are cheap."""
+
+    SEEDS = NAV_SEEDS
 
     def __init__(self, cfg: dict, progress: bool):
         task = get_task(cfg["env"]["name"])
@@ -128,7 +127,6 @@ class BatchedTask:
             **{k: v for k, v in cfg.get("search", {}).items() if k != "threshold"}
         )
         self.rollouts = 0
-        self._found: dict = {}
 
     def outcomes(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         """Failed [N] (not reached safely) of the policy's rollouts."""
@@ -139,55 +137,50 @@ class BatchedTask:
 
     def requests(self, n: int, which: str):
         """``n`` uniform requests (free starts, goals) of a seed set, their V and failures."""
-        gen = torch.Generator().manual_seed(NAV_SEEDS[which])
+        gen = torch.Generator().manual_seed(self.SEEDS[which])
         s = self.env.sample_free_states(n, gen)
         g = self.env.sample_goals(n, gen)
         return s, g, self.monitor.values(s, g), self.outcomes(s, g)
 
     def rejected(self, n: int, which: str, ta: float):
-        """Requests of a seed set that tau_a rejects (drawn until ``n``; no rollout needed)."""
-        gen = torch.Generator().manual_seed(NAV_SEEDS[which])
+        """``n`` requests of a seed set that tau_a rejects (no rollout needed), ids None."""
+        gen = torch.Generator().manual_seed(self.SEEDS[which])
         s = self.env.sample_free_states(8 * n, gen)
         g = self.env.sample_goals(8 * n, gen)
         keep = torch.nonzero(self.monitor.values(s, g) > ta)[:, 0][:n]
-        return s[keep], g[keep]
+        return s[keep], g[keep], None
 
-    def suggestions(self, s, g, ta: float, tb: float, seed: int) -> Suggestions:
-        """The goal filter's suggestion for each rejected request at (ta, tb), and its rollout.
+    def suggestions(self, s, g, ids, ta: float, thresholds: list[float], seed: int):
+        """The goal filter's suggestions for rejected requests at (ta, tb), tb in ``thresholds``.
 
-        Request i is searched with the filter's generator seeded ``seed + i`` (so the draws are
-        independent of the other requests'), and every grid threshold is answered from one set
-        of draws (``alternatives_at_thresholds``: what the filter proposes, one call instead of
-        one per threshold; ``test_calibrate_stage`` checks it against the filter itself).
+        Yields one :class:`Suggestions` per threshold, in order; rollouts are made as each is
+        asked for. Request i is searched with the filter's generator seeded ``seed + i`` (so its
+        draws are independent of the other requests'), and every threshold is answered from
+        one set of draws (``alternatives_at_thresholds``: what the filter proposes, one call
+        instead of one per threshold; ``test_calibrate_stage`` checks it against the filter).
         """
-        key = (id(s), seed)
-        if key not in self._found or tb not in self._found[key][0]:
-            grid = sorted(set(grid_of(self.cfg["calibration"]["suggest_grid"])) | {tb})
-            rows = []
-            for i in tqdm(range(s.shape[0]), desc="searches", disable=not self.progress):
-                gen = torch.Generator().manual_seed(seed + i)
-                rows.append(
-                    alternatives_at_thresholds(
-                        self.env,
-                        lambda goals, i=i: self.monitor.values_at(s[i], goals),
-                        g[i],
-                        grid,
-                        self.search,
-                        gen,
-                    )
-                )
-            self._found = {key: (grid, rows)}
-        grid, rows = self._found[key]
-        col = grid.index(tb)
-        made = torch.tensor([r[col] is not None for r in rows], dtype=torch.bool)
-        dist = torch.tensor([r[col][1] if r[col] is not None else math.nan for r in rows])
-        failed = torch.zeros_like(made)
-        if bool(made.any()):
-            goals = torch.stack([r[col][0] for r in rows if r[col] is not None])
-            failed[made] = self.outcomes(s[made], goals.reshape(-1, g.shape[1]))
-        return Suggestions(made, failed, dist)
+        rows = [
+            alternatives_at_thresholds(
+                self.env,
+                lambda goals, i=i: self.monitor.values_at(s[i], goals),
+                g[i],
+                thresholds,
+                self.search,
+                torch.Generator().manual_seed(seed + i),
+            )
+            for i in tqdm(range(s.shape[0]), desc="searches", disable=not self.progress)
+        ]
+        for col in range(len(thresholds)):
+            found = [r[col] for r in rows]
+            made = torch.tensor([f is not None for f in found], dtype=torch.bool)
+            dist = torch.tensor([f[1] if f is not None else math.nan for f in found])
+            failed = torch.zeros_like(made)
+            if bool(made.any()):
+                goals = torch.stack([f[0] for f in found if f is not None])
+                failed[made] = self.outcomes(s[made], goals.reshape(-1, g.shape[1]))
+            yield Suggestions(made, failed, dist)
 
-    def feasible_somewhere(self, s: torch.Tensor, k: int = 41) -> torch.Tensor:
+    def feasible_somewhere(self, s: torch.Tensor, ids, k: int = 41) -> torch.Tensor:
         """Whether some goal of a k-point grid over the goal space succeeds from each start."""
         lo, hi = self.env.goal_space.low_tensor(), self.env.goal_space.high_tensor()
         goals = lo + (hi - lo) * torch.linspace(0, 1, k).unsqueeze(1)
@@ -199,6 +192,8 @@ class BatchedTask:
 # --------------------------------------------------------------------------- simulated task
 class PoolTask:
     """Calibration draws of a simulated task (manipulation): every rollout is an episode."""
+
+    SEEDS = POOL_SEEDS
 
     def __init__(self, cfg: dict, progress: bool, pool):
         from salt_ros.rollouts.pool import PolicySpec
@@ -253,9 +248,9 @@ class PoolTask:
 
     def starts(self, which: str, n: int):
         """``n`` start scenes of a seed set, with a uniform requested object each."""
-        seeds = [POOL_SEEDS[which] + i for i in range(n)]
+        seeds = [self.SEEDS[which] + i for i in range(n)]
         scenes = self._run([(s, 0) for s in seeds], 0, f"{which} starts")
-        gen = torch.Generator().manual_seed(POOL_SEEDS[which])
+        gen = torch.Generator().manual_seed(self.SEEDS[which])
         goals = torch.randint(0, len(self.env.object_ids()), (n,), generator=gen)
         return seeds, torch.stack([scenes[(s, 0)] for s in seeds]), goals
 
@@ -267,40 +262,45 @@ class PoolTask:
         return s, g.float().unsqueeze(1), self.monitor.values(s, g.float().unsqueeze(1)), failed
 
     def rejected(self, n: int, which: str, ta: float):
-        """Starts of a seed set whose request tau_a rejects (``n`` drawn: V needs no episode)."""
+        """Starts of a seed set whose request tau_a rejects (``n`` drawn: V needs no episode).
+
+        Their ids are their episode seeds.
+        """
         seeds, s, g = self.starts(which, n)
         v = self.monitor.values(s, g.float().unsqueeze(1))
-        keep = torch.nonzero(v > ta)[:, 0][: int(self.cfg["calibration"].get("max_rejected", n))]
-        self._rejected_seeds = [seeds[i] for i in keep.tolist()]
-        return s[keep], g[keep].float().unsqueeze(1)
+        cap = self.cfg["calibration"].get(f"{which}_max_rejected", n)
+        keep = torch.nonzero(v > ta)[:, 0][: int(cap)]
+        return s[keep], g[keep].float().unsqueeze(1), [seeds[i] for i in keep.tolist()]
 
-    def suggestions(self, s, g, ta: float, tb: float, seed: int) -> Suggestions:
-        """The filter's suggestion (the most similar object with V <= tb) and its episode."""
-        filt = _filter(self.env, ta, tb, self.search, seed, self.similarity)
-        ids = self.env.object_ids()
-        made = torch.zeros(s.shape[0], dtype=torch.bool)
-        chosen: list[tuple[int, int] | None] = []
-        dist = torch.full((s.shape[0],), math.nan)
-        for i in range(s.shape[0]):
-            req = Request(f"c{i}", DISCRETE, object_id=ids[int(g[i, 0])])
-            d = filt.decide(req, _evaluator(self.monitor, s[i], ta, tb))
-            if d.status == Status.ALTERNATIVE:
-                made[i], dist[i] = True, d.distance
-                chosen.append((self._rejected_seeds[i], ids.index(d.proposed.object_id)))
-            else:
-                chosen.append(None)
-        out = self._run([c for c in chosen if c], None, "suggestion episodes")
-        failed = torch.tensor([bool(out[c]) if c else False for c in chosen])
-        return Suggestions(made, failed, dist)
+    def suggestions(self, s, g, ids, ta: float, thresholds: list[float], seed: int):
+        """The filter's suggestion (the most similar object with V <= tb) and its episode.
 
-    def feasible_somewhere(self, s: torch.Tensor) -> torch.Tensor:
+        Yields one :class:`Suggestions` per threshold tb, in order; episodes are run (or read
+        from the cache) as each is asked for.
+        """
+        objects = self.env.object_ids()
+        for tb in thresholds:
+            filt = _filter(self.env, ta, tb, self.search, seed, self.similarity)
+            made = torch.zeros(s.shape[0], dtype=torch.bool)
+            chosen: list[tuple[int, int] | None] = []
+            dist = torch.full((s.shape[0],), math.nan)
+            for i in range(s.shape[0]):
+                req = Request(f"c{i}", DISCRETE, object_id=objects[int(g[i, 0])])
+                d = filt.decide(req, _evaluator(self.monitor, s[i], ta, tb))
+                if d.status == Status.ALTERNATIVE:
+                    made[i], dist[i] = True, d.distance
+                    chosen.append((ids[i], objects.index(d.proposed.object_id)))
+                else:
+                    chosen.append(None)
+            out = self._run([c for c in chosen if c], None, "suggestion episodes")
+            failed = torch.tensor([bool(out[c]) if c else False for c in chosen])
+            yield Suggestions(made, failed, dist)
+
+    def feasible_somewhere(self, s: torch.Tensor, ids) -> torch.Tensor:
         """Whether some object can be lifted from each rejected start (all three episodes)."""
         n_obj = len(self.env.object_ids())
-        pairs = [(seed, o) for seed in self._rejected_seeds for o in range(n_obj)]
-        out = self._run(pairs, None, "feasibility episodes")
-        return torch.tensor(
-            [any(not out[(seed, o)] for o in range(n_obj)) for seed in self._rejected_seeds]
-        )
+        out = self._run([(seed, o) for seed in ids for o in range(n_obj)], None, "feasibility")
+        return torch.tensor([any(not out[(seed, o)] for o in range(n_obj)) for seed in ids])
 
 
 # -------------------------------------------------------------------------------- protocol
@@ -312,43 +312,37 @@ def calibrate_task(draws, cfg: dict) -> dict:
     t0 = time.perf_counter()
     # (a) approvals, on uniform requests
     s, g, v, failed = draws.requests(int(c["approve_requests"]), "approve")
-    cal_a = choose(counts(v, failed, grid_a), grid_a, alpha, delta, method, total=v.shape[0])
+    cal_a = calibrate(v, failed, grid_a, alpha, delta, method)
     rollouts_a = draws.rollouts
-    ta = finite(cal_a.tau)
+    ta = or_never(cal_a.tau)
     # (b) suggestions, on the requests tau_a rejects; one filter run per threshold tested
-    sb, gb = draws.rejected(int(c["suggest_requests"]), "suggest", ta)
-    need = min_approved(alpha, delta)
-    per_tau: dict[float, Suggestions] = {}
+    sb, gb, ids = draws.rejected(int(c["suggest_requests"]), "suggest", ta)
     rows = []
-    for tb in tqdm(grid_b, desc="suggestion thresholds", disable=not draws.progress):
-        sug = draws.suggestions(sb, gb, ta, tb, seed=int(c.get("seed", 0)))
-        per_tau[tb] = sug
-        n, k = int(sug.made.sum()), int(sug.failed.sum())
-        rows.append((n, k))
-        if method == "fixed_sequence" and n >= need and clopper_pearson_upper(k, n, delta) > alpha:
-            break  # the sequence stops here: larger thresholds are not tested
+    found = draws.suggestions(sb, gb, ids, ta, grid_b, seed=int(c.get("seed", 0)))
+    for sug in tqdm(
+        found, total=len(grid_b), desc="suggestion thresholds", disable=not draws.progress
+    ):
+        rows.append((int(sug.made.sum()), int(sug.failed.sum())))
+        if method == "fixed_sequence" and sequence_stopped(rows, alpha, delta):
+            break  # larger thresholds are not tested: no rollouts for them
     grid_b_tested = grid_b[: len(rows)]
     cal_b = choose(rows, grid_b_tested, alpha, delta, method, total=sb.shape[0])
     cal_b.grid = list(grid_b)
-    tb = finite(cal_b.tau)
+    tb = or_never(cal_b.tau)
     rollouts_b = draws.rollouts - rollouts_a
     # the test, on fresh seeds
     test = test_point(draws, c, ta, tb, grid_a, delta)
     return {
         "env": draws.env.name,
         "value_file": draws.value_file,
-        "approve": cal_a.as_dict() | {"rollouts": rollouts_a, "seed": _seed(draws, "approve")},
+        "approve": cal_a.as_dict() | {"rollouts": rollouts_a, "seed": draws.SEEDS["approve"]},
         "suggest": cal_b.as_dict()
-        | {"rollouts": rollouts_b, "seed": _seed(draws, "suggest"), "rejected": sb.shape[0]},
-        "min_approved": need,
+        | {"rollouts": rollouts_b, "seed": draws.SEEDS["suggest"], "rejected": sb.shape[0]},
+        "min_approved": min_approved(alpha, delta),
         "test": test,
         "rollouts": draws.rollouts,
         "seconds": time.perf_counter() - t0,
     }
-
-
-def _seed(draws, which: str) -> int:
-    return (NAV_SEEDS if isinstance(draws, BatchedTask) else POOL_SEEDS)[which]
 
 
 def test_point(draws, c: dict, ta: float, tb: float, grid_a: list[float], delta: float) -> dict:
@@ -366,12 +360,12 @@ def test_point(draws, c: dict, ta: float, tb: float, grid_a: list[float], delta:
         }
         for t in grid_a
     ]
-    sr, gr = draws.rejected(int(c["test_suggest_requests"]), "test_suggest", ta)
-    sug = draws.suggestions(sr, gr, ta, tb, seed=int(c.get("seed", 0)) + 1)
-    somewhere = draws.feasible_somewhere(sr)
+    sr, gr, ids = draws.rejected(int(c["test_suggest_requests"]), "test_suggest", ta)
+    sug = next(draws.suggestions(sr, gr, ids, ta, [tb], seed=int(c.get("seed", 0)) + 1))
+    somewhere = draws.feasible_somewhere(sr, ids)
     made = sug.made
     return {
-        "seed": _seed(draws, "test"),
+        "seed": draws.SEEDS["test"],
         "approve": measured(int((ok & failed).sum()), int(ok.sum()), delta)
         | {
             "requests": v.shape[0],

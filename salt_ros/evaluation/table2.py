@@ -49,6 +49,25 @@ def seed_pairs(env, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
     return sample(n, gen), env.sample_goals(n, gen)
 
 
+def seed_rows(s, g, success, peak, value, threshold: float, ensemble, sweep, rewardsum):
+    """Every monitor's rates on one seed's pairs, the Ensemble's sweep and the failure %.
+
+    ``peak`` [N] is the largest action variance of the members along each rollout.
+    """
+    n = s.shape[0]
+    flags = {
+        "salt": value.values(s, g) > threshold,
+        "ensemble": peak > ensemble.epsilon,
+        "never flag": torch.zeros(n, dtype=torch.bool),
+        "always flag": torch.ones(n, dtype=torch.bool),
+    }
+    if rewardsum is not None:
+        flags["rewardsum"] = rewardsum.flags(s, g)
+    rows = {name: flag_rates(f, success) for name, f in flags.items()}
+    swept = {f"{eps:g}": flag_rates(peak > eps, success) for eps in sweep}
+    return rows, swept, 100.0 * float((~success).float().mean())
+
+
 def evaluate_seed(
     env, policy, value, threshold: float, ensemble, sweep, n: int, seed: int, rewardsum=None
 ):
@@ -63,17 +82,7 @@ def evaluate_seed(
         peak[rows] = torch.maximum(peak[rows], ensemble.variance(aug))
 
     success = rollout_outcomes(env, policy, s, g, observe=observe).success
-    flags = {
-        "salt": value.values(s, g) > threshold,
-        "ensemble": peak > ensemble.epsilon,
-        "never flag": torch.zeros(n, dtype=torch.bool),
-        "always flag": torch.ones(n, dtype=torch.bool),
-    }
-    if rewardsum is not None:
-        flags["rewardsum"] = rewardsum.flags(s, g)
-    rows = {name: flag_rates(f, success) for name, f in flags.items()}
-    swept = {f"{eps:g}": flag_rates(peak > eps, success) for eps in sweep}
-    return rows, swept, 100.0 * float((~success).float().mean())
+    return seed_rows(s, g, success, peak, value, threshold, ensemble, sweep, rewardsum)
 
 
 def _mean_std(values: list[float]) -> dict:
@@ -216,17 +225,7 @@ def pool_seed_rows(env, data: dict, value, threshold: float, ensemble, sweep, re
         if scenes.shape[0]:
             aug = env.augment(scenes, g[i].expand(scenes.shape[0], 1))
             peak[i] = ensemble.variance(aug).max()
-    flags = {
-        "salt": value.values(s, g) > threshold,
-        "ensemble": peak > ensemble.epsilon,
-        "never flag": torch.zeros(n, dtype=torch.bool),
-        "always flag": torch.ones(n, dtype=torch.bool),
-    }
-    if rewardsum is not None:
-        flags["rewardsum"] = rewardsum.flags(s, g)
-    rows = {name: flag_rates(f, success) for name, f in flags.items()}
-    swept = {f"{eps:g}": flag_rates(peak > eps, success) for eps in sweep}
-    return rows, swept, 100.0 * float((~success).float().mean())
+    return seed_rows(s, g, success, peak, value, threshold, ensemble, sweep, rewardsum)
 
 
 def evaluate_pool(cfg: dict, progress: bool = True) -> dict:

@@ -162,16 +162,21 @@ def alternatives_at_thresholds(
     values = evaluate(torch.cat(drawn)).split(cfg.samples)
     out: list[tuple[torch.Tensor, float, float] | None] = []
     for t in thresholds:
-        found = None
-        for cand, v in zip(drawn, values, strict=True):
-            ok = v <= t
-            if bool(ok.any()):
-                d = distance(cand[ok], requested[0])
-                i = closest(d, v[ok])
-                found = (cand[ok][i], float(d[i]), float(v[ok][i]))
-                break
-        out.append(found)
+        picks = (pick(c, v, t, requested[0], distance) for c, v in zip(drawn, values, strict=True))
+        out.append(next((p for p in picks if p is not None), None))
     return out
+
+
+def pick(
+    cand: torch.Tensor, values: torch.Tensor, threshold: float, requested: torch.Tensor, distance
+) -> tuple[torch.Tensor, float, float] | None:
+    """One round's answer: the closest candidate with value <= threshold, (goal, d, value)."""
+    ok = values <= threshold
+    if not bool(ok.any()):
+        return None
+    d = distance(cand[ok], requested)
+    i = closest(d, values[ok])
+    return cand[ok][i], float(d[i]), float(values[ok][i])
 
 
 def search_goals(
@@ -216,17 +221,14 @@ def search_goals(
             v = evaluate(cand)
             evaluated += cand.shape[0]
         best_seen = min(best_seen, float(v.min()))
-        ok = v <= cfg.threshold
-        if bool(ok.any()):
-            d = distance(cand[ok], requested[0])
-            i = closest(d, v[ok])
+        found = pick(cand, v, cfg.threshold, requested[0], distance)
+        if found is not None:
             if cfg.one_call:  # leave the generator where round r would have
                 gen.set_state(start)
                 for k in range(1, r + 1):
                     draw(k)
-            return SearchResult(
-                ALTERNATIVE, cand[ok][i], float(v[ok][i]), v_req, float(d[i]), evaluated, r
-            )
+            goal, d, value = found
+            return SearchResult(ALTERNATIVE, goal, value, v_req, d, evaluated, r)
     final = cfg.sigma2 * 2.0 ** (cfg.max_rounds - 1)
     return SearchResult(
         NO_SAFE_GOAL,

@@ -68,7 +68,7 @@ class ReachAvoidMonitor(Node):
             float("nan"),
             "rewardsum: flag when the return is below this; NaN: the one in its manifest",
         )
-        self.threshold = declare_threshold(self)
+        threshold = declare_threshold(self)
         self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
         try:
@@ -86,15 +86,14 @@ class ReachAvoidMonitor(Node):
             raise ParameterError(f"cannot load the {what} of the {kind} monitor: {exc}") from exc
         if kind == "salt":
             try:
-                self.op = operating_point(self.monitor.info, self.threshold)
+                self.op = operating_point(self.monitor.info, threshold)
             except ValueError as exc:
                 raise ParameterError(f"cannot use the value model's calibration: {exc}") from exc
         else:  # a baseline's score has its own threshold folded in: it flags above 0
             self.op = OperatingPoint(
                 0.0, 0.0, f"the {kind} baseline monitor flags above 0 (uncalibrated)", False
             )
-        self.flag_threshold = self.op.approve
-        self.monitor.flag_threshold = self.op.approve
+        self.monitor.flag_threshold = self.op.approve  # /salt/monitor flags above tau_a
         self.get_logger().info(f"operating point: {self.op.text}")
         for n in (1, 100, 1, 100):  # TorchScript optimises on first calls: not on a request
             self.monitor.values(self.env.sample_states(n), self.env.sample_goals(n))
@@ -144,14 +143,14 @@ class ReachAvoidMonitor(Node):
         out.header.stamp = self.get_clock().now().to_msg()
         out.state_stamp = msg.header.stamp
         out.goal = goal_msg
-        out.threshold = self.flag_threshold
+        out.threshold = self.op.approve
         out.model = self.model
         try:
             out.value = float(self.monitor.values_at(s, goal.reshape(1, -1))[0])
         except (InvalidInputError, MonitorError) as exc:
             self.get_logger().warn(f"cannot evaluate the active goal: {exc}")
             out.value = math.nan
-        out.safe = bool(out.value <= self.flag_threshold)
+        out.safe = bool(out.value <= self.op.approve)
         self.pub.publish(out)
         self.loop_ms = 1e3 * (time.perf_counter() - t0)
 
