@@ -156,9 +156,10 @@ calibration:                  # salt_ros.evaluation.calibrate (issue 13): see do
   method: fixed_sequence
   approve_grid: {start: -0.07, stop: 0.05, step: 0.0025}
   suggest_grid: {start: -0.07, stop: 0.05, step: 0.0025}
-  approve_requests: 400       # episodes; 299 clean approvals certify 1 % at 95 %
-  suggest_requests: 1200      # starts drawn; those tau_a rejects get suggestions (episodes)
-  max_rejected: 350           # at most this many rejected starts per set (two episodes each)
+  approve_requests: 1600      # episodes: about 2 % fail, and 299 clean approvals certify 1 %
+  suggest_requests: 2400      # starts drawn; those tau_a rejects get suggestions (episodes)
+  suggest_max_rejected: 700   # at most this many of them (up to two episodes each)
   test_requests: 300
   test_suggest_requests: 600
+  test_suggest_max_rejected: 300  # three episodes each (is some object feasible?)
   seed: 0
