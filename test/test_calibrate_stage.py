@@ -3,8 +3,8 @@
 Protects the path from rollouts to the graph: the stage's approval threshold is the one the
 fixed-sequence rule gives on the same draws (recomputed here from independent rollouts), the
 record it writes into the manifest is read back by the monitor's ``operating_point`` with the
-same thresholds, the test's intervals contain their rates, and a calibration recorded for
-another file is refused.
+same thresholds, (b)'s trade-off rows agree with its count, the test's intervals contain
+their rates, and a calibration recorded for another file is refused.
 """
 
 import json
@@ -75,6 +75,17 @@ def test_the_manifest_record_is_what_the_monitor_runs_at(small_run):
     assert op.suggest == (tb if tb is not None else float("-inf"))
     assert f"n = {result['approve']['n']}" in op.text and "failure <= 5 % at 95 %" in op.text
     json.dumps(result, default=str)  # the report is serialisable
+    # (b)'s trade-off rows: the chosen threshold's row is the calibration's own count
+    curve = {r["tau"]: r for r in result["suggest"]["curve"]}
+    if tb is not None:
+        row = curve[tb]
+        assert (row["made"], row["failures"]) == (
+            result["suggest"]["approved"],
+            result["suggest"]["failures"],
+        )
+        assert row["bound"] == result["suggest"]["bound"]
+    made = [r["made"] for r in result["suggest"]["curve"]]
+    assert made == sorted(made)  # a looser threshold never suggests less
     entry["calibration"]["value_sha256"] = "0" * 64  # recorded for another file
     with pytest.raises(ValueError, match="another value file"):
         operating_point(entry)

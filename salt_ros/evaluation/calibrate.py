@@ -214,7 +214,7 @@ class PoolTask:
         )
         self.search = ContinuousSearchConfig()
         self.horizon = int(cfg["sim"]["horizon"])
-        self.rollouts = 0
+        self.used: set[tuple[int, int]] = set()
         self.cache_path = Path(cfg["paths"]["artifacts"]) / "calibration_episodes.pt"
         key = {"sim": cfg["sim"], "policy": pentry["sha256"]}
         self.cache: dict = {}
@@ -240,11 +240,16 @@ class PoolTask:
                     if steps == 0
                     else not r.success
                 )
-            if steps:
-                self.rollouts += len(todo)
             self.cache_path.parent.mkdir(parents=True, exist_ok=True)
             torch.save({"key": self.key, "episodes": self.cache}, self.cache_path)
+        if steps:  # episodes this calibration uses, run now or read from the cache
+            self.used.update(pairs)
         return {p: self.cache[(p[0], p[1], steps)] for p in pairs}
+
+    @property
+    def rollouts(self) -> int:
+        """Episodes used so far (each (seed, object) once), whether run now or cached."""
+        return len(self.used)
 
     def starts(self, which: str, n: int):
         """``n`` start scenes of a seed set, with a uniform requested object each."""
@@ -329,6 +334,17 @@ def calibrate_task(draws, cfg: dict) -> dict:
     cal_b = choose(rows, grid_b_tested, alpha, delta, method, total=sb.shape[0])
     cal_b.grid = list(grid_b)
     tb = or_never(cal_b.tau)
+    # the trade-off of (b) on the calibration draws, at every threshold the sequence tested
+    curve_b = [
+        {
+            "tau": t,
+            "made": made,
+            "failures": fails,
+            "bound": clopper_pearson_upper(fails, made, delta),
+            "suggested_of_rejected": made / max(1, sb.shape[0]),
+        }
+        for t, (made, fails) in zip(grid_b_tested, rows, strict=True)
+    ]
     rollouts_b = draws.rollouts - rollouts_a
     # the test, on fresh seeds
     test = test_point(draws, c, ta, tb, grid_a, delta)
@@ -337,7 +353,12 @@ def calibrate_task(draws, cfg: dict) -> dict:
         "value_file": draws.value_file,
         "approve": cal_a.as_dict() | {"rollouts": rollouts_a, "seed": draws.SEEDS["approve"]},
         "suggest": cal_b.as_dict()
-        | {"rollouts": rollouts_b, "seed": draws.SEEDS["suggest"], "rejected": sb.shape[0]},
+        | {
+            "rollouts": rollouts_b,
+            "seed": draws.SEEDS["suggest"],
+            "rejected": sb.shape[0],
+            "curve": curve_b,
+        },
         "min_approved": min_approved(alpha, delta),
         "test": test,
         "rollouts": draws.rollouts,
@@ -457,29 +478,61 @@ def format_report(result: dict) -> str:
         f"{t['suggest']['median_distance']:.3f}.",
         f"- Rollouts in all: {result['rollouts']} ({result['seconds']:.0f} s).",
     ]
+    if b.get("curve"):
+        lines += [
+            "",
+            "(b) on the calibration draws, at each threshold the fixed sequence tested:",
+            "",
+            "| tau_b | suggestions | failed | bound | rejected requests with a suggestion |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r['tau']} | {r['made']} | {r['failures']} | {_pct(r['bound'])} | "
+            f"{_pct(r['suggested_of_rejected'])} |"
+            for r in b["curve"]
+            if r["made"]  # thresholds at which nothing is suggested say nothing
+        ]
     return "\n".join(lines) + "\n"
 
 
 def plot(result: dict, path: Path) -> None:
-    """Failure bound and availability against tau (approvals), with the chosen tau."""
+    """Failure bound and availability against tau: (a) approvals, (b) suggestions."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2))
     curve = result["test"]["curve_approve"]
     taus = [r["tau"] for r in curve]
-    fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(taus, [100 * r["bound"] for r in curve], label="failure bound of approvals (test)")
     ax.plot(taus, [100 * r["availability"] for r in curve], label="feasible requests approved")
     ax.axhline(100 * result["approve"]["alpha"], color="grey", ls=":", label="alpha")
     if result["approve"]["tau"] is not None:
         ax.axvline(result["approve"]["tau"], color="k", ls="--", label="calibrated tau_a")
-    ax.set_xlabel("approval threshold tau (V <= tau approved)")
-    ax.set_ylabel("%")
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_title(f"Calibration trade-off ({result['env']}, {result['value_file']})")
-    ax.legend(fontsize=8)
+    ax.set_xlabel("approval threshold tau_a (V <= tau_a approved)")
+    ax.set_title("(a) approving a request")
+    curve_b = result["suggest"].get("curve", [])
+    if curve_b:
+        tb = [r["tau"] for r in curve_b]
+        bx.plot(tb, [100 * r["bound"] for r in curve_b], "o-", label="failure bound (calibration)")
+        bx.plot(
+            tb,
+            [100 * r["suggested_of_rejected"] for r in curve_b],
+            "s-",
+            label="rejected requests with a suggestion",
+        )
+    bx.axhline(100 * result["suggest"]["alpha"], color="grey", ls=":", label="alpha")
+    if result["suggest"]["tau"] is not None:
+        bx.axvline(result["suggest"]["tau"], color="k", ls="--", label="calibrated tau_b")
+    bx.set_xlabel("suggestion threshold tau_b (thresholds the fixed sequence tested)")
+    bx.set_title("(b) executing a suggestion")
+    for a in (ax, bx):
+        a.set_ylabel("%")
+        a.set_yscale("symlog", linthresh=1.0)
+        a.set_ylim(0, 105)
+        a.legend(fontsize=8)
+    fig.suptitle(f"Calibration trade-off ({result['env']}, {result['value_file']})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
