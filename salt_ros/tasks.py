@@ -31,6 +31,10 @@ class Task:
     simulator: Callable[[Environment, list[float], int], object]  # (env, initial_state, seed)
     session_rtf: float  # real-time factor of the scripted session
     ensemble_epsilon: float  # the Ensemble baseline's variance threshold (the paper's value)
+    #: A start from which a request is refused and an alternative proposed (for a newcomer at
+    #: the terminal: ``reset``), with the hint that shows it; () for seeded episodes.
+    try_start: tuple[float, ...] = ()
+    try_hint: str = ""
 
     @property
     def model_dir(self) -> Path:
@@ -44,8 +48,8 @@ class Task:
 
     @property
     def graph_config(self) -> str:
-        """The node graph's parameters."""
-        return f"params/{self.name}_graph.yaml"
+        """The node graph's parameters (an absolute path: see :func:`shipped_params`)."""
+        return str(shipped_params(f"{self.name}_graph.yaml"))
 
     @property
     def session_bag(self) -> str:
@@ -59,6 +63,25 @@ class Task:
     def make_simulator(self, env: Environment, initial_state: list[float], seed: int = 0):
         """The simulator the sim_bridge steps for this task."""
         return self.simulator(env, initial_state, seed)
+
+
+def shipped_params(filename: str) -> Path:
+    """A parameter file the package ships: the source tree's ``params/``, else the install's.
+
+    In the repository (or an editable install) that is ``<repo>/params``; in a colcon install
+    the files are in the package's share folder (``share/salt_ros/params``), found through the
+    ament index. Either way the path is absolute, so commands work from any folder.
+    """
+    source = Path(__file__).resolve().parents[1] / "params" / filename
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        installed = Path(get_package_share_directory("salt_ros")) / "params" / filename
+    except Exception:  # no ament index (pip-only machine) or package not in it
+        return source
+    return installed if installed.is_file() else source
 
 
 TASKS = {
@@ -78,6 +101,9 @@ TASKS = {
         simulator=lambda env, init, seed: VectorSimulator(env, init),
         session_rtf=4.0,
         ensemble_epsilon=2.5,
+        # the session's out-of-distribution start: (3, 2) is refused, (3, 1.17) proposed
+        try_start=(1.391, 2.514, 0.506),
+        try_hint="`goal 2` is refused here and (3, 1.17) proposed; `goal 0` from `reset initial`",
     ),
     "manip": Task(
         name="manip",
@@ -94,6 +120,7 @@ TASKS = {
         simulator=lambda env, init, seed: RobosuiteSimulator(env, seed),
         session_rtf=1.0,  # robosuite in real time
         ensemble_epsilon=0.0175,
+        try_hint="`object red_mug drinking soup`; `reset SEED` starts another episode",
     ),
 }
 

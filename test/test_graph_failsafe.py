@@ -60,7 +60,7 @@ def test_killed_monitor_gives_unavailable(graph):
         ("sim_bridge", "env:=moon", "unknown environment"),
         ("sim_bridge", "initial_state:=[0.0]", "initial_state"),
         ("reach_avoid_monitor", "model_file:=missing.pt", "cannot load the value model"),
-        ("policy_executor", "state_timeout:=0.0", "must be > 0"),
+        ("policy_executor", "state_timeout:=0.0", "out of range Min: 0.001"),
         ("human_interface", "mode:=telepathy", "must be one of"),
     ],
 )
@@ -73,6 +73,7 @@ def test_bad_parameters_are_refused_with_a_message(node, param, word):
     )
     assert out.returncode == 2, out.stderr
     assert "refusing to start" in out.stderr and word in out.stderr, out.stderr
+    assert f"[{node}] refusing to start" in out.stderr, out.stderr  # the node says who it is
 
 
 @pytest.mark.parametrize("node", ["goal_filter", "policy_executor"])

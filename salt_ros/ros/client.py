@@ -115,6 +115,7 @@ class GraphClient:
             request_id=rid, kind=GoalRequest.DISCRETE, object_id=object_id, intent=intent
         )
         msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = names.WORLD_FRAME
         return self.publish_and_wait(msg, timeout)
 
     def values(self, goals: list[list[float]], max_age: float = 0.5):
@@ -148,6 +149,7 @@ class GraphClient:
         """Publish a continuous goal request and wait for its suggestion (None on timeout)."""
         msg = GoalRequest(request_id=rid, kind=GoalRequest.CONTINUOUS, intent=intent)
         msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = names.WORLD_FRAME
         msg.position.x, msg.position.y = float(position[0]), float(position[1])
         return self.publish_and_wait(msg, timeout)
 

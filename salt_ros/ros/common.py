@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.executors import (
     ExternalShutdownException,
     MultiThreadedExecutor,
@@ -27,11 +34,25 @@ class ParameterError(ValueError):
     """A node parameter has a value the node cannot run with."""
 
 
-def declare(node: Node, name: str, default, description: str, check: Callable | None = None):
+def declare(
+    node: Node,
+    name: str,
+    default,
+    description: str,
+    check: Callable | None = None,
+    *,
+    bounds: tuple | None = None,
+    live: Callable | None = None,
+):
     """Declare a typed parameter with a descriptor and return its value, validated.
 
     ``check(value)`` returns an error string (or None); a bad value raises ParameterError
-    naming the parameter, so the node refuses to start with a clear message.
+    naming the parameter, so the node refuses to start with a clear message. ``bounds``
+    ``(low, high)`` go into the descriptor's range (inclusive), which rclpy enforces on every
+    set and ``ros2 param describe`` shows. A parameter is read-only (it is read once, at start:
+    ``ros2 param set`` is refused with rclpy's reason) unless ``live(value)`` is given: then a
+    new value is checked by ``check`` and the range, refused with the reason if bad, and
+    otherwise passed to ``live``, which applies it.
     """
     if isinstance(default, list):
         ptype = (
@@ -41,16 +62,61 @@ def declare(node: Node, name: str, default, description: str, check: Callable | 
         )
     else:
         ptype = _TYPES[type(default)]
-    desc = ParameterDescriptor(name=name, type=ptype, description=description)
+    note = "live: applied when set" if live else "read-only: read once at start"
+    desc = ParameterDescriptor(
+        name=name,
+        type=ptype,
+        description=f"{description} ({note})",
+        read_only=live is None,
+    )
+    if bounds is not None:
+        low, high = bounds
+        if ptype == ParameterType.PARAMETER_INTEGER:
+            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        else:
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
+            ]
+        desc.description += f", range [{low}, {high}]"
     try:
         value = node.declare_parameter(name, default, desc).value
-    except Exception as exc:  # rclpy raises InvalidParameterTypeException and others
+    except Exception as exc:  # rclpy raises InvalidParameterValueException and others
         raise ParameterError(f"parameter {name!r}: {exc}") from exc
     if check is not None:
         problem = check(value)
         if problem:
             raise ParameterError(f"parameter {name!r} = {value!r}: {problem}")
+    if live is not None:
+        _live_parameters(node)[name] = (check, live)
     return value
+
+
+def _live_parameters(node: Node) -> dict:
+    """The node's live parameters (name -> (check, apply)), with the set callbacks installed."""
+    table = getattr(node, "_salt_live", None)
+    if table is None:
+        table = node._salt_live = {}
+
+        def validate(params) -> SetParametersResult:
+            # rclpy has already refused read-only ones, wrong types and out-of-range values
+            for p in params:
+                check = table.get(p.name, (None, None))[0]
+                problem = check(p.value) if check is not None else None
+                if problem:
+                    return SetParametersResult(
+                        successful=False, reason=f"{p.name} = {p.value!r}: {problem}"
+                    )
+            return SetParametersResult(successful=True)
+
+        def apply(params) -> None:
+            for p in params:
+                if p.name in table:
+                    table[p.name][1](p.value)
+                    node.get_logger().info(f"parameter {p.name} set to {p.value!r}")
+
+        node.add_on_set_parameters_callback(validate)
+        node.add_post_set_parameters_callback(apply)
+    return table
 
 
 def declare_env(node: Node):
@@ -85,6 +151,7 @@ def declare_state_timeout(node: Node) -> float:
         0.5,
         "s: an older state approves nothing and stops an execution (shared)",
         positive,
+        bounds=(0.001, 60.0),
     )
 
 
@@ -109,15 +176,28 @@ def diagnostics(node: Node, name: str, level: int, message: str, values: dict) -
     return arr
 
 
-def run(node_factory: Callable[[], Node], threads: int = 4) -> None:
-    """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM."""
+def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = None) -> None:
+    """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM.
+
+    A node that cannot start says so under its own name (``name``, by default the factory's
+    module, which is the node's name in this package) and exits non-zero: 2 for a parameter
+    it cannot run with, 1 for anything else (with the traceback, which is a bug).
+    """
+    import traceback
+
     import torch
 
+    module = node_factory.__module__
+    if module == "__main__":  # python -m salt_ros.ros.nodes.<name>
+        module = getattr(sys.modules["__main__"].__spec__, "name", "") or "salt_ros"
+    name = name or module.rsplit(".", 1)[-1]
     # Nodes evaluate small batches: one intra-op thread each. More makes several node
     # processes on a small machine fight over cores (OpenMP workers spin-wait between ops).
     torch.set_num_threads(1)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # rclpy's from here: clean stop
     rclpy.init(args=sys.argv)
     node = None
+    code = 0
     try:
         node = node_factory()
         # Nodes that never block in a callback spin single-threaded: rclpy's multi-threaded
@@ -130,11 +210,20 @@ def run(node_factory: Callable[[], Node], threads: int = 4) -> None:
         executor.add_node(node)
         executor.spin()
     except ParameterError as exc:
-        print(f"[{getattr(node, 'name', 'salt_ros')}] refusing to start: {exc}", file=sys.stderr)
-        sys.exit(2)
+        print(f"[{name}] refusing to start: {exc}", file=sys.stderr)
+        code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # noqa: BLE001 - name the node, then the bug's traceback
+        if node is None:
+            print(f"[{name}] failed to start: {exc}", file=sys.stderr)
+        else:
+            print(f"[{name}] stopped by an error: {exc}", file=sys.stderr)
+        traceback.print_exc()
+        code = 1
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if code:
+        sys.exit(code)

@@ -113,14 +113,23 @@ class Graph:
         """Let a paused node run again (SIGCONT)."""
         self.procs[name].send_signal(signal.SIGCONT)
 
-    def stop(self, timeout: float = 5.0) -> dict[str, int]:
-        """Stop every node: SIGINT, then SIGTERM, then SIGKILL; returns the exit codes."""
+    def stop(self, timeout: float = 5.0, interrupted: bool = False) -> dict[str, int]:
+        """Stop every node: SIGINT, then SIGTERM, then SIGKILL; returns the exit codes.
+
+        ``interrupted``: the nodes already had a SIGINT (Ctrl-C at the terminal reaches the
+        whole process group), so they get time to finish on that one: a second SIGINT while
+        a node shuts down is what turns a clean exit into a traceback.
+        """
         for p in self.procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGCONT)  # a paused node could not handle SIGINT
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        # after a grace period a node still running did not get the terminal's SIGINT
+        signals = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+        if interrupted:
+            signals = (None, *signals)
+        for sig in signals:
             for p in self.procs.values():
-                if p.poll() is None:
+                if p.poll() is None and sig is not None:
                     p.send_signal(sig)
             deadline = time.monotonic() + timeout
             while time.monotonic() < deadline and any(
@@ -133,29 +142,48 @@ class Graph:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command line: run the graph until Ctrl-C."""
+    """Command line: run the graph until Ctrl-C; exit 1 if a node exited on its own."""
+    from salt_ros.tasks import TASKS, get_task
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--params", default="params/nav_graph.yaml")
+    ap.add_argument("--task", choices=sorted(TASKS), default="nav", help="the task's graph")
+    ap.add_argument("--params", default=None, help="params file (default: the task's shipped)")
     ap.add_argument("--rtf", type=float, default=None, help="sim_bridge real_time_factor")
     ap.add_argument("--human", default=None, help="human_interface mode")
     args = ap.parse_args(argv)
+    params = args.params or get_task(args.task).graph_config
+    if not Path(params).is_file():
+        ap.error(f"no params file {params!r}")
     over: dict[str, list[str]] = {}
     if args.rtf:
         over["sim_bridge"] = [f"real_time_factor:={args.rtf}"]
     if args.human:
         over["human_interface"] = [f"mode:={args.human}"]
-    graph = Graph(args.params, overrides=over)
+    graph = Graph(params, overrides=over)
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # the nodes run: stop them
+    interrupted = False
     try:
         while not stop["now"] and all(graph.alive().values()):
             time.sleep(0.2)
     except KeyboardInterrupt:
-        pass
-    dead = [n for n, a in graph.alive().items() if not a]
-    codes = graph.stop()
+        interrupted = True
+    # Ctrl-C again while the nodes stop must not leave them half-stopped with a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # after a Ctrl-C the nodes end on their own SIGINT: that is not a crash
+    dead = (
+        {}
+        if interrupted
+        else {n: p.returncode for n, p in graph.procs.items() if p.poll() is not None}
+    )
+    codes = graph.stop(interrupted=interrupted)
     if dead:
-        print(f"stopped because {dead} exited: {codes}", file=sys.stderr)
+        print(
+            f"stopped because nodes exited on their own: {dead}; exit codes {codes}",
+            file=sys.stderr,
+        )
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,11 @@ RECORDER = "bag_recorder"
 #: The nodes that share the hand-over secret (parameter ``handover_secret_file``).
 SIGNED = ("goal_filter", "policy_executor")
 
+# Frames (REP 103 / REP 105): states, goals and outcomes are in the world frame; a command is
+# in the robot's body frame. Diagnostics are not spatial and keep an empty frame_id.
+WORLD_FRAME = "world"
+BODY_FRAME = "base_link"
+
 # Topics.
 STATE = "state"  # salt_msgs/StateStamped, sim_bridge -> everyone, at the control rate
 ACTION = "action"  # salt_msgs/ActionStamped, policy_executor -> sim_bridge

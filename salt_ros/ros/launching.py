@@ -6,20 +6,27 @@ from pathlib import Path
 
 from salt_ros.ros.interfaces import NAMESPACE, NODES, SIGNED
 
+#: How the launch serves the person: ``terminal`` starts no human_interface (a launched
+#: process cannot read the terminal: run ``ros2 run salt_ros human_interface`` in one), ``web``
+#: starts the operator web page, ``accept`` / ``reject`` a scripted human_interface.
+OPERATORS = ("terminal", "web", "accept", "reject")
+
 
 def graph_launch_description(params_file: str):
     """The graph's nodes in the default namespace, with ``params`` as a launch argument.
 
     The goal filter and the executor share a hand-over secret: the file named by the
     ``handover_secret_file`` launch argument, or a fresh one (mode 0600) made for this launch.
+    The ``operator`` launch argument (one of :data:`OPERATORS`) says who answers suggestions.
     """
     import os
     import tempfile
 
     from ament_index_python.packages import get_package_share_directory
     from launch import LaunchDescription
-    from launch.actions import DeclareLaunchArgument
-    from launch.substitutions import LaunchConfiguration
+    from launch.actions import DeclareLaunchArgument, LogInfo
+    from launch.conditions import IfCondition
+    from launch.substitutions import EqualsSubstitution, LaunchConfiguration
     from launch_ros.actions import Node
 
     from salt_ros.safety.handover import make_secret_file
@@ -27,24 +34,54 @@ def graph_launch_description(params_file: str):
     share = get_package_share_directory("salt_ros")
     default = os.path.join(share, "params", params_file)
     params = LaunchConfiguration("params")
+    operator = LaunchConfiguration("operator")
     fresh = make_secret_file(Path(tempfile.mkdtemp(prefix="salt_launch_")) / "handover.secret")
     secret = LaunchConfiguration("handover_secret_file")
-    nodes = [
-        Node(
+    ns = NAMESPACE.strip("/")
+
+    def node(name: str, condition=None, extra: dict | None = None):
+        return Node(
             package="salt_ros",
             executable=name,
             name=name,
-            namespace=NAMESPACE.strip("/"),
-            parameters=[params, *([{"handover_secret_file": secret}] if name in SIGNED else [])],
+            namespace=ns,
+            parameters=[
+                params,
+                *([{"handover_secret_file": secret}] if name in SIGNED else []),
+                *([extra] if extra else []),
+            ],
             output="screen",
-            emulate_tty=name == "human_interface",
+            condition=condition,
         )
-        for name in NODES
+
+    def when(value: str):
+        return IfCondition(EqualsSubstitution(operator, value))
+
+    nodes = [node(name) for name in NODES if name != "human_interface"]
+    nodes += [
+        node("web_interface", when("web")),
+        node("human_interface", when("accept"), {"mode": "accept"}),
+        node("human_interface", when("reject"), {"mode": "reject"}),
+        LogInfo(
+            condition=when("terminal"),
+            msg=[
+                "human_interface is not started by this launch (a launched process cannot "
+                "read your terminal). In another terminal: ros2 run salt_ros human_interface "
+                f"--ros-args -r __ns:=/{ns} --params-file ",
+                params,
+            ],
+        ),
     ]
     return LaunchDescription(
         [
             DeclareLaunchArgument("params", default_value=default),
             DeclareLaunchArgument("handover_secret_file", default_value=str(fresh)),
+            DeclareLaunchArgument(
+                "operator",
+                default_value="terminal",
+                choices=list(OPERATORS),
+                description="who answers suggestions: " + ", ".join(OPERATORS),
+            ),
             *nodes,
         ]
     )

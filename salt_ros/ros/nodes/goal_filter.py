@@ -78,8 +78,17 @@ def declare_similarity(node: Node, env):
         "api_key_env": declare(
             node, "similarity.llm.api_key_env", "OPENAI_API_KEY", "env var holding the key"
         ),
-        "timeout": declare(node, "similarity.llm.timeout", 10.0, "s per LLM attempt", positive),
-        "retries": declare(node, "similarity.llm.retries", 2, "LLM retries", non_negative),
+        "timeout": declare(
+            node,
+            "similarity.llm.timeout",
+            10.0,
+            "s per LLM attempt",
+            positive,
+            bounds=(0.01, 600.0),
+        ),
+        "retries": declare(
+            node, "similarity.llm.retries", 2, "LLM retries", non_negative, bounds=(0, 20)
+        ),
         "backoff": declare(
             node, "similarity.llm.backoff", 0.5, "s before the first retry, doubled", non_negative
         ),
@@ -115,9 +124,30 @@ class GoalFilterNode(Node):
         env = declare_env(self)
         try:
             search = ContinuousSearchConfig(
-                samples=declare(self, "search.samples", 100, "candidates per round", positive),
-                sigma2=declare(self, "search.sigma2", 0.1, "initial variance, m^2", positive),
-                max_rounds=declare(self, "search.max_rounds", 6, "variance doublings", positive),
+                samples=declare(
+                    self,
+                    "search.samples",
+                    100,
+                    "candidates per round",
+                    positive,
+                    bounds=(1, 100000),
+                ),
+                sigma2=declare(
+                    self,
+                    "search.sigma2",
+                    0.1,
+                    "initial variance, m^2",
+                    positive,
+                    bounds=(1e-6, 100.0),
+                ),
+                max_rounds=declare(
+                    self,
+                    "search.max_rounds",
+                    6,
+                    "variance doublings",
+                    positive,
+                    bounds=(1, 30),
+                ),
                 threshold=declare_threshold(self),
                 one_call=declare(
                     self, "search.one_call", True, "every round's candidates in one monitor call"
@@ -126,7 +156,12 @@ class GoalFilterNode(Node):
             cfg = FilterConfig(
                 state_timeout=declare_state_timeout(self),
                 suggestion_ttl=declare(
-                    self, "suggestion_ttl", 30.0, "s a suggestion awaits an answer", positive
+                    self,
+                    "suggestion_ttl",
+                    30.0,
+                    "s a suggestion awaits an answer",
+                    positive,
+                    bounds=(0.1, 3600.0),
                 ),
                 search=search,
                 seed=declare(self, "seed", 0, "seed of the goal sampler"),
@@ -137,7 +172,13 @@ class GoalFilterNode(Node):
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.handover_timeout = declare(
-            self, "handover_timeout", 1.0, "s the executor has to take a goal", positive
+            self,
+            "handover_timeout",
+            1.0,
+            "s the executor has to take a goal",
+            positive,
+            bounds=(0.01, 60.0),
+            live=lambda v: setattr(self, "handover_timeout", v),
         )
         self.queue_size = declare(
             self,
@@ -145,6 +186,7 @@ class GoalFilterNode(Node):
             200,
             "requests waiting for a decision at most; more are answered UNAVAILABLE (busy)",
             positive,
+            bounds=(1, 100000),
         )
         self.late_cancelled = 0
         self.busy_answers = 0
@@ -156,7 +198,13 @@ class GoalFilterNode(Node):
         self.stages: collections.deque = collections.deque(maxlen=1000)  # per-decision ms
         self.intake: collections.deque = collections.deque(maxlen=1000)  # request stamp -> here
         self.service_timeout = declare(
-            self, "service_timeout", 1.0, "s to wait for the monitor", positive
+            self,
+            "service_timeout",
+            1.0,
+            "s to wait for the monitor",
+            positive,
+            bounds=(0.01, 60.0),
+            live=lambda v: setattr(self, "service_timeout", v),
         )
         self.measure = declare_similarity(self, env)
         try:

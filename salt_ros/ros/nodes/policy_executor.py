@@ -81,6 +81,7 @@ class PolicyExecutor(Node):
             1.0,
             "s without the monitor's value for the running goal before it stops (0: off)",
             lambda v: None if v >= 0 else "must be >= 0 s",
+            bounds=(0.0, 60.0),
         )
         self.machine = ExecutionMachine(
             self.env, self.policy, self.state_timeout, monitor_timeout=monitor_timeout
@@ -118,6 +119,7 @@ class PolicyExecutor(Node):
                 1,
                 "s a finished goal's result stays available to get_result (rounded to s)",
                 positive,
+                bounds=(1, 3600),
             ),
         )
         self.create_timer(0.05, self.watchdog, callback_group=group)
@@ -181,6 +183,7 @@ class PolicyExecutor(Node):
             return
         out = ActionStamped()
         out.header.stamp = self.get_clock().now().to_msg()
+        out.header.frame_id = names.BODY_FRAME
         if state_stamp is not None:
             out.state_stamp = state_stamp
         out.action = [float(v) for v in cmd.action]
@@ -222,6 +225,7 @@ class PolicyExecutor(Node):
             final_state=run_.last_state,
         )
         out.header.stamp = self.get_clock().now().to_msg()
+        out.header.frame_id = names.WORLD_FRAME  # of final_state
         self.outcome_pub.publish(out)
         self.last_outcome = f"{req.goal.request_id!r}: {run_.outcome.name} ({run_.reason})"
         if handle.is_cancel_requested:

@@ -141,6 +141,7 @@ class ReachAvoidMonitor(Node):
         t0 = time.perf_counter()
         out = MonitorStatus()
         out.header.stamp = self.get_clock().now().to_msg()
+        out.header.frame_id = names.WORLD_FRAME  # of the state it judged
         out.state_stamp = msg.header.stamp
         out.goal = goal_msg
         out.threshold = self.op.approve

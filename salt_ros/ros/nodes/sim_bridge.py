@@ -36,16 +36,31 @@ class SimBridge(Node):
         super().__init__("sim_bridge", namespace=names.NAMESPACE)
         self.env = declare_env(self)
         self.env_name = self.env.name
-        rate = declare(
-            self, "rate_hz", 1.0 / self.env.dt, "control rate in simulated Hz", positive
+        self.rate = declare(
+            self,
+            "rate_hz",
+            1.0 / self.env.dt,
+            "control rate in simulated Hz",
+            positive,
+            bounds=(0.1, 1000.0),
         )
-        self.rtf = declare(self, "real_time_factor", 1.0, "simulated s per wall s", positive)
+        self.rtf = declare(
+            self,
+            "real_time_factor",
+            1.0,
+            "simulated s per wall s",
+            positive,
+            bounds=(0.01, 100.0),
+            live=self.set_real_time_factor,
+        )
         self.action_timeout = declare(
             self,
             "action_timeout",
             0.35,
             "simulated s a command is held before it is dropped",
             positive,
+            bounds=(0.001, 60.0),
+            live=lambda v: setattr(self, "action_timeout", v),
         )
         self.lockstep = declare(
             self, "lockstep", False, "step only with a command for the latest state, once"
@@ -57,6 +72,7 @@ class SimBridge(Node):
             0,
             "steps after which an episode ends (0: the task's horizon)",
             lambda v: None if 0 <= v <= horizon else f"must be in [0, {horizon}]",
+            bounds=(0, horizon),
         )
         init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
         seed = declare(self, "seed", 0, "first episode seed (robosuite)")
@@ -74,8 +90,15 @@ class SimBridge(Node):
         self.pub = self.create_publisher(StateStamped, names.STATE, 10)
         self.create_subscription(ActionStamped, names.ACTION, self.on_action, 10)
         self.create_service(ResetState, names.RESET, self.on_reset)
-        self.period = 1.0 / (rate * self.rtf)
-        self.create_timer(self.period, self.tick)
+        self.period = 1.0 / (self.rate * self.rtf)
+        self.timer = self.create_timer(self.period, self.tick)
+
+    def set_real_time_factor(self, rtf: float) -> None:
+        """Apply a new real-time factor: the step timer's wall period changes with it."""
+        self.rtf = rtf
+        self.period = 1.0 / (self.rate * rtf)
+        self.timer.timer_period_ns = int(self.period * 1e9)
+        self.timer.reset()
 
     def on_action(self, msg: ActionStamped) -> None:
         """Hold the latest command; refuse malformed ones (and say so)."""
@@ -119,7 +142,7 @@ class SimBridge(Node):
             self.state_since = now.nanoseconds
         msg = StateStamped()
         msg.header.stamp = now.to_msg()
-        msg.header.frame_id = "world"
+        msg.header.frame_id = names.WORLD_FRAME
         msg.env = self.env_name
         msg.state = [float(v) for v in self.state[0]]
         msg.names = list(self.env.state_space.names)
