@@ -7,10 +7,20 @@ to exactly the messages written: every field, in order, on the right topic, with
 schema name, log time and count; once written with the writer itself, once recorded by the
 real bag_recorder node from a publisher. The shipped bag is checked for the layout and decoded
 the same way, and the session and replay commands are run end to end.
+
+What rosbag2 (Jazzy, MCAP storage) reads beyond the messages is checked with a second
+independent reader, rosbags (its own MCAP parser, and the custom types registered only from the
+schema text in the file): each channel's ``offered_qos_profiles`` (the latched topic reads back
+transient-local, so ``ros2 bag play`` latches it again) and ``topic_type_hash`` (equal to the
+hash rclpy reports for the type, and to the one rosbags computes from the definition), the
+``rosbag2`` metadata record (YAML, with the right counts), and the rosbag2 directory layout
+(``metadata.yaml``). The replay's republishing offers the recorded QoS (a late subscriber gets
+the latched value).
 """
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -18,6 +28,7 @@ import uuid
 from pathlib import Path
 
 import pytest
+import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mcap.reader import make_reader
@@ -33,9 +44,22 @@ from salt_msgs.msg import (
 )
 from std_msgs.msg import Header
 
-from salt_ros.ros.bags import SEPARATOR, BagWriter, bag_summary, message_definition, read_bag
+from salt_ros.ros import interfaces as names
+from salt_ros.ros.bags import (
+    INFINITE,
+    SEPARATOR,
+    BagWriter,
+    bag_metadata,
+    bag_summary,
+    bag_topics,
+    message_definition,
+    qos_profile,
+    read_bag,
+    type_hash,
+)
 
 BAG = Path(__file__).parents[1] / "bags" / "nav_session.mcap"
+MANIP_BAG = BAG.with_name("manip_session.mcap")
 
 
 def test_definition_text_concatenates_dependencies_like_rosbag2():
@@ -81,6 +105,37 @@ def test_every_message_decodes_with_an_independent_decoder():
             decoder(message.data)
             n += 1
     assert n == bag_summary(BAG)["messages"]
+
+
+@pytest.mark.parametrize("bag", [BAG, MANIP_BAG], ids=["nav", "manip"])
+def test_shipped_bags_read_like_rosbag2s_in_rosbags(bag):
+    """What ``ros2 bag info`` / ``play`` would show for the shipped sessions: every message
+    decodes in rosbags from the file's own schemas, each topic has its publishers' offers (the
+    latched goal transient-local, everything reliable) and its type's hash, and the metadata
+    record agrees with the statistics."""
+    from rosbags.interfaces import QosDurability, QosReliability
+
+    conns, back, store = _read_with_rosbags(bag)
+    summary = bag_summary(bag)
+    assert len(back) == summary["messages"] > 100
+    chans, records, _ = _channels(bag)
+    for topic, conn in conns.items():
+        offers = conn.ext.offered_qos_profiles
+        assert offers and all(o.reliability == QosReliability.RELIABLE for o in offers), topic
+        latched = topic == f"{names.NAMESPACE}/{names.ACTIVE_GOAL}"
+        want = QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE
+        assert all(o.durability == want for o in offers), topic
+        digest = chans[topic][1]["topic_type_hash"]
+        assert digest == type_hash(conn.msgtype) == store.hash_rihs01(conn.msgtype), topic
+    assert f"{names.NAMESPACE}/{names.ACTIVE_GOAL}" in conns
+    meta = yaml.safe_load(dict(records)["rosbag2"]["serialized_metadata"])
+    assert meta["message_count"] == summary["messages"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert {
+        x["topic_metadata"]["name"]: x["message_count"] for x in meta["topics_with_message_count"]
+    } == summary["topics"]
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == summary["start_ns"]
+    assert meta["duration"]["nanoseconds"] == summary["end_ns"] - summary["start_ns"]
 
 
 # ------------------------------------------------------------------ a bag recorded here
@@ -245,6 +300,82 @@ def _assert_same_value(got, want, where):
         assert type(got) is type(want) and got == want, where
 
 
+# ------------------------------------------------------------------ rosbags, the second reader
+#: What the graph's latched publisher offers (as DDS discovery reports it: no history, depth 0).
+LATCHED_OFFER = qos_profile(history="unknown", depth=0, durability="transient_local")
+VOLATILE_OFFER = qos_profile(history="unknown", depth=0)
+
+
+def _rosbags_store(connections):
+    """A rosbags type store holding only the types defined by the bag's own schema texts."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    for c in connections:
+        main, *deps = c.msgdef.data.split(SEPARATOR + "\n")
+        types = get_types_from_msg(main, c.msgtype)
+        for dep in deps:
+            head, _, body = dep.partition("\n")
+            pkg, name = head.removeprefix("MSG: ").split("/")
+            types.update(get_types_from_msg(body, f"{pkg}/msg/{name}"))
+        store.register(types)
+    return store
+
+
+def _read_with_rosbags(path):
+    """(connections by topic, [(topic, msgtype, decoded, timestamp)], type store) by rosbags."""
+    from rosbags.rosbag2 import Reader
+
+    with Reader(path) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        store = _rosbags_store(reader.connections)
+        back = [
+            (c.topic, c.msgtype, _rosbags_decode(store, raw, c.msgtype), t)
+            for c, t, raw in reader.messages()
+        ]
+    return conns, back, store
+
+
+def _rosbags_decode(store, raw, msgtype):
+    """rosbags' CDR decoding, which must consume the message up to its final alignment.
+
+    rosbags' own ``deserialize_cdr`` also rejects more than 3 bytes after the last field, but
+    Fast-CDR (which serialized these messages, as DDS does in a real graph) pads an empty
+    float64 sequence to 8 bytes: up to 7 trailing padding bytes are what CDR allows here.
+    """
+    assert raw[:2] == b"\x00\x01", "little-endian plain CDR"
+    decoded, pos = store.get_msgdef(msgtype).deserialize_cdr_le(
+        raw[4:], 0, store.get_msgdef(msgtype).cls, store
+    )
+    assert 0 <= len(raw) - 4 - pos < 8, f"{msgtype}: {len(raw) - 4 - pos} bytes left over"
+    return decoded
+
+
+def _assert_same_rosbags(got, want, where):
+    """A rosbags-decoded value equals the rclpy one: every field, in order, recursively."""
+    if hasattr(want, "get_fields_and_field_types"):
+        fields = list(want.get_fields_and_field_types())
+        # rosbags' dataclasses also hold the constants (upper case in ROS) and the type name.
+        slots = [f for f in got.__dataclass_fields__ if f != "__msgtype__" and not f.isupper()]
+        assert slots == fields, f"{where}: fields or their order differ"
+        for name in fields:
+            _assert_same_rosbags(getattr(got, name), getattr(want, name), f"{where}.{name}")
+    elif isinstance(want, str | bool | int):
+        assert got == want and isinstance(got, type(want)), where
+    elif isinstance(want, float):
+        assert isinstance(got, float), where
+        assert (math.isnan(got) and math.isnan(want)) or (
+            got == want and math.copysign(1, got) == math.copysign(1, want)
+        ), where
+    elif isinstance(want, bytes):  # byte fields: rclpy gives bytes, rosbags an int
+        assert bytes([got]) == want, where
+    else:  # sequences and arrays (rclpy: list or array.array; rosbags: list or numpy array)
+        got, want = list(got), list(want)
+        assert len(got) == len(want), where
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            _assert_same_rosbags(g.item() if hasattr(g, "item") else g, w, f"{where}[{i}]")
+
+
 def test_a_bag_recorded_here_decodes_independently_to_what_was_written(tmp_path):
     written = _session_messages()
     t0 = 1_797_205_767_663_042_275  # ns since the epoch: above 2**32 s, all 64 bits used
@@ -254,6 +385,7 @@ def test_a_bag_recorded_here_decodes_independently_to_what_was_written(tmp_path)
     cdrs = [serialize_message(msg) for _, _, msg in written]
     path = tmp_path / "fresh.mcap"
     with BagWriter(path) as w:
+        w.add_topic("/salt/active_goal", "salt_msgs/msg/GoalRequest", [LATCHED_OFFER])
         for (topic, type_name, _), cdr, t in zip(written, cdrs, times, strict=True):
             w.add(topic, type_name, cdr, t)
     assert w.count == len(written)
@@ -302,6 +434,137 @@ def test_a_bag_recorded_here_decodes_independently_to_what_was_written(tmp_path)
     ]
 
 
+def _write_session(path):
+    """The session messages written with the writer (offers as a graph's publishers make):
+    (written, cdrs, times)."""
+    written = _session_messages()
+    t0 = 1_797_205_767_663_042_275
+    times = [t0 + 1_000_003 * k + (k * k) % 7 for k in range(len(written))]
+    cdrs = [serialize_message(msg) for _, _, msg in written]
+    with BagWriter(path) as w:
+        for (topic, type_name, _), cdr, t in zip(written, cdrs, times, strict=True):
+            offer = LATCHED_OFFER if topic == "/salt/active_goal" else VOLATILE_OFFER
+            w.add_topic(topic, type_name, [offer, offer] if topic == "/diagnostics" else [offer])
+            w.add(topic, type_name, cdr, t)
+    return written, cdrs, times
+
+
+def _channels(mcap_file):
+    """{topic: (schema name, channel metadata)} and the 'rosbag2' metadata records, by mcap."""
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        records = [(m.name, m.metadata) for m in reader.iter_metadata()]
+    chans = {
+        c.topic: (summary.schemas[c.schema_id].name, c.metadata) for c in summary.channels.values()
+    }
+    return chans, records, summary
+
+
+@pytest.mark.parametrize("layout", ["single.mcap", "rosbag2_dir"])
+def test_a_bag_written_here_reads_like_rosbag2s_in_rosbags(tmp_path, layout):
+    """rosbags decodes every message (types only from the file's schemas), sees each offered
+    QoS (the latched topic transient-local) and the type hashes, and the metadata record holds
+    the bag's metadata with the right counts; as one .mcap file and as a rosbag2 directory."""
+    from rosbags.interfaces import QosDurability, QosHistory, QosReliability
+
+    path = tmp_path / layout
+    written, cdrs, times = _write_session(path)
+    mcap_file = path if layout.endswith(".mcap") else path / "rosbag2_dir_0.mcap"
+    assert mcap_file.is_file() and (layout.endswith(".mcap") or len(list(path.iterdir())) == 2)
+
+    conns, back, store = _read_with_rosbags(path)
+    assert [(t, n) for t, n, _, _ in back] == [(t, n) for t, n, _ in written]
+    assert [ts for _, _, _, ts in back] == times
+    for k, ((topic, _, msg), (_, _, decoded, _)) in enumerate(zip(written, back, strict=True)):
+        _assert_same_rosbags(decoded, msg, f"message {k} on {topic}")
+    assert back[9][2].intent == "drinking soup ☕, très chaud"  # a guard on the comparison
+
+    types = {t: n for t, n, _ in written}
+    counts = {t: sum(1 for w in written if w[0] == t) for t in types}
+    assert set(conns) == set(types)
+    for topic, conn in conns.items():
+        offers = conn.ext.offered_qos_profiles
+        assert len(offers) == (2 if topic == "/diagnostics" else 1), topic
+        latched = topic == "/salt/active_goal"
+        want = QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE
+        assert [o.durability for o in offers] == [want] * len(offers), topic
+        assert offers[0].reliability == QosReliability.RELIABLE
+        assert offers[0].history == QosHistory.UNKNOWN and offers[0].depth == 0
+        assert (offers[0].deadline.sec, offers[0].deadline.nsec) == (9_223_372_036, 854_775_807)
+
+    chans, records, summary = _channels(mcap_file)
+    for topic, (schema, meta) in chans.items():
+        assert set(meta) == {"offered_qos_profiles", "topic_type_hash"}, topic
+        digest = meta["topic_type_hash"]
+        # The hash is the one rosidl generated for the type, and the one rosbags computes from
+        # the definition text in the file.
+        assert digest == type_hash(schema) == store.hash_rihs01(schema), topic
+        assert digest.startswith("RIHS01_") and len(digest) == 7 + 64
+        assert meta["offered_qos_profiles"].startswith("- history: unknown\n")
+    assert (
+        chans["/salt/active_goal"][1]["topic_type_hash"]
+        == (chans["/salt/goal_request"][1]["topic_type_hash"])
+    )
+    assert (
+        chans["/salt/state"][1]["topic_type_hash"] != chans["/salt/action"][1]["topic_type_hash"]
+    )
+
+    # The rosbag2 metadata record: exactly one, the metadata YAML with the right counts.
+    assert [name for name, _ in records] == ["rosbag2"] and list(records[0][1]) == [
+        "serialized_metadata"
+    ]
+    meta = yaml.safe_load(records[0][1]["serialized_metadata"])
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["message_count"] == len(written) == summary.statistics.message_count
+    assert meta["starting_time"] == {"nanoseconds_since_epoch": times[0]}
+    assert meta["duration"] == {"nanoseconds": times[-1] - times[0]}
+    assert meta["relative_file_paths"] == [mcap_file.name]
+    assert meta["files"] == [
+        {
+            "path": mcap_file.name,
+            "starting_time": {"nanoseconds_since_epoch": times[0]},
+            "duration": {"nanoseconds": times[-1] - times[0]},
+            "message_count": len(written),
+        }
+    ]
+    assert (meta["compression_format"], meta["compression_mode"]) == ("", "")
+    assert meta["custom_data"] == {} and meta["ros_distro"]
+    by_topic = {x["topic_metadata"]["name"]: x for x in meta["topics_with_message_count"]}
+    assert {t: x["message_count"] for t, x in by_topic.items()} == counts
+    for topic, x in by_topic.items():
+        tm = x["topic_metadata"]
+        assert tm["type"] == types[topic] and tm["serialization_format"] == "cdr"
+        assert tm["type_description_hash"] == chans[topic][1]["topic_type_hash"]
+        assert tm["offered_qos_profiles"] == yaml.safe_load(
+            chans[topic][1]["offered_qos_profiles"]
+        )
+    assert by_topic["/salt/active_goal"]["topic_metadata"]["offered_qos_profiles"] == [
+        {
+            "history": "unknown",
+            "depth": 0,
+            "reliability": "reliable",
+            "durability": "transient_local",
+            "deadline": INFINITE,
+            "lifespan": INFINITE,
+            "liveliness": "automatic",
+            "liveliness_lease_duration": INFINITE,
+            "avoid_ros_namespace_conventions": False,
+        }
+    ]
+    assert bag_metadata(path) == meta
+    if not layout.endswith(".mcap"):  # the directory's metadata.yaml says the same
+        on_disk = yaml.safe_load((path / "metadata.yaml").read_text())
+        assert on_disk == {"rosbag2_bagfile_information": meta}
+        assert {c.topic: c.digest for c in conns.values()} == {
+            t: m["topic_type_hash"] for t, (_, m) in chans.items()
+        }
+    # The project's own readers take either layout.
+    assert [m.cdr for m in read_bag(path)] == cdrs
+    assert bag_summary(path)["topics"] == counts
+    assert bag_topics(path)["/salt/active_goal"]["offered_qos_profiles"] == [LATCHED_OFFER]
+
+
 def _spin_until(executor, done, what, deadline_s=30.0):
     """Spin until done() (a hang detector, not a speed bound)."""
     end = time.monotonic() + deadline_s
@@ -314,40 +577,55 @@ def _spin_until(executor, done, what, deadline_s=30.0):
 @pytest.mark.timeout(180)
 def test_the_recorder_node_records_what_was_published(tmp_path):
     """The real bag_recorder node, in this process on a domain of its own, records raw what a
-    publisher sends; the bag decodes independently to the published messages."""
+    publisher sends, into a rosbag2 directory; the bag decodes independently (mcap_ros2 and
+    rosbags) to the published messages, with the QoS the publishers offered (the latched
+    topic's value, published before the recorder started, is recorded and reads back
+    transient-local) and the type hashes rclpy reports."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosbags.interfaces import QosDurability
 
     from salt_ros.ros.nodes.bag_recorder import BagRecorder
 
     # A prefix of our own: the recorder ignores any other graph on the machine.
     prefix = f"/salt_bagtest_{uuid.uuid4().hex[:8]}/"
-    bag = tmp_path / "recorded.mcap"
+    bag = tmp_path / "recorded"
     args = ["--ros-args", "-p", f"output:={bag}", "-p", f"topic_prefixes:=['{prefix}']"]
     args += ["-p", "discovery_period:=0.05"]
     written = [(prefix + t.rsplit("/", 1)[1], n, m) for t, n, m in _session_messages()]
     types = {t: n for t, n, _ in written}
+    latched = prefix + names.ACTIVE_GOAL
     rclpy.init(args=args, domain_id=215 + os.getpid() % 18)  # 215-232: valid, rarely used
     try:
         executor = SingleThreadedExecutor()
-        recorder = BagRecorder()
         source = rclpy.create_node(f"bagtest_{uuid.uuid4().hex[:8]}")
-        executor.add_node(recorder)
         executor.add_node(source)
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         pubs = {}
         for topic in types:
             cls = type(next(m for t, _, m in written if t == topic))
-            pubs[topic] = source.create_publisher(cls, topic, qos)
+            pubs[topic] = source.create_publisher(
+                cls, topic, names.LATCHED if topic == latched else qos
+            )
+        rclpy_hashes = {
+            t: {str(i.topic_type_hash) for i in source.get_publishers_info_by_topic(t)}
+            for t in types
+        }
+        before = time.time_ns()
+        early = [(t, m) for t, _, m in written if t == latched]
+        for topic, msg in early:  # before the recorder exists: only latching can deliver it
+            pubs[topic].publish(msg)
+        recorder = BagRecorder()
+        executor.add_node(recorder)
         _spin_until(
             executor,
             lambda: all(p.get_subscription_count() > 0 for p in pubs.values()),
             "the recorder to subscribe to every topic",
         )
-        before = time.time_ns()
         for topic, _, msg in written:
-            pubs[topic].publish(msg)
+            if topic != latched:
+                pubs[topic].publish(msg)
         _spin_until(executor, lambda: recorder.writer.count >= len(written), "the messages")
         after = time.time_ns()
         executor.remove_node(recorder)
@@ -356,10 +634,13 @@ def test_the_recorder_node_records_what_was_published(tmp_path):
         executor.shutdown()
     finally:
         rclpy.try_shutdown()
+    assert len(early) == 1
 
+    mcap_file = bag / "recorded_0.mcap"
+    assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "recorded_0.mcap"]
     factory = DecoderFactory()
     back = {t: [] for t in types}
-    with open(bag, "rb") as f:
+    with open(mcap_file, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
         last = 0
@@ -380,6 +661,128 @@ def test_the_recorder_node_records_what_was_published(tmp_path):
     assert {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()} == (
         types
     )
+
+    # rosbags, on the rosbag2 directory: every message, the offers, the hashes, the counts.
+    conns, rb_back, store = _read_with_rosbags(bag)
+    for topic in types:
+        sent = [m for t, _, m in written if t == topic]
+        got = [d for t, _, d, _ in rb_back if t == topic]
+        assert len(got) == len(sent), topic
+        for k, (decoded, msg) in enumerate(zip(got, sent, strict=True)):
+            _assert_same_rosbags(decoded, msg, f"{topic} #{k} (rosbags)")
+    for topic, conn in conns.items():
+        (offer,) = conn.ext.offered_qos_profiles  # one publisher each
+        want = QosDurability.TRANSIENT_LOCAL if topic == latched else QosDurability.VOLATILE
+        assert offer.durability == want, topic
+        # The hash rclpy reports for the type, in the channel and in metadata.yaml.
+        assert {conn.digest} == rclpy_hashes[topic], topic
+        assert type_hash(types[topic]) == conn.digest == store.hash_rihs01(types[topic])
+    chans, records, _ = _channels(mcap_file)
+    assert {t: m["topic_type_hash"] for t, (_, m) in chans.items()} == {
+        t: c.digest for t, c in conns.items()
+    }
+    meta = yaml.safe_load(dict(records)["rosbag2"]["serialized_metadata"])
+    assert meta["message_count"] == len(written)
+    assert {
+        x["topic_metadata"]["name"]: x["message_count"] for x in meta["topics_with_message_count"]
+    } == {t: len(back[t]) for t in types}
+
+
+def test_replay_offers_the_recorded_qos():
+    """ros2 bag play's rule: the recorded offer where the publishers agreed, else the default."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+    from salt_ros.ros.replay import replay_qos
+
+    q = replay_qos([LATCHED_OFFER, LATCHED_OFFER])
+    assert q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert q.reliability == ReliabilityPolicy.RELIABLE
+    assert (q.history, q.depth) == (HistoryPolicy.KEEP_LAST, 10)
+    best_effort = qos_profile(reliability="best_effort", deadline_ns=2_500_000_000)
+    q = replay_qos([best_effort])
+    assert q.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert q.durability == DurabilityPolicy.VOLATILE and q.deadline.nanoseconds == 2_500_000_000
+    for mixed in ([LATCHED_OFFER, VOLATILE_OFFER], []):
+        q = replay_qos(mixed)
+        assert q.durability == DurabilityPolicy.VOLATILE
+        assert q.reliability == ReliabilityPolicy.RELIABLE and q.depth == 10
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(120)
+def test_playing_a_bag_latches_the_latched_topic_again(tmp_path):
+    """Republished from a bag, the latched topic reaches a subscriber that joins afterwards
+    (its recorded transient-local offer), and a volatile one is offered volatile."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy
+
+    from salt_ros.ros.replay import play
+
+    prefix = f"/salt_playtest_{uuid.uuid4().hex[:8]}"
+    goal = _goal(5)
+    state = _session_messages()[0][2]
+    path = tmp_path / "play.mcap"
+    with BagWriter(path) as w:
+        w.add_topic(f"{prefix}/active_goal", "salt_msgs/msg/GoalRequest", [LATCHED_OFFER])
+        w.add_topic(f"{prefix}/state", "salt_msgs/msg/StateStamped", [VOLATILE_OFFER])
+        w.add(f"{prefix}/state", "salt_msgs/msg/StateStamped", serialize_message(state), 10)
+        w.add(f"{prefix}/active_goal", "salt_msgs/msg/GoalRequest", serialize_message(goal), 11)
+    rclpy.init(domain_id=215 + (os.getpid() + 9) % 18)
+    try:
+        executor = SingleThreadedExecutor()
+        player = rclpy.create_node(f"player_{uuid.uuid4().hex[:8]}")
+        pubs = play(path, player)  # nobody listens yet
+        late = rclpy.create_node(f"late_{uuid.uuid4().hex[:8]}")
+        got = []
+        late.create_subscription(GoalRequest, f"{prefix}/active_goal", got.append, names.LATCHED)
+        executor.add_node(player)
+        executor.add_node(late)
+        _spin_until(executor, lambda: got, "the latched goal")
+        durability = {
+            t: [i.qos_profile.durability for i in late.get_publishers_info_by_topic(t)]
+            for t in pubs
+        }
+        executor.shutdown()
+    finally:
+        rclpy.try_shutdown()
+    assert [g.request_id for g in got] == ["req-5"] and got[0].position.y == goal.position.y
+    assert durability == {
+        f"{prefix}/active_goal": [DurabilityPolicy.TRANSIENT_LOCAL],
+        f"{prefix}/state": [DurabilityPolicy.VOLATILE],
+    }
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(120)
+def test_the_recorder_executable_names_itself_and_stops_cleanly_on_ctrl_c(tmp_path):
+    """``ros2 run salt_ros bag_recorder`` runs its ``main``: a bad output is refused with the
+    node's name and no traceback; Ctrl-C finishes the bag (summary, metadata) quietly."""
+    env = {**os.environ, "ROS_DOMAIN_ID": str(215 + (os.getpid() + 5) % 18)}
+    cmd = [sys.executable, "-m", "salt_ros.ros.nodes.bag_recorder", "--ros-args", "-p"]
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("x")
+    bad = subprocess.run(
+        [*cmd, f"output:={blocker}/bag.mcap"], capture_output=True, text=True, timeout=60, env=env
+    )
+    assert bad.returncode == 2, bad.stderr
+    assert "[bag_recorder] refusing to start: parameter 'output'" in bad.stderr
+    assert "Traceback" not in bad.stderr + bad.stdout
+
+    bag = tmp_path / "ctrl_c.mcap"
+    proc = subprocess.Popen(
+        [*cmd, f"output:={bag}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env=env,
+    )  # fmt: skip
+    end = time.monotonic() + 60
+    while not bag.exists() and time.monotonic() < end:
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode in (0, -signal.SIGINT), err
+    assert "Traceback" not in out + err and f"wrote 0 messages to {bag}" in err
+    assert bag_summary(bag)["messages"] == 0 and bag_metadata(bag)["message_count"] == 0
 
 
 def test_recorded_session_holds_the_three_decisions():

@@ -7,6 +7,10 @@ decision and outcome are compared with the recorded ones. Writes a JSON evaluati
 of statuses and proposals, status and outcome rates, and request-to-decision latency.
 
     python -m salt_ros.ros.replay bags/nav_session.mcap [--timing fast|recorded] [--out eval.json]
+
+``--play`` instead republishes the bag's messages (every topic, or ``--topics``) into a running
+graph, as ``ros2 bag play`` does: each topic with the QoS its recorded publishers offered, so
+a latched topic (``active_goal``) is latched again for late subscribers.
 """
 
 from __future__ import annotations
@@ -54,6 +58,71 @@ def load_session(path: str | Path) -> dict:
         else:
             outcomes[msg.request_id] = msg
     return {"requests": requests, "decisions": decisions, "outcomes": outcomes}
+
+
+def _duration(d: dict):
+    from rclpy.duration import Duration
+
+    return Duration(seconds=int(d["sec"]), nanoseconds=int(d["nsec"]))
+
+
+def replay_qos(offers: list[dict]):
+    """The QoSProfile to offer a recorded topic with, by ``ros2 bag play``'s rule.
+
+    ``offers`` are the topic's recorded ``offered_qos_profiles``. If they agree on what decides
+    compatibility (reliability, durability, deadline, liveliness and its lease), that profile
+    with a keep-last-10 history; otherwise (or with none recorded) rosbag2's default offer,
+    reliable and volatile, keep-last 10.
+    """
+    from rclpy.qos import (
+        DurabilityPolicy,
+        HistoryPolicy,
+        LivelinessPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
+
+    keys = ("reliability", "durability", "deadline", "liveliness", "liveliness_lease_duration")
+    if not offers or any(o[k] != offers[0][k] for o in offers[1:] for k in keys):
+        return QoSProfile(depth=10)
+    p = offers[0]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=10,
+        reliability=ReliabilityPolicy.get_from_short_key(p["reliability"]),
+        durability=DurabilityPolicy.get_from_short_key(p["durability"]),
+        deadline=_duration(p["deadline"]),
+        lifespan=_duration(p["lifespan"]),
+        liveliness=LivelinessPolicy.get_from_short_key(p["liveliness"]),
+        liveliness_lease_duration=_duration(p["liveliness_lease_duration"]),
+        avoid_ros_namespace_conventions=bool(p["avoid_ros_namespace_conventions"]),
+    )
+
+
+def play(path, node, topics: list[str] | None = None, timing: str = "fast") -> dict:
+    """Republish a bag's messages raw from ``node``, each topic with :func:`replay_qos`.
+
+    Returns the publishers by topic (kept alive by the caller: a latched topic's last value
+    is served to late subscribers while its publisher lives).
+    """
+    from salt_ros.ros.bags import bag_topics, read_bag
+    from salt_ros.ros.nodes.bag_recorder import message_class
+
+    info = bag_topics(path)
+    wanted = [t for t in info if topics is None or t in topics]
+    pubs = {
+        t: node.create_publisher(
+            message_class(info[t]["type"]), t, replay_qos(info[t]["offered_qos_profiles"])
+        )
+        for t in wanted
+    }
+    t_prev = None
+    for m in read_bag(path, topics=wanted):
+        if timing == "recorded" and t_prev is not None:
+            time.sleep(max(0.0, (m.log_time_ns - t_prev) * 1e-9))
+        t_prev = m.log_time_ns
+        pubs[m.topic].publish(bytes(m.cdr))
+    return pubs
 
 
 def replay(session: dict, client, timing: str = "fast") -> dict:
@@ -123,7 +192,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rtf", type=float, default=4.0)
     ap.add_argument("--running", action="store_true", help="use a graph already running")
     ap.add_argument("--out", default=None, help="evaluation JSON (default: <bag>.replay.json)")
+    ap.add_argument("--play", action="store_true", help="republish the bag into a running graph")
+    ap.add_argument("--topics", nargs="*", default=None, help="with --play: only these topics")
     args = ap.parse_args(argv)
+    if args.play:
+        return _play_main(args)
     if not args.running:
         os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 80 + 100)
     import rclpy
@@ -161,6 +234,23 @@ def main(argv: list[str] | None = None) -> int:
     )
     for r in result["rows"]:
         print(f"  {r}")
+    return 0
+
+
+def _play_main(args) -> int:
+    """``--play``: republish into a running graph, then keep latched values up a moment."""
+    import rclpy
+
+    rclpy.init()
+    node = rclpy.create_node("salt_bag_play")
+    try:
+        time.sleep(1.0)  # discovery: volatile messages reach only subscribers already matched
+        pubs = play(args.bag, node, args.topics, args.timing)
+        time.sleep(1.0)
+        print(f"played {args.bag} on {len(pubs)} topics")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
     return 0
 
 
