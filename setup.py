@@ -10,7 +10,15 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={PACKAGE: ["models/*/*.pt", "models/*/*.json", "models/*/*.npz", "data/*.yaml"]},
+    package_data={
+        PACKAGE: [
+            "models/*/*.pt",
+            "models/*/*.json",
+            "models/*/*.npz",
+            "data/*.yaml",
+            "ros/web/*",  # the web_interface node's page
+        ]
+    },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -46,6 +54,7 @@ setup(
             "policy_executor = salt_ros.ros.nodes.policy_executor:main",
             "goal_filter = salt_ros.ros.nodes.goal_filter:main",
             "human_interface = salt_ros.ros.nodes.human_interface:main",
+            "web_interface = salt_ros.ros.nodes.web_interface:main",
         ],
     },
 )

@@ -1,0 +1,794 @@
+"""web_interface: the operator's web page for the running graph.
+
+Serves a page (``salt_ros/ros/web/``: plain HTML, JS and canvas, nothing fetched from the
+internet) and a WebSocket at ``/ws``, with uvicorn in a thread of this process while the rclpy
+executor spins in the main thread. The page shows the live scene (navigation: walls, car, trail
+and goals; tabletop: the vessels and which one is the goal), every decision of the goal filter
+with the requested and the proposed value and the reason, the execution outcomes, every node's
+``/diagnostics`` and, for navigation, the value map V(x, y; phi, g) at the car's heading for the
+requested and for the proposed goal. The operator requests a goal by clicking the scene (or by
+picking an object, with an intent) and answers a suggestion with Accept / Reject, which this node
+sends on /salt/respond exactly as ``human_interface`` does.
+
+The geometry comes from the environment classes, the value from the value model verified
+against its manifest (the same ``LearnedValueMonitor`` the monitor node loads), the thresholds
+from the operating point in that manifest. The WebSocket protocol is in ``docs/web.md``.
+Ctrl-C or SIGTERM stops the server and the node cleanly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import json
+import math
+import signal
+import socket
+import sys
+import threading
+import time
+import uuid
+from collections import deque
+from importlib.resources import files
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import rclpy
+import torch
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from salt_msgs.msg import (
+    ExecutionOutcome,
+    GoalRequest,
+    GoalSuggestion,
+    MonitorStatus,
+    StateStamped,
+)
+from salt_msgs.srv import RespondToSuggestion
+
+from salt_ros.core.calibration import operating_point
+from salt_ros.core.errors import InvalidInputError
+from salt_ros.core.model_store import ModelError
+from salt_ros.core.outcome import outcome_name
+from salt_ros.ros import interfaces as names
+from salt_ros.ros.common import (
+    ParameterError,
+    declare,
+    declare_env,
+    declare_state_timeout,
+    declare_threshold,
+    diagnostics,
+)
+from salt_ros.safety.goal_filter import status_name
+from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
+from salt_ros.tasks import get_task
+
+#: The page's static files (installed with the package: package_data in setup.py).
+WEB_DIR = Path(str(files("salt_ros.ros") / "web"))
+#: Decisions, outcomes and answers a page that connects late is sent (the newest).
+HISTORY = 200
+#: A page whose undelivered events pile up beyond this is disconnected (it reconnects).
+PAGE_BACKLOG = 1000
+#: Positions kept for the drawn trail.
+TRAIL = 4000
+#: m between two states that starts a new trail (a reset; the car moves 0.1 m a step).
+JUMP = 0.5
+PROTOCOL = 1
+
+
+def _num(v: float) -> float | None:
+    """A float for JSON: None for NaN and infinities (JSON has neither)."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _clean(obj):
+    """``obj`` with every non-finite float replaced by None, recursively."""
+    if isinstance(obj, float):
+        return _num(obj)
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def _dumps(obj) -> str:
+    """JSON that a browser parses: no NaN or Infinity (they become null)."""
+    try:
+        return json.dumps(obj, allow_nan=False)
+    except ValueError:
+        return json.dumps(_clean(obj), allow_nan=False)
+
+
+def _level(st: DiagnosticStatus) -> int:
+    """A diagnostic level as an int (rclpy gives a ``byte`` field as bytes)."""
+    lv = st.level
+    return lv[0] if isinstance(lv, bytes | bytearray) else int(lv)
+
+
+def goal_json(m: GoalRequest) -> dict:
+    """A GoalRequest for the page."""
+    p = m.position
+    return {
+        "request_id": m.request_id,
+        "kind": "discrete" if m.kind == GoalRequest.DISCRETE else "continuous",
+        "x": _num(p.x),
+        "y": _num(p.y),
+        "z": _num(p.z),
+        "object_id": m.object_id,
+        "intent": m.intent,
+    }
+
+
+def suggestion_json(m: GoalSuggestion) -> dict:
+    """A GoalSuggestion for the page: both goals, both values, the reason."""
+    return {
+        "request_id": m.request_id,
+        "status": status_name(m.status),
+        "requested": goal_json(m.requested),
+        "proposed": (
+            goal_json(m.proposed)
+            if m.status in (GoalSuggestion.APPROVED, GoalSuggestion.ALTERNATIVE)
+            else None
+        ),
+        "requested_value": _num(m.requested_value),
+        "proposed_value": _num(m.proposed_value),
+        "distance": _num(m.distance),
+        "candidates_evaluated": int(m.candidates_evaluated),
+        "reason": m.reason,
+    }
+
+
+def nav_scene(env) -> dict:
+    """The Dubins corridor for drawing: world bounds, wall rectangles, the goal line."""
+    p, m = env.params, env.margins
+    w, ih = p.world_half, m.inner_half
+    hx, hy, cy = m.block_half_x, m.block_half_y, m.block_cy
+    walls = [
+        [-w, -w, w, -ih],  # the border, inside the world's edge
+        [-w, ih, w, w],
+        [-w, -ih, -ih, ih],
+        [ih, -ih, w, ih],
+        [-hx, cy - hy, hx, cy + hy],  # the middle wall's two blocks, the gap between them
+        [-hx, -cy - hy, hx, -cy + hy],
+    ]
+    labels = list(env.state_space.names)
+    return {
+        "kind": "dubins",
+        "bounds": [-w, -w, w, w],
+        "walls": walls,
+        "goal_x": p.goal_x,
+        "goal_y": [p.goal_y_min, p.goal_y_max],
+        "goal_radius": p.goal_radius,
+        "index": {k: labels.index(k) for k in ("x", "y", "phi")},
+        "heading": "phi from +y towards +x",
+    }
+
+
+def manip_scene(env) -> dict:
+    """The tabletop for drawing, seen from above: the vessels and the state's layout."""
+    from salt_ros.envs.tabletop_spec import LIFT_HEIGHT, OBJECTS
+
+    labels = list(env.state_space.names)
+    lo, hi = env.state_space.low, env.state_space.high
+    i = labels.index
+    return {
+        "kind": "robosuite",
+        "bounds": [lo[i("ee_x")], lo[i("ee_y")], hi[i("ee_x")], hi[i("ee_y")]],
+        "objects": [
+            {
+                "id": o.id,
+                "rgba": list(o.rgba),
+                "radius": o.outer_radius,
+                "home": list(o.home),
+                "rest_z": o.rest_z,
+                "index": {c: i(f"{o.id}_{c}") for c in ("x", "y", "z")},
+            }
+            for o in OBJECTS
+        ],
+        "ee_index": {c: i(f"ee_{c}") for c in ("x", "y", "z")},
+        "fingers": [i("left_closed"), i("right_closed")],
+        "lift_height": LIFT_HEIGHT,
+    }
+
+
+class _Page:
+    """One connected page: its undelivered events, the newest of each coalesced kind."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop):
+        self.loop = loop
+        self.events: deque[str] = deque()
+        self.latest: dict[str, str] = {}
+        self.wake = asyncio.Event()
+        self.overflow = False
+
+    def nudge(self) -> None:
+        """Wake the page's sender (from any thread)."""
+        try:
+            self.loop.call_soon_threadsafe(self.wake.set)
+        except RuntimeError:  # the loop is closed: the server is stopping
+            pass
+
+
+class Hub:
+    """Fans messages out to the connected pages, from any thread.
+
+    Events (decisions, outcomes, requests, answers) are delivered in order, each once; the
+    coalesced kinds (state, value map, each node's diagnostics) keep only their newest
+    message, so a slow page skips states instead of falling behind.
+    """
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.pages: set[_Page] = set()
+        self.latest: dict[str, str] = {}
+        self.history: deque[str] = deque(maxlen=HISTORY)
+
+    def post(self, kind: str, payload: dict, key: str | None = None) -> None:
+        """Send to every page: an event, or with ``key`` the newest message of that key."""
+        text = _dumps({"type": kind, **payload})
+        with self.lock:
+            if key is None:
+                self.history.append(text)
+            else:
+                self.latest[key] = text
+            pages = list(self.pages)
+            for page in pages:
+                if key is not None:
+                    page.latest[key] = text
+                elif len(page.events) < PAGE_BACKLOG:
+                    page.events.append(text)
+                else:
+                    page.overflow = True
+        for page in pages:
+            page.nudge()
+
+    def tell(self, page: _Page, kind: str, payload: dict) -> None:
+        """Send an event to one page only (an error in its own command)."""
+        text = _dumps({"type": kind, **payload})
+        with self.lock:
+            page.events.append(text)
+        page.nudge()
+
+    def join(self, loop: asyncio.AbstractEventLoop) -> _Page:
+        """A new page, given the newest of everything and the recent events."""
+        page = _Page(loop)
+        with self.lock:
+            page.latest = dict(self.latest)
+            page.events = deque(self.history)
+            self.pages.add(page)
+        page.wake.set()
+        return page
+
+    def leave(self, page: _Page) -> None:
+        """Forget a page."""
+        with self.lock:
+            self.pages.discard(page)
+
+    def take(self, page: _Page) -> list[str] | None:
+        """What the page has not been sent yet (None: it fell too far behind)."""
+        with self.lock:
+            if page.overflow:
+                return None
+            out = list(page.events) + list(page.latest.values())
+            page.events.clear()
+            page.latest = {}
+        return out
+
+    def count(self) -> int:
+        """Pages connected."""
+        with self.lock:
+            return len(self.pages)
+
+
+class WebInterface(Node):
+    """The web interface node: ROS on one side, the page's WebSocket on the other."""
+
+    def __init__(self):
+        super().__init__("web_interface", namespace=names.NAMESPACE)
+        self.port = declare(self, "port", 8080, "TCP port of the page", bounds=(1, 65535))
+        self.bind_address = declare(
+            self,
+            "bind_address",
+            "127.0.0.1",
+            "address the page is served on; 0.0.0.0 serves every interface (the page can "
+            "command the robot: anyone who reaches it can)",
+            lambda v: None if v.strip() else "must not be empty",
+        )
+        self.grid = declare(
+            self,
+            "value_map_size",
+            81,
+            "navigation: value map points per side (one torch batch of 2 n^2 for both goals)",
+            bounds=(11, 201),
+        )
+        self.map_period = declare(
+            self,
+            "value_map_period",
+            1.0,
+            "s: at most one value map per period, when the heading or the goals change",
+            bounds=(0.05, 60.0),
+        )
+        model_dir = declare(self, "model_dir", "", "value model folder; empty: the shipped one")
+        model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
+        threshold = declare_threshold(self)
+        self.state_timeout = declare_state_timeout(self)
+        self.env = declare_env(self)
+        self.task = get_task(self.env.name)
+        self.nav = self.task.goals == "continuous"
+        self.scene = nav_scene(self.env) if self.nav else manip_scene(self.env)
+        try:
+            self.value = LearnedValueMonitor.from_folder(self.env, model_dir or None, model_file)
+            self.op = operating_point(self.value.info, threshold)
+        except (ModelError, InvalidInputError, KeyError, ValueError) as exc:
+            raise ParameterError(f"cannot load the value model: {exc}") from exc
+        self.hub = Hub()
+        self.lock = threading.Lock()
+        self.state: StateStamped | None = None
+        self.state_wall = math.nan  # time.monotonic() of the newest state
+        self.trail: deque[list[float]] = deque(maxlen=TRAIL)
+        self.last_step = -1
+        self.episode = 0  # counts new trails; a page clears its trail when it changes
+        self.map_goals: dict[str, dict] = {}  # "requested" / "proposed" -> goal json
+        self.map_ms = math.nan
+        self.requests_sent = self.answers_sent = 0
+        self.stop = threading.Event()
+        self.map_wake = threading.Event()
+        self.server = None
+        self.server_thread: threading.Thread | None = None
+
+        self.pub = self.create_publisher(GoalRequest, names.GOAL_REQUEST, names.REQUESTS)
+        self.respond_cli = self.create_client(RespondToSuggestion, names.RESPOND)
+        self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
+        self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
+        self.create_subscription(
+            GoalSuggestion, names.SUGGESTION, self.on_suggestion, names.SUGGESTIONS
+        )
+        self.create_subscription(ExecutionOutcome, names.OUTCOME, self.on_outcome, 10)
+        self.create_subscription(MonitorStatus, names.MONITOR, self.on_monitor, 10)
+        self.create_subscription(GoalRequest, names.ACTIVE_GOAL, self.on_active, names.LATCHED)
+        self.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self.on_diagnostics, 10)
+        self.create_timer(1.0, self.publish_diagnostics)
+        self.mapper = threading.Thread(target=self.map_loop, name="value_map", daemon=True)
+        if self.nav:
+            self.mapper.start()
+
+    # ------------------------------------------------------------------ ROS side
+    def on_state(self, m: StateStamped) -> None:
+        """Keep the newest state and the trail; send it to the pages."""
+        state = [float(v) for v in m.state]
+        with self.lock:
+            self.state, self.state_wall = m, time.monotonic()
+            if self.nav:
+                pos = [state[self.scene["index"]["x"]], state[self.scene["index"]["y"]]]
+                # A new episode (the step went back, or the car jumped): a new trail.
+                last = self.trail[-1] if self.trail else pos
+                if m.step < self.last_step or math.dist(last, pos) > JUMP:
+                    self.trail.clear()
+                    self.episode += 1
+                if not self.trail or self.trail[-1] != pos:
+                    self.trail.append(pos)
+            self.last_step = int(m.step)
+            episode = self.episode
+        payload = {
+            "step": int(m.step),
+            "done": bool(m.done),
+            "episode": episode,
+            "state": [_num(v) for v in state],
+        }
+        self.hub.post("state", payload, key="state")
+        self.map_wake.set()
+
+    def on_suggestion(self, m: GoalSuggestion) -> None:
+        """A decision of the filter: to the pages, and its goals to the value map."""
+        s = suggestion_json(m)
+        self.hub.post("suggestion", s)
+        if self.nav:
+            goals = {"requested": s["requested"]}
+            if s["proposed"] is not None and m.status == GoalSuggestion.ALTERNATIVE:
+                goals["proposed"] = s["proposed"]
+            with self.lock:
+                if m.status == GoalSuggestion.ALTERNATIVE or (
+                    self.map_goals.get("requested", {}).get("request_id") != m.request_id
+                ):
+                    self.map_goals = goals
+            self.map_wake.set()
+
+    def on_outcome(self, m: ExecutionOutcome) -> None:
+        """How an execution ended."""
+        self.hub.post(
+            "outcome",
+            {
+                "request_id": m.request_id,
+                "outcome": outcome_name(m.outcome),
+                "reason": m.reason,
+                "steps": int(m.steps),
+                "goal": goal_json(m.goal),
+                "final_state": [_num(v) for v in m.final_state],
+            },
+        )
+
+    def on_monitor(self, m: MonitorStatus) -> None:
+        """V of the running goal, as the monitor computes it."""
+        self.hub.post(
+            "monitor",
+            {
+                "request_id": m.goal.request_id,
+                "value": _num(m.value),
+                "safe": bool(m.safe),
+                "threshold": _num(m.threshold),
+            },
+            key="monitor",
+        )
+
+    def on_active(self, m: GoalRequest) -> None:
+        """The goal being executed (an empty id: none)."""
+        self.hub.post("active_goal", {"goal": goal_json(m) if m.request_id else None}, "active")
+
+    def on_diagnostics(self, m: DiagnosticArray) -> None:
+        """Each node's newest diagnostic status."""
+        for st in m.status:
+            lv = _level(st)
+            self.hub.post(
+                "diagnostics",
+                {
+                    "name": st.name,
+                    "level": lv,
+                    "level_name": {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(lv, str(lv)),
+                    "message": st.message,
+                    "values": {kv.key: kv.value for kv in st.values},
+                },
+                key=f"diagnostics/{st.name}",
+            )
+
+    def publish_diagnostics(self) -> None:
+        """Pages connected, requests and answers sent, value map time; once a second."""
+        with self.lock:
+            age = time.monotonic() - self.state_wall if self.state is not None else math.inf
+        stale = not age <= self.state_timeout
+        self.diag.publish(
+            diagnostics(
+                self,
+                "salt_ros/web_interface",
+                DiagnosticStatus.WARN[0] if stale else DiagnosticStatus.OK[0],
+                "no fresh state" if stale else "ok",
+                {
+                    "url": self.url,
+                    "pages": self.hub.count(),
+                    "requests_sent": self.requests_sent,
+                    "answers_sent": self.answers_sent,
+                    "state_age_s": f"{age:.3f}",
+                    "value_map_ms": f"{self.map_ms:.1f}",
+                    "operating_point": self.op.text,
+                },
+            )
+        )
+
+    # ------------------------------------------------------------------ value map
+    def map_loop(self) -> None:
+        """Recompute the value maps when the heading or the goals change, at most once a period."""
+        torch.set_num_threads(1)
+        last_key = None
+        while not self.stop.is_set():
+            self.map_wake.wait(timeout=1.0)
+            self.map_wake.clear()
+            if self.stop.is_set():
+                return
+            with self.lock:
+                state, goals = self.state, dict(self.map_goals)
+            if state is None or not goals or not self.hub.count():
+                continue
+            phi = float(state.state[self.scene["index"]["phi"]])
+            key = (round(phi, 2), tuple((k, g["request_id"], g["y"]) for k, g in goals.items()))
+            if key == last_key:
+                continue
+            t0 = time.monotonic()
+            try:
+                payload = self.value_maps(phi, goals)
+            except (InvalidInputError, MonitorError) as exc:
+                self.get_logger().warn(f"value map: {exc}")
+                payload = None
+            if payload is not None:
+                self.hub.post("value_map", payload, key="value_map")
+            last_key = key
+            self.stop.wait(max(0.0, self.map_period - (time.monotonic() - t0)))
+
+    def value_maps(self, phi: float, goals: dict[str, dict]) -> dict:
+        """V(x, y; phi, g) on the grid for each goal, in one batch; row j is y_j, column i x_i."""
+        t0 = time.perf_counter()
+        lo, hi = self.env.state_space.low, self.env.state_space.high
+        n = self.grid
+        xs = torch.linspace(lo[0], hi[0], n)
+        ys = torch.linspace(lo[1], hi[1], n)
+        gy, gx = torch.meshgrid(ys, xs, indexing="ij")
+        cell = torch.stack([gx.reshape(-1), gy.reshape(-1), torch.full((n * n,), phi)], dim=1)
+        glo, ghi = self.env.goal_space.low[0], self.env.goal_space.high[0]
+        usable = {
+            k: g
+            for k, g in goals.items()
+            if g["y"] is not None and glo - 1e-6 <= g["y"] <= ghi + 1e-6
+        }
+        maps = []
+        if usable:
+            states = cell.repeat(len(usable), 1)
+            gvals = torch.cat(
+                [torch.full((n * n, 1), float(g["y"])) for g in usable.values()], dim=0
+            )
+            with torch.no_grad():
+                v = self.value.values(states, gvals).reshape(len(usable), n * n)
+            for (label, g), row in zip(usable.items(), v, strict=True):
+                arr = row.to(torch.float32).contiguous().numpy().astype("<f4")
+                maps.append(
+                    {
+                        "label": label,
+                        "goal": g,
+                        "min": float(row.min()),
+                        "max": float(row.max()),
+                        "values": base64.b64encode(arr.tobytes()).decode("ascii"),
+                    }
+                )
+        for label, g in goals.items():
+            if label not in usable:
+                maps.append({"label": label, "goal": g, "values": None, "why": "not a goal"})
+        self.map_ms = 1e3 * (time.perf_counter() - t0)
+        return {
+            "phi": phi,
+            "n": n,
+            "x": [lo[0], hi[0]],
+            "y": [lo[1], hi[1]],
+            "approve": _num(self.op.approve),
+            "suggest": _num(self.op.suggest),
+            "maps": maps,
+            "ms": self.map_ms,
+        }
+
+    # ------------------------------------------------------------------ page side
+    def hello(self) -> dict:
+        """What a page needs first: the scene, the goals it may ask for, the trail so far."""
+        with self.lock:
+            trail, episode = list(self.trail), self.episode
+        return {
+            "protocol": PROTOCOL,
+            "node": self.get_fully_qualified_name(),
+            "env": self.env.name,
+            "task": self.task.name,
+            "goals": self.task.goals,
+            "scene": self.scene,
+            "objects": self.env.object_ids() if not self.nav else [],
+            "trail": trail,
+            "episode": episode,
+            "operating_point": {
+                "approve": _num(self.op.approve),
+                "suggest": _num(self.op.suggest),
+                "text": self.op.text,
+                "calibrated": self.op.calibrated,
+            },
+            "value_map": {"n": self.grid} if self.nav else None,
+        }
+
+    def command(self, page: _Page, text: str) -> None:
+        """A command from a page: request a goal, or answer a suggestion (never blocks)."""
+        try:
+            cmd = json.loads(text)
+            if not isinstance(cmd, dict):
+                raise ValueError("a command is a JSON object")
+            kind = cmd.get("type")
+            if kind == "goal":
+                self.request(page, cmd)
+            elif kind == "respond":
+                self.respond(page, cmd)
+            else:
+                raise ValueError(f"unknown command type {kind!r}: goal or respond")
+        except (ValueError, TypeError) as exc:  # json.JSONDecodeError is a ValueError
+            self.hub.tell(page, "error", {"message": str(exc)})
+
+    def request(self, page: _Page, cmd: dict) -> None:
+        """Publish a GoalRequest as human_interface does; the filter judges it."""
+        intent = cmd.get("intent", "")
+        if not isinstance(intent, str):
+            raise ValueError("intent must be a string")
+        msg = GoalRequest(request_id=f"web-{uuid.uuid4().hex[:8]}", intent=intent)
+        if self.nav:
+            x, y = cmd.get("x"), cmd.get("y")
+            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (x, y)):
+                raise ValueError("a navigation goal needs numbers x and y")
+            msg.kind = GoalRequest.CONTINUOUS
+            msg.position.x, msg.position.y = float(x), float(y)
+        else:
+            obj = cmd.get("object_id")
+            if not isinstance(obj, str):
+                raise ValueError("a tabletop goal needs an object_id")
+            msg.kind, msg.object_id = GoalRequest.DISCRETE, obj
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub.publish(msg)
+        self.requests_sent += 1
+        self.hub.post("requested", {"goal": goal_json(msg)})
+
+    def respond(self, page: _Page, cmd: dict) -> None:
+        """Answer a suggestion on /salt/respond, as human_interface does; the reply follows."""
+        rid, accept = cmd.get("request_id"), cmd.get("accept")
+        if not isinstance(rid, str) or not isinstance(accept, bool):
+            raise ValueError("respond needs a request_id string and accept true or false")
+
+        def answer(ok: bool, message: str) -> None:
+            self.hub.post(
+                "response", {"request_id": rid, "accept": accept, "ok": ok, "message": message}
+            )
+
+        if not self.respond_cli.service_is_ready():
+            answer(False, "goal_filter is not available: answer not sent")
+            return
+        future = self.respond_cli.call_async(
+            RespondToSuggestion.Request(request_id=rid, accept=accept)
+        )
+        self.answers_sent += 1
+
+        def done(f) -> None:
+            resp = f.result() if not f.cancelled() and f.exception() is None else None
+            if resp is None:
+                answer(False, "no reply from goal_filter")
+            else:
+                answer(bool(resp.ok), resp.message)
+
+        future.add_done_callback(done)
+
+    # ------------------------------------------------------------------ server
+    @property
+    def url(self) -> str:
+        """Where the page is."""
+        host = f"[{self.bind_address}]" if ":" in self.bind_address else self.bind_address
+        return f"http://{host}:{self.port}/"
+
+    def start_server(self, timeout: float = 30.0) -> None:
+        """Bind the port (ParameterError if it cannot) and run uvicorn in its own thread."""
+        try:
+            import starlette  # noqa: F401
+            import uvicorn
+        except ImportError as exc:
+            raise ParameterError(
+                f"the page needs starlette, uvicorn and websockets (requirements.txt): {exc}"
+            ) from exc
+
+        family = socket.AF_INET6 if ":" in self.bind_address else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((self.bind_address, self.port))
+        except OSError as exc:
+            sock.close()
+            raise ParameterError(
+                f"cannot serve on {self.bind_address}:{self.port}: {exc.strerror or exc}"
+            ) from exc
+        sock.listen(64)
+        config = uvicorn.Config(
+            make_app(self),
+            log_config=None,
+            log_level="warning",
+            lifespan="off",
+            ws_max_size=1 << 16,
+            timeout_graceful_shutdown=2,
+        )
+        self.server = uvicorn.Server(config)
+        self.server_thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [sock]}, name="uvicorn", daemon=True
+        )
+        self.server_thread.start()
+        deadline = time.monotonic() + timeout
+        while not self.server.started and self.server_thread.is_alive():
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.02)
+        if not self.server.started:
+            raise ParameterError(f"the web server did not start on {self.url}")
+        self.get_logger().info(f"operator page: {self.url}")
+
+    def close(self) -> None:
+        """Stop the web server and the value map thread (idempotent)."""
+        self.stop.set()
+        self.map_wake.set()
+        if self.server is not None:
+            self.server.should_exit = True
+        if self.server_thread is not None:
+            self.server_thread.join(timeout=5.0)
+        if self.mapper.is_alive():
+            self.mapper.join(timeout=5.0)
+
+
+def _same_origin(headers) -> bool:
+    """A browser's WebSocket carries its page's Origin: refuse other sites' pages.
+
+    A page on another site, open in the operator's browser, could otherwise command the robot
+    through this address (WebSockets are not bound by the same-origin policy). Clients that
+    send no Origin (scripts) are let in.
+    """
+    origin = headers.get("origin")
+    if not origin:
+        return True
+    return urlsplit(origin).netloc.lower() == headers.get("host", "").lower()
+
+
+def make_app(node: WebInterface):
+    """The Starlette app: the page, its static files and the WebSocket."""
+    from starlette.applications import Starlette
+    from starlette.responses import FileResponse, JSONResponse
+    from starlette.routing import Mount, Route, WebSocketRoute
+    from starlette.staticfiles import StaticFiles
+    from starlette.websockets import WebSocket
+
+    async def index(request):
+        return FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-store"})
+
+    async def health(request):
+        return JSONResponse({"node": node.get_fully_qualified_name(), "pages": node.hub.count()})
+
+    async def sender(ws: WebSocket, page: _Page) -> None:
+        while True:
+            await page.wake.wait()
+            page.wake.clear()
+            batch = node.hub.take(page)
+            if batch is None:
+                await ws.close(code=1013, reason="too far behind; reconnect")
+                return
+            for text in batch:
+                await ws.send_text(text)
+
+    async def socket_endpoint(ws: WebSocket) -> None:
+        if not _same_origin(ws.headers):
+            await ws.close(code=1008)
+            return
+        await ws.accept()
+        await ws.send_text(_dumps({"type": "hello", **node.hello()}))
+        page = node.hub.join(asyncio.get_running_loop())
+        task = asyncio.create_task(sender(ws, page))
+        try:
+            while True:
+                msg = await ws.receive()
+                if msg["type"] == "websocket.disconnect":
+                    break
+                if msg.get("text") is not None:
+                    node.command(page, msg["text"])
+        except (RuntimeError, OSError):  # the connection went away under us
+            pass
+        finally:
+            node.hub.leave(page)
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+
+    return Starlette(
+        routes=[
+            Route("/", index),
+            Route("/healthz", health),
+            WebSocketRoute("/ws", socket_endpoint),
+            Mount("/static", StaticFiles(directory=WEB_DIR), name="static"),
+        ]
+    )
+
+
+def main() -> None:
+    """Entry point: ``ros2 run salt_ros web_interface``."""
+    torch.set_num_threads(1)  # the value map is one small batch now and then
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # rclpy's from here: clean stop
+    rclpy.init(args=sys.argv)
+    node = None
+    try:
+        node = WebInterface()
+        node.start_server()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except ParameterError as exc:
+        print(f"[web_interface] refusing to start: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,291 @@
+"""The operator web page end to end: the real graph, the web_interface node, headless Chromium.
+
+Protects what an operator sees and does on the page: the scene drawn from the environment's own
+geometry (walls where the failure margin says, the car where the state says), a goal requested by
+a click on the scene, the filter's refusal with its suggestion and both values on the page as the
+filter sent them, both value maps drawn, Accept answered on /salt/respond, and the outcome
+(REACHED) shown; every node's diagnostics listed. Also, without a browser: a bad or busy port is
+refused at start, a page from another site is refused, a bad command is answered with an error,
+and SIGTERM stops the node cleanly (exit 0, no traceback) with a page connected.
+
+The browser test is skipped, with the reason, where chromium or chromedriver is missing (CI
+installs both: `.ci/run`). Set SALT_SCREENSHOT=docs/web_operator.png to keep its screenshot of
+the page showing the suggestion (docs/web.md).
+"""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+import torch
+from salt_msgs.msg import GoalSuggestion
+from test_graph_e2e import OOD_START, running_graph
+
+from salt_ros.envs import make_env
+
+pytestmark = pytest.mark.graph
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+LOCKSTEP = ["real_time_factor:=4.0", "lockstep:=true"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_http(url: str, alive, timeout: float = 90.0) -> None:
+    """Wait until ``url`` answers 200 (the node imports torch and loads the value first)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert alive(), "web_interface exited"
+        try:
+            with urllib.request.urlopen(url, timeout=2) as r:
+                if r.status == 200:
+                    return
+        except OSError:
+            time.sleep(0.2)
+    raise AssertionError(f"{url} did not answer within {timeout} s")
+
+
+def browser_missing() -> str | None:
+    """Why the browser test cannot run here (None: it can)."""
+    try:
+        import selenium  # noqa: F401
+    except ImportError:
+        return "selenium is not installed"
+    for path in (CHROMIUM, CHROMEDRIVER):
+        if not os.access(path, os.X_OK):
+            return f"{path} not found: apt-get install chromium chromium-driver"
+    return None
+
+
+def make_driver(profile: Path):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.options import Options
+    from selenium.webdriver.chrome.service import Service
+
+    opts = Options()
+    opts.binary_location = CHROMIUM
+    for arg in (
+        "--headless=new",
+        "--no-sandbox",  # root in a container
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=1500,1500",
+        "--force-device-scale-factor=1",
+        f"--user-data-dir={profile}",
+    ):
+        opts.add_argument(arg)
+    # The driver's path given explicitly: Selenium Manager never runs (nothing to download).
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+
+
+def wait_for(driver, what, cond, timeout: float = 60.0):
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    return WebDriverWait(driver, timeout, poll_frequency=0.1).until(
+        lambda d: cond(d), message=f"page: {what}"
+    )
+
+
+PIXEL_JS = """
+const c = document.getElementById('scene');
+const dpr = c.width / c.clientWidth;
+const ctx = c.getContext('2d');
+return arguments[0].map(([x, y]) => {
+  const [px, py] = window.saltView.worldToCss(x, y);
+  return Array.from(ctx.getImageData(Math.round(px * dpr), Math.round(py * dpr), 1, 1).data);
+});
+"""
+
+
+def hex_rgb(h: str) -> list[int]:
+    return [int(h[i : i + 2], 16) for i in (1, 3, 5)]
+
+
+@pytest.fixture(scope="module")
+def web_graph():
+    port = free_port()
+    with running_graph(65, {"sim_bridge": LOCKSTEP, "web_interface": [f"port:={port}"]}) as gc:
+        g, c = gc
+        g.start("web_interface")  # stopped (SIGINT) with the graph: its exit code is checked
+        wait_http(f"http://127.0.0.1:{port}/healthz", lambda: g.alive()["web_interface"])
+        yield g, c, f"http://127.0.0.1:{port}/"
+
+
+@pytest.mark.skipif(browser_missing() is not None, reason=str(browser_missing()))
+def test_operator_requests_a_refused_goal_accepts_the_suggestion_and_sees_it_reached(
+    web_graph, tmp_path
+):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    g, c, url = web_graph
+    c.reset(OOD_START)
+    env = make_env("dubins")
+    wall, free = (0.0, 3.0), (-2.5, 1.5)
+    h = env.failure_margin(torch.tensor([[*wall, 0.0], [*free, 0.0]]))
+    assert h[0] > 0 and h[1] < 0  # the points the test samples are a wall and free space
+
+    driver = make_driver(tmp_path / "chromium")
+    try:
+        driver.get(url)
+        text = lambda i: driver.find_element(By.ID, i).text  # noqa: E731
+        attr = lambda i, a: driver.find_element(By.ID, i).get_attribute(a)  # noqa: E731
+        wait_for(driver, "connected", lambda d: attr("conn", "data-state") == "open")
+
+        # The scene: six wall rectangles drawn, the car at the reset state.
+        def car_at_start(d):
+            car = attr("scene", "data-car")
+            return car and all(
+                abs(float(a) - b) < 1e-3 for a, b in zip(car.split(","), OOD_START, strict=True)
+            )
+
+        wait_for(driver, "car at the start state", car_at_start)
+        assert attr("scene", "data-walls") == "6"
+        colors = driver.execute_script("return window.saltView.colors")
+        pix = driver.execute_script(PIXEL_JS, [list(wall), list(free), OOD_START[:2]])
+        assert pix[0][:3] == hex_rgb(colors["wall"]), pix
+        assert pix[1][:3] == hex_rgb(colors["free"]), pix
+        assert pix[2][:3] == hex_rgb(colors["car"]), pix  # the car is drawn where it is
+
+        # Click the goal (3, 2) on the scene: refused, (3, ~1.17) proposed.
+        canvas = driver.find_element(By.ID, "scene")
+        px, py, left, top, width, height = driver.execute_script(
+            "const c = arguments[0], r = c.getBoundingClientRect();"
+            "return [...window.saltView.worldToCss(3.0, 2.0), c.clientLeft, c.clientTop,"
+            " r.width, r.height];",
+            canvas,
+        )
+        dx, dy = round(left + px - width / 2), round(top + py - height / 2)
+        ActionChains(driver).move_to_element_with_offset(canvas, dx, dy).click().perform()
+        wait_for(
+            driver, "a suggestion", lambda d: attr("suggestion", "data-status") == "ALTERNATIVE"
+        )
+        rid = attr("suggestion", "data-request-id")
+        assert rid.startswith("web-")
+        assert c.spin_until(lambda: c.suggestion(rid) is not None, 30), rid
+        s = c.suggestion(rid)  # what the filter published, as the test's own node heard it
+        assert s.status == GoalSuggestion.ALTERNATIVE, s.reason
+        assert s.requested.position.x == 3.0 and abs(s.requested.position.y - 2.0) < 0.05
+        assert s.requested_value > 0 >= s.proposed_value
+        assert abs(s.proposed.position.y - 2.0) > 0.3
+        assert text("sg-requested-value") == f"{s.requested_value:+.4f}"
+        assert text("sg-proposed-value") == f"{s.proposed_value:+.4f}"
+        assert text("sg-requested-goal") == f"(3.00, {s.requested.position.y:.2f})"
+        assert text("sg-proposed-goal") == f"(3.00, {s.proposed.position.y:.2f})"
+        assert text("sg-reason") == s.reason.strip()
+
+        # Both value maps, for the requested and the proposed goal; every node's diagnostics.
+        for label, goal in (("requested", s.requested), ("proposed", s.proposed)):
+            want = f"(3.00, {goal.position.y:.2f})"
+            wait_for(
+                driver,
+                f"the {label} value map",
+                lambda d, label=label, want=want: (
+                    attr(f"map-{label}", "data-rendered") == "1"
+                    and attr(f"map-{label}", "data-goal") == want
+                ),
+            )
+        nodes = {"goal_filter", "reach_avoid_monitor", "policy_executor", "web_interface"}
+        wait_for(
+            driver,
+            "diagnostics of every node",
+            lambda d: (
+                {f"salt_ros/{n}" for n in nodes}
+                <= {
+                    r.get_attribute("data-name")
+                    for r in d.find_elements(By.CSS_SELECTOR, "#diagnostics tr")
+                }
+            ),
+        )
+        shot = Path(os.environ.get("SALT_SCREENSHOT") or tmp_path / "web_operator.png")
+        shot.parent.mkdir(parents=True, exist_ok=True)
+        assert driver.save_screenshot(str(shot)), shot
+
+        # Accept: answered on /salt/respond, re-checked, executed and reached.
+        wait_for(driver, "Accept enabled", lambda d: d.find_element(By.ID, "accept").is_enabled())
+        driver.find_element(By.ID, "accept").click()
+        wait_for(driver, "the filter's reply", lambda d: text("sg-response").startswith("accep"))
+        assert "refused" not in text("sg-response"), text("sg-response")
+        out = c.outcome(rid, timeout=120)
+        assert out is not None and out.outcome == 0, out  # REACHED
+        wait_for(
+            driver,
+            "the outcome REACHED",
+            lambda d: any(
+                li.get_attribute("data-request-id") == rid
+                and li.get_attribute("data-outcome") == "REACHED"
+                for li in d.find_elements(By.CSS_SELECTOR, "#outcomes li")
+            ),
+        )
+        assert not driver.find_element(By.ID, "accept").is_enabled()  # answered once
+    finally:
+        driver.quit()
+
+
+def start_alone(port, domain: int, *params):
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain + os.getpid() % 20)}
+    args = [sys.executable, "-m", "salt_ros.ros.nodes.web_interface", "--ros-args"]
+    args += ["-p", f"port:={port}", *params]
+    return subprocess.Popen(
+        args, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+
+
+@pytest.mark.parametrize("busy", [False, True], ids=["port-0", "port-in-use"])
+def test_a_port_it_cannot_serve_on_is_refused_at_start(busy):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        port = s.getsockname()[1] if busy else 0
+        proc = start_alone(port, 30)
+        out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 2, out
+    assert "refusing to start" in out and "Traceback" not in out, out
+    assert ("cannot serve on" if busy else "'port'") in out, out
+
+
+def test_other_sites_and_bad_commands_are_refused_and_sigterm_stops_it_cleanly():
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    port = free_port()
+    proc = start_alone(port, 30)
+    try:
+        wait_http(f"http://127.0.0.1:{port}/healthz", lambda: proc.poll() is None)
+        ws_url = f"ws://127.0.0.1:{port}/ws"
+        with pytest.raises(InvalidStatus):
+            connect(ws_url, origin="http://elsewhere.example", open_timeout=10).close()
+        with connect(ws_url, origin=f"http://127.0.0.1:{port}", open_timeout=10) as ws:
+            hello = json.loads(ws.recv(timeout=10))
+            assert hello["type"] == "hello" and hello["task"] == "nav"
+            assert len(hello["scene"]["walls"]) == 6
+            ws.send(json.dumps({"type": "goal", "x": "three", "y": 2.0}))
+            ws.send("not json")
+            errors = []
+            while len(errors) < 2:
+                m = json.loads(ws.recv(timeout=10))
+                if m["type"] == "error":
+                    errors.append(m["message"])
+            assert "numbers x and y" in errors[0], errors
+            proc.send_signal(signal.SIGTERM)  # with the page still connected
+            out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out and "Error" not in out, out
