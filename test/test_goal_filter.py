@@ -75,6 +75,12 @@ def test_unsafe_goal_gets_the_closest_safe_alternative(filt):
 def test_no_safe_goal_when_nothing_is_feasible(filt):
     d = filt.decide(req(2.0, "c"), band(1.0, -1.0))  # V > 0 everywhere
     assert d.status == Status.NO_SAFE_GOAL and "no feasible goal" in d.reason
+    # The requested goal, then 6 rounds of 100 samples: V(2) = |2 - 1| + 1 = 2.
+    assert d.candidates_evaluated == 601 and d.requested_value == 2.0
+    assert d.reason == (
+        "no feasible goal: the request has V = 2.0000 > 0, and none of 600 samples over 6 "
+        "rounds has V <= 0" + OVERRIDE.format(0)
+    )
 
 
 @pytest.mark.parametrize(
@@ -179,10 +185,12 @@ def test_a_value_exactly_at_the_threshold_is_approved_and_rechecked_as_safe():
     f = GoalFilter(make_env("dubins"), cfg, clock=Clock())
     d = f.decide(req(1.25, "t"), band(1.0, 0.375))
     assert d.status == Status.APPROVED and d.proposed_value == -0.125
+    assert d.reason == "V = -0.1250 <= -0.125: executing" + OVERRIDE.format(-0.125)
     f.decide(req(2.0, "u"), band(1.0, 0.375))
     y = f._pending["u"].decision.proposed.position[1]
-    ok, _, run = f.respond("u", True, lambda g: Evaluation(torch.full((1,), -0.125), 0.0))
+    ok, msg, run = f.respond("u", True, lambda g: Evaluation(torch.full((1,), -0.125), 0.0))
     assert ok and run.proposed_value == -0.125, y
+    assert msg == "accepted; re-checked V = -0.1250 <= -0.125: executing" + OVERRIDE.format(-0.125)
 
 
 def test_the_accept_recheck_uses_the_configured_threshold(strict):
@@ -853,9 +861,18 @@ def test_nothing_certified_approves_and_suggests_nothing():
 
 def test_no_operating_point_and_no_threshold_of_its_own_is_unavailable():
     f = GoalFilter(make_env("dubins"), own_threshold_none())
-    for ta, tb in ((math.nan, 0.0), (0.0, math.nan), (math.inf, 0.0), (0.0, math.inf)):
+    for ta, tb, shown in (
+        (math.nan, 0.0, "nan, 0"),
+        (0.0, math.nan, "0, nan"),
+        (math.inf, 0.0, "inf, 0"),
+        (0.0, math.inf, "0, inf"),
+    ):
         d = f.decide(req(1.0), calibrated(1.0, 0.3, ta, tb))
-        assert d.status == Status.UNAVAILABLE and "no usable operating point" in d.reason
+        assert d.status == Status.UNAVAILABLE and d.proposed is None
+        assert d.reason == (
+            f"the monitor stated no usable operating point (thresholds {shown}) and the filter "
+            "has no threshold of its own"
+        )
 
 
 def test_the_filter_threshold_overrides_the_monitor_and_says_the_bound_does_not_hold():
@@ -863,3 +880,98 @@ def test_the_filter_threshold_overrides_the_monitor_and_says_the_bound_does_not_
     d = f.decide(req(1.45, "a"), calibrated(1.0, 0.3, -0.5, -0.5))  # V = 0.15 <= 0.2
     assert d.status == Status.APPROVED
     assert d.reason == "V = 0.1500 <= 0.2: executing" + OVERRIDE.format(0.2)
+
+
+def test_the_operating_point_is_empty_before_the_first_evaluation():
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    assert f.operating_point == ""
+    assert f.decide(req(math.nan, "bad"), calibrated(1.0, 0.3, 0.0, 0.0)).status == Status.INVALID
+    assert f.operating_point == ""  # nothing was evaluated for an invalid request
+
+
+def test_an_operating_point_without_its_basis_says_so():
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    d = f.decide(req(1.0, "a"), calibrated(1.0, 0.3, 0.0, 0.0, op=""))
+    assert d.status == Status.APPROVED
+    assert d.reason == "V = -0.3000 <= 0: executing; operating point not stated by the monitor"
+    assert f.operating_point == "operating point not stated by the monitor"
+
+
+def test_a_value_exactly_at_the_monitor_thresholds_is_approved_and_says_so():
+    # Binary fractions: V = |1.25 - 1| - 0.375 = -0.125 exactly, at tau_a and at tau_b.
+    f = GoalFilter(make_env("dubins"), own_threshold_none(), clock=Clock())
+    d = f.decide(req(1.25, "a"), calibrated(1.0, 0.375, -0.125, -0.5, op="op"))
+    assert d.status == Status.APPROVED and d.proposed_value == -0.125
+    assert d.reason == "V = -0.1250 <= -0.125: executing; op"
+    f.decide(req(2.0, "s"), calibrated(1.0, 0.375, -0.125, -0.25, op="op"))
+
+    def at_tb(goals):  # the proposal re-checked at V = tau_b exactly
+        return Evaluation(torch.full((1,), -0.125), 0.0, 0, "salt", 0.0, -0.125, "op")
+
+    ok, msg, run = f.respond("s", True, at_tb)
+    assert ok and run.proposed_value == -0.125
+    assert msg == "accepted; re-checked V = -0.1250 <= -0.125: executing; op"
+
+
+def test_no_feasible_goal_judges_the_request_at_tau_a_and_the_samples_at_tau_b():
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    d = f.decide(req(2.0, "n"), calibrated(1.0, -1.0, 0.5, -0.25, op="op"))  # V >= 1 everywhere
+    assert d.status == Status.NO_SAFE_GOAL and d.candidates_evaluated == 601
+    assert d.reason == (
+        "no feasible goal: the request has V = 2.0000 > 0.5, and none of 600 samples over 6 "
+        "rounds has V <= -0.25; op"
+    )
+
+
+def test_an_approved_object_reports_its_own_value_not_another_with_the_same_margin():
+    # tau_a = 0.25, tau_b = 0: the brown bowl's margin 0.125 - 0.25 equals the red mug's
+    # -0.125 - 0, but the approved value is the brown bowl's own V = 0.125.
+    f = GoalFilter(Tabletop(), own_threshold_none(), similarity=similarity)
+    values = torch.tensor([-0.125, 0.125, 0.5])  # red_mug, brown_bowl, red_bowl
+    d = f.decide(
+        req(0, "bb", kind=DISCRETE, obj="brown_bowl"),
+        lambda g: Evaluation(values.clone(), 0.01, 0, "salt", 0.25, 0.0, "op"),
+    )
+    assert d.status == Status.APPROVED and d.proposed.object_id == "brown_bowl"
+    assert d.requested_value == 0.125 and d.proposed_value == 0.125
+    assert d.reason == "V = 0.1250 <= 0.25: executing; op"
+
+
+def test_a_monitor_that_changes_kind_within_a_decision_gives_no_requested_v():
+    # The requested goal is scored by a baseline (flagged), the samples by SALT: SALT gave no
+    # V for the requested goal, so none is reported (on a filter that has decided nothing yet).
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    salt = calibrated(1.0, 0.3, 0.0, 0.0, op="op")
+    calls = []
+
+    def switching(goals):
+        calls.append(goals.shape[0])
+        if len(calls) == 1:
+            return Evaluation(torch.full((goals.shape[0],), 0.7), 0.01, monitor="ensemble")
+        return salt(goals)
+
+    d = f.decide(req(2.0, "sw"), switching)
+    assert calls[0] == 1 and d.status != Status.APPROVED
+    assert math.isnan(d.requested_value)
+    # nor, on a filter that has decided before, the last decision's V
+    first = f.decide(req(1.0, "before"), salt)
+    assert first.status == Status.APPROVED and first.requested_value == pytest.approx(-0.3)
+    calls.clear()
+    d = f.decide(req(2.0, "sw2"), switching)
+    assert d.status != Status.APPROVED and math.isnan(d.requested_value), d
+
+
+@pytest.mark.parametrize("dtype", [torch.int64, torch.float16])
+def test_values_of_another_dtype_are_judged_against_the_exact_threshold(dtype):
+    # An integer V of 0 against tau_a = -0.5 must not become 0 <= trunc(-0.5) = 0; a half
+    # V of -0.09998 must not pass -0.1 because the threshold was rounded to half precision.
+    v = 0 if dtype == torch.int64 else -0.09998
+    tau = -0.5 if dtype == torch.int64 else -0.1
+
+    def monitor(goals):
+        return Evaluation(
+            torch.full((goals.shape[0],), v, dtype=dtype), 0.01, 0, "salt", tau, -10.0, "op"
+        )
+
+    d = GoalFilter(make_env("dubins"), own_threshold_none()).decide(req(1.0, "dt"), monitor)
+    assert d.status != Status.APPROVED, d

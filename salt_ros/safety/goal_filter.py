@@ -287,6 +287,9 @@ class GoalFilter:
             )
         self._stamp = int(ev.state_stamp_ns)
         v = ev.values.reshape(-1)
+        if v.dtype not in (torch.float32, torch.float64):
+            # an integer (or half) V would truncate the threshold it is compared with
+            v = v.to(torch.float64)
         if v.shape[0] != goals.shape[0] or not bool(torch.isfinite(v).all()):
             raise EvaluatorUnavailableError(
                 f"monitor returned {v.shape[0]} values for {goals.shape[0]} goals, or non-finite"
@@ -346,6 +349,7 @@ class GoalFilter:
         if bad_id:
             return Decision(request.request_id, Status.INVALID, request, reason=bad_id)
         rid = self._register_id(request)
+        self._requested_v = math.nan  # this decision's, never the last one's
         if rid is None:
             return Decision(
                 request.request_id,
