@@ -5,7 +5,6 @@
 # Every goal space in the package is one-dimensional (dubins: g_y; tabletop: object index), so
 # reshape(-1) and reshape(1) (or (1, -1) and (1, 1)) give the same tensor for one goal.
 salt_ros.safety.goal_filter.xǁGoalFilterǁrequest_of__mutmut_5: "one-element goal; reshape(1) == reshape(-1)"
-salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_28: "goal_dim is 1; reshape(1, 1) == reshape(1, -1)"
 salt_ros.safety.executor.xǁExecutionMachineǁstart__mutmut_13: "one-element goal; reshape(1) == reshape(-1)"
 salt_ros.safety.executor.xǁExecutionMachineǁon_state__mutmut_50: "goal_dim is 1; reshape(1, 1) == reshape(1, -1)"
 
@@ -28,18 +27,13 @@ salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_17: "initial _monito
 salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_18: "initial _monitor is overwritten before any read"
 
 # A measure without a "notes" attribute: () and None are both falsy, so no note is appended.
-salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_157: "getattr default None or (): both falsy, no note either way"
 
 # float() parses case-insensitively: float("NAN") is nan, float("-INF") is -inf.
-salt_ros.safety.goal_search.x_search_goals__mutmut_171: "float(\"NAN\") is float(\"nan\")"
+salt_ros.safety.goal_search.x_search_goals__mutmut_157: "float(\"NAN\") is float(\"nan\")"
 salt_ros.safety.goal_search.x_enumerate_goals__mutmut_54: "float(\"NAN\") is float(\"nan\")"
 salt_ros.core.metrics.x_calibrate_threshold__mutmut_38: "float(\"-INF\") is float(\"-inf\")"
 salt_ros.core.metrics.x_flag_rates__mutmut_20: "float(\"NAN\") is float(\"nan\")"
 
-# truncated_normal: u drawn in float32 instead of float64 is promoted to float64 at once; the
-# samples differ only below float32 resolution (2^-24 in probability), with the same law.
-salt_ros.safety.goal_search.x_truncated_normal__mutmut_13: "u in float32 (promoted at once); same law, other low bits"
-salt_ros.safety.goal_search.x_truncated_normal__mutmut_17: "u in float32 (promoted at once); same law, other low bits"
 # p = a + u (b - a) lies in [a, b] within [0, 1]; where the clamp would act, ndtri gives +-inf or
 # a point beyond the bounds, and the final clamp to [low, high] maps both to the same bound, up to
 # events of probability about 1e-12 in the far tail.
@@ -55,3 +49,46 @@ salt_ros.safety.goal_search.x_continuous_goal_search__mutmut_10: "Monitor.values
 # tie in float32 but not in float64, a difference of no meaning for a similarity.
 salt_ros.safety.goal_search.x_enumerate_goals__mutmut_61: "distances keep their dtype; differs only below float32 resolution"
 salt_ros.safety.goal_search.x_enumerate_goals__mutmut_63: "distances keep their dtype; differs only below float32 resolution"
+
+
+# Renumbered since the operating-point code: these replace respond__mutmut_28 and
+# decide__mutmut_157 (both names are now other, killed mutants).
+salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_30: "goal_dim is 1; reshape(1, 1) == reshape(1, -1)"
+salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_178: "getattr default None or (): both falsy, no note either way"
+
+# _value/_judged test `if requested:`; None is falsy like False, so the suggestion row is used.
+salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_155: "_value(.., None) == _value(.., False): None is falsy"
+salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_44: "_judged(m, None) == _judged(m, False): None is falsy"
+salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_73: "_value(m, None) == _value(m, False): None is falsy"
+salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_80: "_judged(m, None) == _judged(m, False): None is falsy"
+
+# _last is read only by _value when the last evaluation was SALT's, and a SALT evaluation
+# that returns sets it (one that raises in _thresholds aborts the call before any read).
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_22: "initial _last is overwritten before any read"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_24: "initial _last is overwritten before any read"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_26: "initial _last is overwritten before any read"
+
+# A baseline's _ta/_tb are read only while _monitor is "salt", i.e. after a SALT evaluation,
+# which assigns both (from _thresholds) first.
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_38: "a baseline's _ta/_tb are never read: SALT overwrites them"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_39: "a baseline's _ta/_tb are never read: SALT overwrites them"
+
+# `requested` is a Python bool (continuous, respond) or `arange == index` (discrete):
+# torch.as_tensor infers torch.bool for both.
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_46: "as_tensor infers torch.bool from a bool or bool tensor"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_48: "as_tensor infers torch.bool from a bool or bool tensor"
+
+# torch.where(mask, float, float) is float32; V is float32 (the node's torch.tensor(list of
+# floats), the calibration's network) or float64, and float32 - float32 or float64 - float32
+# promotes exactly as .to(v.dtype) does. Distinguishable only for float16 or integer V,
+# which nothing in the package produces (and where .to(v.dtype) truncates the threshold).
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_56: "V is float32/64: .to(None) promotes as .to(v.dtype) does"
+
+# enumerate_goals(..., threshold=0.0): the default is the value passed.
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_enumerate__mutmut_38: "enumerate_goals' threshold defaults to 0.0, the value passed"
+
+# _value(margin, False) is asked only for res.value of an ALTERNATIVE or the re-check's m,
+# both elements of the last SALT call's margins (float() of a tensor element compares equal):
+# `hit` is never empty, so the fallback `margin + self._tb` is never taken.
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_value__mutmut_9: "hit is never empty: the margin is from the last call's margins"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_value__mutmut_13: "fallback never taken: the margin is from the last call's margins"

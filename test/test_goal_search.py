@@ -7,21 +7,26 @@ exact truncated normal the samples come from.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 import torch
 
 from salt_ros.core.errors import InvalidInputError
+from salt_ros.envs.base import Box, Environment
 from salt_ros.safety.goal_search import (
     ALTERNATIVE,
     NO_SAFE_GOAL,
     REQUESTED,
     ContinuousSearchConfig,
+    alternatives_at_thresholds,
     closest,
     continuous_goal_search,
     discrete_goal_search,
+    draw_round,
     euclidean,
+    search_goals,
     truncated_normal,
 )
 from salt_ros.similarity.base import SimilarityUnavailableError
@@ -429,3 +434,224 @@ def test_one_call_without_a_generator_draws_from_torch_default_generator(analyti
     assert out[True].status == out[False].status == ALTERNATIVE
     assert torch.equal(out[True].goal, out[False].goal)
     assert torch.equal(out[True, "next"], out[False, "next"])
+
+
+# ------------------------------------------- every threshold from one set of draws (calibration)
+
+
+class PlaneGoals:
+    """A goal space of two dimensions, (g_y, g_z) in [-3, 3] x [-1, 1], for the search alone."""
+
+    goal_space = Box((-3.0, -1.0), (3.0, 1.0), ("g_y", "g_z"))
+    check_goals = Environment.check_goals
+
+
+def ring(centre, half_width, calls):
+    """V = |g_y - centre| - half_width over goals [M, d], recording every batch asked about."""
+
+    def evaluate(goals):
+        calls.append(goals.clone())
+        return (goals[:, 0] - centre).abs() - half_width
+
+    return evaluate
+
+
+def replay_rounds(env, requested, cfg, seed):
+    """Every round's draws, in order, from a generator seeded ``seed``: sigma^2 doubling."""
+    gen = torch.Generator().manual_seed(seed)
+    low, high = env.goal_space.low_tensor(), env.goal_space.high_tensor()
+    out = []
+    for r in range(cfg.max_rounds):
+        sd = (cfg.sigma2 * 2**r) ** 0.5
+        out.append(truncated_normal(requested, sd, low, high, cfg.samples, gen))
+    return out
+
+
+def by_hand(rounds, values, t, requested):
+    """The first round with a sample of V <= t, and its nearest such sample: (goal, d, v)."""
+    for cand, v in zip(rounds, values, strict=True):
+        ok = torch.nonzero(v <= t)[:, 0]
+        if ok.numel():
+            d = (cand[ok] - requested).norm(dim=1)
+            i = int(ok[d.argmin()])
+            return cand[i], float(d.min()), float(v[i])
+    return None
+
+
+# Unsorted, with thresholds met in the first round, only in a later one, in none (below the
+# lowest value, -half_width) and at once (above every value).
+GRID = [0.0, -0.4, 0.25, -0.29, 3.5, -0.1, -0.2999]
+
+
+@pytest.mark.parametrize(
+    "centre, half_width, requested", [(1.0, 0.3, 0.0), (2.5, 0.3, 0.0), (-2.0, 0.3, 1.5)]
+)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_alternatives_at_thresholds_are_the_search_at_each_threshold(
+    env, centre, half_width, requested, seed
+):
+    # The config's own threshold plays no part: every threshold comes from the list.
+    cfg = ContinuousSearchConfig(samples=30, sigma2=0.1, max_rounds=5, threshold=7.0)
+    req = torch.tensor([requested])
+    calls = []
+    found = alternatives_at_thresholds(
+        env, ring(centre, half_width, calls), req, GRID, cfg, torch.Generator().manual_seed(seed)
+    )
+    assert len(found) == len(GRID)
+    # One evaluator call: every round's draws (sigma^2 doubling), from the caller's generator.
+    rounds = replay_rounds(env, req, cfg, seed)
+    assert len(calls) == 1 and torch.equal(calls[0], torch.cat(rounds))
+    assert calls[0].shape == (30 * 5, 1) and calls[0].dtype == torch.float32
+    values = [(c[:, 0] - centre).abs() - half_width for c in rounds]
+    kinds = set()
+    for t, alt in zip(GRID, found, strict=True):
+        # What the search itself returns for a rejected request, threshold t, the same seed.
+        res = search_goals(
+            env,
+            ring(centre, half_width, []),
+            req,
+            dataclasses.replace(cfg, threshold=t),
+            torch.Generator().manual_seed(seed),
+        )
+        want = by_hand(rounds, values, t, req)
+        if want is None:
+            assert alt is None and res.status == NO_SAFE_GOAL
+            kinds.add("none")
+            continue
+        goal, d, v = alt
+        assert torch.equal(goal, want[0]) and d == want[1] and v == want[2]
+        assert d == float((goal - req).abs()[0])
+        assert v == float((goal[0] - centre).abs() - half_width) and v <= t
+        assert goal.shape == (1,) and goal.dtype == torch.float32
+        if res.status == REQUESTED:  # V(requested) <= t: the search stops there
+            assert t >= abs(requested - centre) - half_width
+            kinds.add("requested")
+            continue
+        assert res.status == ALTERNATIVE
+        assert torch.equal(goal, res.goal) and d == res.distance and v == res.value
+        kinds.add(res.rounds)
+    assert "none" in kinds  # -0.4 is below every value
+
+
+def test_alternatives_reach_the_last_round_and_no_further(env):
+    """A feasible region only the last round reaches; with one round fewer, nothing."""
+    cfg = ContinuousSearchConfig(samples=100, sigma2=0.1, max_rounds=10)
+    req = torch.tensor([0.0])
+    res = search_goals(env, ring(2.5, 0.5, []), req, cfg, torch.Generator().manual_seed(0))
+    assert res.status == ALTERNATIVE and res.rounds > 1
+    last = res.rounds
+    cfg = dataclasses.replace(cfg, max_rounds=last)
+    calls = []
+    (alt,) = alternatives_at_thresholds(
+        env, ring(2.5, 0.5, calls), req, [0.0], cfg, torch.Generator().manual_seed(0)
+    )
+    assert torch.equal(alt[0], res.goal) and alt[1] == res.distance and alt[2] == res.value
+    assert calls[0].shape == (100 * last, 1)
+    fewer = dataclasses.replace(cfg, max_rounds=last - 1)
+    assert alternatives_at_thresholds(
+        env, ring(2.5, 0.5, []), req, [0.0], fewer, torch.Generator().manual_seed(0)
+    ) == [None]
+
+
+def test_alternatives_take_the_nearest_feasible_sample_of_the_first_feasible_round(env):
+    """Round 1 has far feasible samples, round 2 nearer ones: round 1's nearest is the answer."""
+    cfg = ContinuousSearchConfig(samples=4, sigma2=0.1, max_rounds=2)
+    drawn = replay_rounds(env, torch.tensor([0.0]), cfg, 3)
+    r1, r2 = drawn[0][:, 0], drawn[1][:, 0]
+    # V by position in the batch: round 1 feasible at samples 0 and 2, round 2 at every one.
+    table = torch.tensor([-1.0, 2.0, -0.5, 2.0, -3.0, -3.0, -3.0, -3.0])
+    (alt,) = alternatives_at_thresholds(
+        env, lambda g: table, torch.tensor([0.0]), [0.0], cfg, torch.Generator().manual_seed(3)
+    )
+    i = 0 if abs(float(r1[0])) <= abs(float(r1[2])) else 2
+    assert float(alt[0][0]) == float(r1[i]) and alt[2] == float(table[i])
+    assert alt[1] == abs(float(r1[i]))
+    assert not bool((r2 == alt[0][0]).any())
+    # At threshold -2 only round 2 qualifies; all its V tie, so the nearest of round 2.
+    (alt,) = alternatives_at_thresholds(
+        env, lambda g: table, torch.tensor([0.0]), [-2.0], cfg, torch.Generator().manual_seed(3)
+    )
+    assert float(alt[0][0]) == float(r2[r2.abs().argmin()]) and alt[2] == -3.0
+    assert alt[1] == float(r2.abs().min())
+
+
+def test_alternatives_default_config_and_a_double_request(env):
+    """config=None is the paper's search (6 rounds of 100); the goal comes back in float32."""
+    calls = []
+    req = torch.tensor([0.0], dtype=torch.float64)
+    found = alternatives_at_thresholds(
+        env, ring(1.0, 0.3, calls), req, [0.0, -1.0], None, torch.Generator().manual_seed(5)
+    )
+    rounds = replay_rounds(env, torch.tensor([0.0]), ContinuousSearchConfig(), 5)
+    assert len(calls) == 1 and torch.equal(calls[0], torch.cat(rounds))
+    assert calls[0].dtype == torch.float32
+    res = search_goals(env, ring(1.0, 0.3, []), req, None, torch.Generator().manual_seed(5))
+    assert torch.equal(found[0][0], res.goal) and found[0][0].dtype == torch.float32
+    assert found[1] is None
+    assert alternatives_at_thresholds(env, ring(1.0, 0.3, []), req, [], None) == []
+
+
+def test_alternatives_in_a_two_dimensional_goal_space():
+    """Each goal is a row [goal_dim]; the distance is over both dimensions."""
+    env = PlaneGoals()
+    cfg = ContinuousSearchConfig(samples=50, sigma2=0.2, max_rounds=4)
+    req = torch.tensor([0.0, 0.5])
+    calls = []
+    found = alternatives_at_thresholds(
+        env, ring(1.2, 0.3, calls), req, [0.0, -0.2, -0.5], cfg, torch.Generator().manual_seed(2)
+    )
+    rounds = replay_rounds(env, req, cfg, 2)
+    assert torch.equal(calls[0], torch.cat(rounds)) and calls[0].shape == (200, 2)
+    for t, alt in zip([0.0, -0.2], found, strict=False):
+        res = search_goals(
+            env,
+            ring(1.2, 0.3, []),
+            req,
+            dataclasses.replace(cfg, threshold=t),
+            torch.Generator().manual_seed(2),
+        )
+        assert res.status == ALTERNATIVE and torch.equal(alt[0], res.goal)
+        assert alt[0].shape == (2,) and alt[1] == res.distance and alt[2] == res.value
+        assert alt[1] == pytest.approx(float((alt[0] - req).norm()), rel=1e-6)
+    assert found[2] is None
+    with pytest.raises(InvalidInputError):
+        alternatives_at_thresholds(env, ring(1.2, 0.3, []), torch.tensor([0.0, 1.5]), [0.0], cfg)
+
+
+def test_alternatives_use_the_callers_distance(env):
+    def prefer_low(a, b):  # prefers the lowest g_y, whatever the request
+        return a[:, 0] + 10.0
+
+    cfg = ContinuousSearchConfig(samples=40, max_rounds=6)
+    req = torch.tensor([2.0])
+    (alt,) = alternatives_at_thresholds(
+        env, ring(0.0, 0.5, []), req, [0.0], cfg, torch.Generator().manual_seed(0), prefer_low
+    )
+    res = search_goals(
+        env, ring(0.0, 0.5, []), req, cfg, torch.Generator().manual_seed(0), prefer_low
+    )
+    assert res.status == ALTERNATIVE and torch.equal(alt[0], res.goal)
+    cand = replay_rounds(env, req, cfg, 0)[res.rounds - 1][:, 0]
+    assert float(alt[0][0]) == float(cand[cand.abs() <= 0.5].min())
+    assert alt[1] == float(alt[0][0] + 10.0) == res.distance  # float32, as computed
+
+
+def test_alternatives_refuse_an_evaluator_answering_the_wrong_number_of_goals(env):
+    """Values for fewer (or more) goals than drawn are an error, not "nothing feasible"."""
+    cfg = ContinuousSearchConfig(samples=10, max_rounds=3)
+    for n in (20, 40):
+        with pytest.raises(ValueError):
+            alternatives_at_thresholds(
+                env, lambda g, n=n: torch.ones(n), torch.tensor([0.0]), [0.0], cfg
+            )
+
+
+def test_draw_round_doubles_sigma2_per_round(env):
+    cfg = ContinuousSearchConfig(samples=7, sigma2=0.05)
+    low, high = env.goal_space.low_tensor(), env.goal_space.high_tensor()
+    for r, sigma2 in [(1, 0.05), (2, 0.1), (4, 0.4)]:
+        got = draw_round(env, torch.tensor([0.5]), cfg, r, torch.Generator().manual_seed(r))
+        want = truncated_normal(
+            torch.tensor([0.5]), sigma2**0.5, low, high, 7, torch.Generator().manual_seed(r)
+        )
+        assert torch.equal(got, want) and got.shape == (7, 1)
