@@ -54,10 +54,10 @@ salt_ros.safety.goal_search.x_enumerate_goals__mutmut_63: "distances keep their 
 # Renumbered since the operating-point code: these replace respond__mutmut_28 and
 # decide__mutmut_157 (both names are now other, killed mutants).
 salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_30: "goal_dim is 1; reshape(1, 1) == reshape(1, -1)"
-salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_178: "getattr default None or (): both falsy, no note either way"
+salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_179: "getattr default None or (): both falsy, no note either way"
 
 # _value/_judged test `if requested:`; None is falsy like False, so the suggestion row is used.
-salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_155: "_value(.., None) == _value(.., False): None is falsy"
+salt_ros.safety.goal_filter.xǁGoalFilterǁdecide__mutmut_156: "_value(.., None) == _value(.., False): None is falsy"
 salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_44: "_judged(m, None) == _judged(m, False): None is falsy"
 salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_73: "_value(m, None) == _value(m, False): None is falsy"
 salt_ros.safety.goal_filter.xǁGoalFilterǁrespond__mutmut_80: "_judged(m, None) == _judged(m, False): None is falsy"
@@ -70,19 +70,19 @@ salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_26: "initial _last i
 
 # A baseline's _ta/_tb are read only while _monitor is "salt", i.e. after a SALT evaluation,
 # which assigns both (from _thresholds) first.
-salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_38: "a baseline's _ta/_tb are never read: SALT overwrites them"
-salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_39: "a baseline's _ta/_tb are never read: SALT overwrites them"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_41: "a baseline's _ta/_tb are never read: SALT overwrites them"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_42: "a baseline's _ta/_tb are never read: SALT overwrites them"
 
 # `requested` is a Python bool (continuous, respond) or `arange == index` (discrete):
 # torch.as_tensor infers torch.bool for both.
-salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_46: "as_tensor infers torch.bool from a bool or bool tensor"
-salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_48: "as_tensor infers torch.bool from a bool or bool tensor"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_49: "as_tensor infers torch.bool from a bool or bool tensor"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_51: "as_tensor infers torch.bool from a bool or bool tensor"
 
 # torch.where(mask, float, float) is float32; V is float32 (the node's torch.tensor(list of
 # floats), the calibration's network) or float64, and float32 - float32 or float64 - float32
 # promotes exactly as .to(v.dtype) does. Distinguishable only for float16 or integer V,
 # which nothing in the package produces (and where .to(v.dtype) truncates the threshold).
-salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_56: "V is float32/64: .to(None) promotes as .to(v.dtype) does"
+salt_ros.safety.goal_filter.xǁGoalFilterǁ_evaluate__mutmut_59: "V is float32/64: .to(None) promotes as .to(v.dtype) does"
 
 # enumerate_goals(..., threshold=0.0): the default is the value passed.
 salt_ros.safety.goal_filter.xǁGoalFilterǁ_enumerate__mutmut_38: "enumerate_goals' threshold defaults to 0.0, the value passed"
@@ -92,3 +92,7 @@ salt_ros.safety.goal_filter.xǁGoalFilterǁ_enumerate__mutmut_38: "enumerate_goa
 # `hit` is never empty, so the fallback `margin + self._tb` is never taken.
 salt_ros.safety.goal_filter.xǁGoalFilterǁ_value__mutmut_9: "hit is never empty: the margin is from the last call's margins"
 salt_ros.safety.goal_filter.xǁGoalFilterǁ_value__mutmut_13: "fallback never taken: the margin is from the last call's margins"
+
+# decide() sets _requested_v to NaN before anything can read it (only _value(.., True), called
+# from decide after its evaluation), so its initial value is never read.
+salt_ros.safety.goal_filter.xǁGoalFilterǁ__init____mutmut_21: "decide resets _requested_v before any read"

@@ -974,4 +974,6 @@ def test_values_of_another_dtype_are_judged_against_the_exact_threshold(dtype):
         )
 
     d = GoalFilter(make_env("dubins"), own_threshold_none()).decide(req(1.0, "dt"), monitor)
-    assert d.status != Status.APPROVED, d
+    assert d.status == Status.NO_SAFE_GOAL, d  # judged, not failed: nothing is <= -10 either
+    half = float(torch.tensor(v, dtype=dtype))  # the V the monitor gave, exactly
+    assert d.requested_value == half and f"V = {half:.4f} > {tau:g}" in d.reason, d
