@@ -42,8 +42,8 @@ def quiet_start() -> None:
     """Until the node spins, Ctrl-C (SIGINT) ends the process silently (exit 130).
 
     Loading torch and the models takes seconds; Python's default handler would raise
-    KeyboardInterrupt inside some import and print its traceback. ``common.run`` hands SIGINT
-    back to rclpy (a clean shutdown) just before ``rclpy.init``.
+    KeyboardInterrupt inside some import and print its traceback. ``common.init`` hands SIGINT
+    to the node's stop request (a clean shutdown) just before ``rclpy.init``.
     """
     if _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
         _signal.signal(_signal.SIGINT, _exit_quietly)

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import faulthandler
+import os
 import signal
 import sys
 from collections.abc import Callable
+from typing import NoReturn
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -21,6 +26,7 @@ from rclpy.executors import (
     SingleThreadedExecutor,
 )
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -176,12 +182,96 @@ def diagnostics(node: Node, name: str, level: int, message: str, values: dict) -
     return arr
 
 
+#: How long a node may take to tear down once it was asked to stop, s: past it the node prints
+#: every thread's stack (to say where it hung) and exits 1 rather than hang on.
+TEARDOWN_LIMIT_S = 10.0
+#: How often the spin loop wakes to see a stop request, s (the request's latency).
+_STOP_POLL_S = 0.1
+
+
+class StopRequest:
+    """SIGINT and SIGTERM as a request the spin loop reads, not an exception thrown anywhere.
+
+    rclpy's own handlers shut the context down from a thread of their own while the main thread
+    may be inside a callback, a take or the node's teardown, and Python then raises
+    KeyboardInterrupt wherever that thread is: a ``take_message`` RuntimeError now and then, or
+    a teardown that never finishes. Here a signal only sets a flag; the loop sees it within
+    ``_STOP_POLL_S`` and the main thread then tears down in order, alone. While the node is
+    still being built there is no loop: the signal raises KeyboardInterrupt there, as Python's
+    default handler does, so that a slow start can be interrupted.
+    """
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.phase = "starting"  # then "spinning", then "stopping"
+
+    def install(self) -> StopRequest:
+        """Handle SIGINT and SIGTERM from now on (call before ``rclpy.init``)."""
+        signal.signal(signal.SIGINT, self)
+        signal.signal(signal.SIGTERM, self)
+        return self
+
+    def __call__(self, signum, frame) -> None:  # noqa: ARG002 - the handler's signature
+        """The signal handler."""
+        if self.signum is None:
+            self.signum = signum
+        if self.phase == "starting":
+            self.phase = "stopping"  # a second signal must not interrupt the unwinding
+            raise KeyboardInterrupt
+
+    @property
+    def requested(self) -> bool:
+        """Whether a stop was asked for."""
+        return self.signum is not None
+
+
+def init(args: list[str] | None = None) -> StopRequest:
+    """``rclpy.init`` without rclpy's signal handlers; returns the stop request to spin on."""
+    stop = StopRequest().install()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return stop
+
+
+def spin(executor, stop: StopRequest) -> None:
+    """Spin until a stop is requested or the context shuts down."""
+    stop.phase = "spinning"
+    try:
+        while not stop.requested and executor.context.ok():
+            executor.spin_once(timeout_sec=_STOP_POLL_S)
+    finally:
+        stop.phase = "stopping"
+
+
+def begin_teardown() -> None:
+    """Bound the teardown: past ``TEARDOWN_LIMIT_S`` print every stack and exit 1."""
+    faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
+
+
+def exit_now(code: int) -> NoReturn:
+    """Leave once the node is torn down, without the interpreter's own finalisation.
+
+    By now the node, its DDS entities and the context are gone and its files are closed.
+    What finalisation would still run is the middleware's static destructors, where a Fast DDS
+    process can deadlock at exit (it survives SIGTERM until SIGKILL); streams are flushed first,
+    C stdio included (rcutils logs through it).
+    """
+    faulthandler.cancel_dump_traceback_later()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
+    os._exit(code)
+
+
 def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = None) -> None:
     """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM.
 
     A node that cannot start says so under its own name (``name``, by default the factory's
     module, which is the node's name in this package) and exits non-zero: 2 for a parameter
-    it cannot run with, 1 for anything else (with the traceback, which is a bug).
+    it cannot run with, 1 for anything else (with the traceback, which is a bug). A stop
+    request ends the spin loop; the node is then destroyed and the process exits 0, within
+    ``TEARDOWN_LIMIT_S`` (see ``StopRequest`` and ``exit_now``).
     """
     import traceback
 
@@ -194,8 +284,7 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
     # Nodes evaluate small batches: one intra-op thread each. More makes several node
     # processes on a small machine fight over cores (OpenMP workers spin-wait between ops).
     torch.set_num_threads(1)
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # rclpy's from here: clean stop
-    rclpy.init(args=sys.argv)
+    stop = init(sys.argv)
     node = None
     code = 0
     try:
@@ -208,7 +297,7 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
             else MultiThreadedExecutor(num_threads=threads)
         )
         executor.add_node(node)
-        executor.spin()
+        spin(executor, stop)
     except ParameterError as exc:
         print(f"[{name}] refusing to start: {exc}", file=sys.stderr)
         code = 2
@@ -222,8 +311,9 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
         traceback.print_exc()
         code = 1
     finally:
+        stop.phase = "stopping"
+        begin_teardown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    if code:
-        sys.exit(code)
+    exit_now(code)

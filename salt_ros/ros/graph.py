@@ -128,8 +128,11 @@ class Graph:
         if interrupted:
             signals = (None, *signals)
         for sig in signals:
-            for p in self.procs.values():
+            for name, p in self.procs.items():
                 if p.poll() is None and sig is not None:
+                    if sig == signal.SIGKILL:
+                        stacks = _stacks(p.pid)
+                        print(f"{name} did not stop: killing it\n{stacks}", file=sys.stderr)
                     p.send_signal(sig)
             deadline = time.monotonic() + timeout
             while time.monotonic() < deadline and any(
@@ -139,6 +142,23 @@ class Graph:
         codes = {n: p.wait() for n, p in self.procs.items()}
         self._tmp.cleanup()
         return codes
+
+
+def _stacks(pid: int) -> str:
+    """Where a hung process is (py-spy, native frames included), to say why it did not stop."""
+    spy = Path(sys.executable).with_name("py-spy")
+    if not spy.is_file():
+        return "(no py-spy beside the interpreter: no stacks)"
+    try:
+        out = subprocess.run(
+            [str(spy), "dump", "--native", "--pid", str(pid)],
+            capture_output=True,
+            text=True,
+            timeout=20,
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"(py-spy failed: {exc})"
+    return out.stdout + out.stderr
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -22,7 +22,6 @@ import asyncio
 import base64
 import json
 import math
-import signal
 import socket
 import sys
 import threading
@@ -54,11 +53,15 @@ from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
     ParameterError,
+    begin_teardown,
     declare,
     declare_env,
     declare_state_timeout,
     declare_threshold,
     diagnostics,
+    exit_now,
+    init,
+    spin,
 )
 from salt_ros.safety.goal_filter import status_name
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
@@ -769,25 +772,28 @@ def make_app(node: WebInterface):
 def main() -> None:
     """Entry point: ``ros2 run salt_ros web_interface``."""
     torch.set_num_threads(1)  # the value map is one small batch now and then
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # rclpy's from here: clean stop
-    rclpy.init(args=sys.argv)
+    stop = init(sys.argv)  # a signal ends the spin loop (common.StopRequest)
     node = None
+    code = 0
     try:
         node = WebInterface()
         node.start_server()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        spin(executor, stop)
     except ParameterError as exc:
         print(f"[web_interface] refusing to start: {exc}", file=sys.stderr)
-        sys.exit(2)
+        code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        stop.phase = "stopping"
+        begin_teardown()
         if node is not None:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+    exit_now(code)
 
 
 if __name__ == "__main__":
