@@ -93,19 +93,17 @@ def test_sigterm_stops_each_node_like_ctrl_c(working_pair):
 
 def test_a_teardown_that_hangs_ends_with_its_stacks_instead_of_waiting_for_sigkill():
     script = (
-        "import time\n"
+        "import threading\n"
         "from salt_ros.ros import common\n"
         "common.TEARDOWN_LIMIT_S = 0.5\n"
         "common.begin_teardown()\n"
         "def destroy_node():\n"
-        "    time.sleep(60)  # a teardown that never finishes\n"
+        "    threading.Event().wait()  # a teardown that never finishes\n"
         "destroy_node()\n"
     )
-    t0 = time.monotonic()
     proc = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=60
     )
     assert proc.returncode == 1, proc.stderr
     assert "most recent call first" in proc.stderr, proc.stderr
     assert "in destroy_node" in proc.stderr, proc.stderr  # it says where it hung
-    assert time.monotonic() - t0 < 50  # ended by the limit, not by the sleep's end
