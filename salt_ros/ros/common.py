@@ -251,9 +251,10 @@ def exit_now(code: int) -> NoReturn:
     """Leave once the node is torn down, without the interpreter's own finalisation.
 
     By now the node, its DDS entities and the context are gone and its files are closed.
-    What finalisation would still run is the middleware's static destructors, where a Fast DDS
-    process can deadlock at exit (it survives SIGTERM until SIGKILL); streams are flushed first,
-    C stdio included (rcutils logs through it).
+    What finalisation would still run is module teardown and the middleware's static
+    destructors, where no signal handler runs any more: the hang CI saw (a monitor that outlived
+    SIGINT and SIGTERM until SIGKILL) was never located, so none is left there to happen.
+    Streams are flushed first, C stdio included (rcutils logs through it).
     """
     faulthandler.cancel_dump_traceback_later()
     for stream in (sys.stdout, sys.stderr):
