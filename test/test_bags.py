@@ -852,6 +852,6 @@ def test_replaying_the_session_gives_the_same_decisions(tmp_path):
     result = json.loads(out_json.read_text())
     assert result["requests"] == 3
     assert result["status_agreement"] == 1.0
-    assert result["outcome_agreement"] == 1.0 and result["executed"] == 2
+    assert result["outcome_agreement"] == 1.0 and result["executed"] == 2, result["rows"]
     shifts = [r["proposal_shift_m"] for r in result["rows"] if "proposal_shift_m" in r]
     assert shifts and max(shifts) < 1e-6  # the seeded search proposes the same goal

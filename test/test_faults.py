@@ -107,25 +107,33 @@ def recovered(c, rid, within=60.0, since=None):
     """After a fault is gone: the time until a safe goal is approved again (then reached).
 
     A restarted node needs discovery (seconds with Fast DDS): until then the truthful answer
-    is UNAVAILABLE, so requests are repeated every 0.5 s.
+    is UNAVAILABLE, so requests are repeated every 0.5 s. Discovery goes pair by pair, so a
+    restarted monitor can answer the filter before the executor hears its /salt/monitor: the
+    first run approved then is stopped by the executor's monitor_timeout (seen once in CI),
+    which is the promise at work. Such a run is tried again, twice at most; any other outcome
+    fails the test.
     """
     t0 = time.monotonic()
-    assert c.spin_until(lambda: GraphClient.reset(c, SAFE_START), within), "reset never worked"
-    k, s = 0, None
-    while time.monotonic() - t0 < within:
-        k += 1
-        # None: a restarting filter was not listening yet (a volatile topic keeps nothing).
-        s = GraphClient.request(c, f"{rid}-{k}", (3.0, 0.0), timeout=5)
-        if s is not None and s.status == GoalSuggestion.APPROVED:
-            break
-        assert s is None or s.status == GoalSuggestion.UNAVAILABLE, s.reason
-        c.spin_until(lambda: False, 0.5)
-    assert s is not None and s.status == GoalSuggestion.APPROVED, s
-    c.approved_at = time.monotonic()
-    took = c.approved_at - (t0 if since is None else since)
-    out = c.outcome(f"{rid}-{k}", 60)
-    assert out.outcome == Outcome.REACHED, out.reason
-    return took
+    for attempt in range(3):
+        assert c.spin_until(lambda: GraphClient.reset(c, SAFE_START), within), "reset never worked"
+        k, s = 0, None
+        while time.monotonic() - t0 < within:
+            k += 1
+            # None: a restarting filter was not listening yet (a volatile topic keeps nothing).
+            s = GraphClient.request(c, f"{rid}-{attempt}-{k}", (3.0, 0.0), timeout=5)
+            if s is not None and s.status == GoalSuggestion.APPROVED:
+                break
+            assert s is None or s.status == GoalSuggestion.UNAVAILABLE, s.reason
+            c.spin_until(lambda: False, 0.5)
+        assert s is not None and s.status == GoalSuggestion.APPROVED, s
+        c.approved_at = time.monotonic()
+        took = c.approved_at - (t0 if since is None else since)
+        out = c.outcome(f"{rid}-{attempt}-{k}", 60)
+        if out.outcome == Outcome.REACHED:
+            return took
+        assert out.outcome == Outcome.STOPPED, out.reason
+        assert "no word from the reach_avoid_monitor" in out.reason, out.reason
+    raise AssertionError("three runs after the fault were all stopped for a silent monitor")
 
 
 def test_a_paused_executor_never_runs_the_goal_the_filter_gave_up_on(graph):

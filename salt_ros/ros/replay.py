@@ -203,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from salt_ros.ros.client import GraphClient
     from salt_ros.ros.graph import Graph
+    from salt_ros.ros.session import lockstep_overrides
 
     session = load_session(args.bag)
     graph = None
@@ -210,7 +211,9 @@ def main(argv: list[str] | None = None) -> int:
         graph = Graph(
             args.params,
             nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
-            overrides={"sim_bridge": [f"real_time_factor:={args.rtf}"]},
+            # As the session was recorded (lockstep): a loaded machine slows the replay
+            # instead of starving the control loop into another outcome.
+            overrides=lockstep_overrides(args.rtf),
         )
     rclpy.init()
     client = GraphClient("salt_replay")

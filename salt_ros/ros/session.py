@@ -37,6 +37,21 @@ REQUESTS = [
 OBJECTS = ("red_mug", "brown_bowl", "red_bowl")
 
 
+def lockstep_overrides(rtf: float) -> dict[str, list[str]]:
+    """The control nodes' overrides for a session and its replay, so that both run alike."""
+    return {
+        # Lockstep: the car waits for each command, so a slow machine slows the session down
+        # instead of changing it.
+        "sim_bridge": [f"real_time_factor:={rtf}", "lockstep:=true"],
+        # In lockstep the world does not move while a node waits, so a late state is still the
+        # true one: a 2 s limit keeps a starved machine (CI) from stopping the run.
+        **{
+            n: ["state_timeout:=2.0"]
+            for n in ("reach_avoid_monitor", "policy_executor", "goal_filter")
+        },
+    }
+
+
 def manip_requests(client, max_seeds: int = 400):
     """Find episodes for the manipulation session through the monitor's own service.
 
@@ -128,15 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         args.params,
         nodes=(*NODES, RECORDER),
         overrides={
-            # Lockstep: the car waits for each command, so a slow machine slows the session
-            # down instead of changing it.
-            "sim_bridge": [f"real_time_factor:={args.rtf}", "lockstep:=true"],
-            # In lockstep the world does not move while a node waits, so a late state is still
-            # the true one: a 2 s limit keeps a starved machine (CI) from stopping the demo.
-            **{
-                n: ["state_timeout:=2.0"]
-                for n in ("reach_avoid_monitor", "policy_executor", "goal_filter")
-            },
+            **lockstep_overrides(args.rtf),
             "human_interface": ["mode:=accept"],
             "bag_recorder": [f"output:={bag}"],
         },
