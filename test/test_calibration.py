@@ -240,13 +240,9 @@ def test_a_failure_exactly_at_the_threshold_counts_and_the_record_is_complete():
     # (min_approved(0.5, 0.05) = 5: 0.5^5 = 0.031 <= 0.05 < 0.5^4.)
     v = torch.arange(10).float()
     cal = calibrate(v, v == 9, [9.0], alpha=0.5, delta=0.05)
+    chosen = {"tau": 9.0, "alpha": 0.5, "delta": 0.05, "n": 10, "approved": 10, "failures": 1}
     assert cal.as_dict() == {
-        "tau": 9.0,
-        "alpha": 0.5,
-        "delta": 0.05,
-        "n": 10,
-        "approved": 10,
-        "failures": 1,
+        **chosen,
         "bound": pytest.approx(beta.ppf(0.95, 2, 9)),
         "grid": [9.0],
         "method": "fixed_sequence",
@@ -256,12 +252,7 @@ def test_a_failure_exactly_at_the_threshold_counts_and_the_record_is_complete():
     # failed give 1 - 0.025^(1/4) = 0.602 > 0.5, the ten give beta.ppf(0.975, 2, 9).
     bon = calibrate(v, v == 9, [3.0, 9.0], alpha=0.5, delta=0.05, method="bonferroni")
     assert bon.as_dict() == {
-        "tau": 9.0,
-        "alpha": 0.5,
-        "delta": 0.05,
-        "n": 10,
-        "approved": 10,
-        "failures": 1,
+        **chosen,
         "bound": pytest.approx(beta.ppf(0.975, 2, 9)),
         "grid": [3.0, 9.0],
         "method": "bonferroni",

@@ -23,7 +23,6 @@ import base64
 import json
 import math
 import socket
-import sys
 import threading
 import time
 import uuid
@@ -32,10 +31,8 @@ from importlib.resources import files
 from pathlib import Path
 from urllib.parse import urlsplit
 
-import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from salt_msgs.msg import (
     ExecutionOutcome,
@@ -53,15 +50,12 @@ from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
     ParameterError,
-    begin_teardown,
     declare,
     declare_env,
     declare_state_timeout,
     declare_threshold,
     diagnostics,
-    exit_now,
-    init,
-    spin,
+    run,
 )
 from salt_ros.safety.goal_filter import status_name
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
@@ -687,6 +681,11 @@ class WebInterface(Node):
             raise ParameterError(f"the web server did not start on {self.url}")
         self.get_logger().info(f"operator page: {self.url}")
 
+    def destroy_node(self) -> None:
+        """Stop the web server and the value map thread, then the node."""
+        self.close()
+        super().destroy_node()
+
     def close(self) -> None:
         """Stop the web server and the value map thread (idempotent)."""
         self.stop.set()
@@ -769,31 +768,20 @@ def make_app(node: WebInterface):
     )
 
 
+def _started() -> WebInterface:
+    """The node with its web server running (``run``'s factory); nothing left over if not."""
+    node = WebInterface()
+    try:
+        node.start_server()
+    except BaseException:
+        node.destroy_node()
+        raise
+    return node
+
+
 def main() -> None:
     """Entry point: ``ros2 run salt_ros web_interface``."""
-    torch.set_num_threads(1)  # the value map is one small batch now and then
-    stop = init(sys.argv)  # a signal ends the spin loop (common.StopRequest)
-    node = None
-    code = 0
-    try:
-        node = WebInterface()
-        node.start_server()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin(executor, stop)
-    except ParameterError as exc:
-        print(f"[web_interface] refusing to start: {exc}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        stop.phase = "stopping"
-        begin_teardown()
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    exit_now(code)
+    run(_started, threads=1, name="web_interface")
 
 
 if __name__ == "__main__":
