@@ -21,7 +21,8 @@
 /**/policy_executor:
   ros__parameters:
     monitor_timeout: 1.0        # s without the monitor's value for the running goal: stop
-    # handover_secret_file: set by salt_graph / the launch files (a fresh secret per launch)
+    # handover_secret_file: empty = the user's default, $ROS_HOME/salt_ros/handover.secret
+    # (made on first use, mode 0600); salt_graph names a fresh one per graph (docs/faults.md)
     model_dir: ""
     model_file: policy.pt
 /**/goal_filter:

@@ -7,11 +7,16 @@ thread at import and every fixture is kept small.
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 
 import pytest
 import torch
 
 torch.set_num_threads(1)
+# Nodes keep their per-user files (the default hand-over secret, logs) under $ROS_HOME: the
+# tests, and every node process they start, use a folder of their own, never the user's ~/.ros.
+os.environ["ROS_HOME"] = tempfile.mkdtemp(prefix="salt_test_ros_home_")
 
 from salt_ros.envs.dubins import DubinsCorridor  # noqa: E402
 from salt_ros.experts.grid_reach_avoid import (  # noqa: E402

@@ -6,6 +6,7 @@ approval without an executor, and bad parameters refuse to start. Waits are on e
 fixed times.
 """
 
+import os
 import subprocess
 import sys
 
@@ -78,28 +79,44 @@ def test_bad_parameters_are_refused_with_a_message(node, param, word):
 
 @pytest.mark.parametrize("node", ["goal_filter", "policy_executor"])
 def test_the_signing_nodes_refuse_to_start_without_a_private_secret(node, tmp_path):
-    """No default secret: without one, or with one others can read, the node does not start."""
+    """An explicit secret, or the default one, that others can read (or too short) refuses."""
     loose = tmp_path / "loose.secret"
     loose.write_text("0123456789abcdef0123456789abcdef\n")
     loose.chmod(0o644)
     short = tmp_path / "short.secret"
     short.write_text("abc\n")
     short.chmod(0o600)
-    for param, word in [
-        (None, "handover_secret_file is not set"),
-        (f"handover_secret_file:={loose}", "accessible to others (mode 644)"),
-        (f"handover_secret_file:={short}", "holds 3 bytes"),
-        (f"handover_secret_file:={tmp_path / 'none'}", "cannot read handover secret"),
+    # The per-user default ($ROS_HOME/salt_ros/handover.secret) is checked alike.
+    homes = {}
+    for name, text, mode in (
+        ("loose_home", "0123456789abcdef" * 2, 0o640),
+        ("short_home", "x", 0o600),
+    ):
+        default = tmp_path / name / "salt_ros" / "handover.secret"
+        default.parent.mkdir(parents=True)
+        default.write_text(text + "\n")
+        default.chmod(mode)
+        homes[name] = tmp_path / name
+    for param, home, word in [
+        (f"handover_secret_file:={loose}", None, "accessible to others (mode 644)"),
+        (f"handover_secret_file:={short}", None, "holds 3 bytes"),
+        (f"handover_secret_file:={tmp_path / 'none'}", None, "cannot read handover secret"),
+        (None, homes["loose_home"], "accessible to others (mode 640)"),
+        (None, homes["short_home"], "holds 1 bytes"),
     ]:
         extra = ["--ros-args", "-p", param] if param else []
+        env = {**os.environ, "ROS_HOME": str(home)} if home else None
         out = subprocess.run(
             [sys.executable, "-m", f"salt_ros.ros.nodes.{node}", *extra],
             capture_output=True,
             text=True,
             timeout=60,
+            env=env,
         )
         assert out.returncode == 2, out.stderr
         assert "refusing to start" in out.stderr and word in out.stderr, out.stderr
+        if home:
+            assert str(home / "salt_ros" / "handover.secret") in out.stderr, out.stderr
 
 
 def test_a_hung_monitor_gives_unavailable_and_recovery_after_it_resumes(graph):

@@ -55,7 +55,7 @@ class GraphClient:
         return False
 
     def wait_ready(self, timeout: float = 60.0) -> bool:
-        """States flowing, services up, the filter seeing both peers, monitor and executor fed.
+        """States flowing, services up, the filter seeing both peers, monitor and executor linked.
 
         The last conditions matter: the filter discovers the executor's action server and the
         monitor the bridge's states on their own, and a request sent before that is answered
@@ -71,11 +71,15 @@ class GraphClient:
             m = self.diagnostics.get("salt_ros/reach_avoid_monitor", {})
             e = self.diagnostics.get("salt_ros/policy_executor", {})
             peers = d.get("monitor_ready") == "True" and d.get("executor_ready") == "True"
-            # The monitor and the executor have states (the executor refuses goals until then).
+            # The monitor and the executor have states (the executor refuses goals until then),
+            # and hear each other: discovery goes pair by pair, and a run whose values do not
+            # reach the executor is stopped after monitor_timeout (seen once in a replay).
             return (
                 peers
                 and float(m.get("state_age_s", "inf")) < 1.0
                 and float(e.get("state_age_s", "inf")) < 1.0
+                and m.get("executor_heard") == "True"
+                and e.get("monitor_heard") == "True"
             )
 
         return (

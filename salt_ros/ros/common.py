@@ -149,6 +149,32 @@ def declare_threshold(node: Node) -> float:
     )
 
 
+def declare_handover_secret(node: Node) -> bytes:
+    """The ``handover_secret_file`` parameter (filter and executor), and the secret it names.
+
+    Empty (the default) means the user's own default secret under ``$ROS_HOME``, made on first
+    use, so nodes started one by one with ``ros2 run`` share it. A file that others can read, a
+    short one or an unreadable one is a ParameterError with the reason.
+    """
+    from salt_ros.safety.handover import HandoverSecretError, resolve_secret
+
+    path = declare(
+        node,
+        "handover_secret_file",
+        "",
+        "file of the secret that signs the filter's hand-over to the executor (mode 0600, "
+        "shared); empty: the user's default, $ROS_HOME/salt_ros/handover.secret",
+    )
+    try:
+        secret, where, default = resolve_secret(path)
+    except HandoverSecretError as exc:
+        raise ParameterError(str(exc)) from exc
+    node.get_logger().info(
+        f"hand-over secret: {where}" + (" (the user's default)" if default else "")
+    )
+    return secret
+
+
 def declare_state_timeout(node: Node) -> float:
     """The shared ``state_timeout`` parameter, s (filter, monitor and executor)."""
     return declare(
@@ -180,6 +206,60 @@ def diagnostics(node: Node, name: str, level: int, message: str, values: dict) -
     st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
     arr.status = [st]
     return arr
+
+
+class Needs:
+    """Says in the log what a node waits for: once after start, then whenever a peer comes or goes.
+
+    ``needs`` maps a description of each peer (what it provides and who provides it, with the
+    resolved name) to a cheap check of whether it is there now (a publisher count, a service
+    that is ready); ``meanwhile`` says what the node does until they all are. A node started
+    alone with ``ros2 run`` thus says why nothing happens yet instead of sitting silent.
+    """
+
+    def __init__(self, node: Node, needs: dict, meanwhile: str, period: float = 1.0, group=None):
+        self.node, self.needs, self.meanwhile = node, dict(needs), meanwhile
+        self.present: dict[str, bool] = {}
+        node.create_timer(period, self.check, callback_group=group)
+
+    def missing(self) -> list[str]:
+        """The needs not met at the last check (all of them before the first)."""
+        return [w for w in self.needs if not self.present.get(w, False)]
+
+    def check(self) -> None:
+        """Look again; log what changed."""
+        now = {what: bool(ok()) for what, ok in self.needs.items()}
+        if now == self.present:
+            return
+        before, self.present = self.present, now
+        log = self.node.get_logger()
+        # One severity per logging line: rclpy refuses a call site whose severity changes.
+        for what, ok in now.items():
+            if what in before and ok and not before[what]:
+                log.info(f"{what}: present")
+            elif what in before and not ok and before[what]:
+                log.warn(f"{what}: gone")
+        missing = self.missing()
+        if missing:
+            log.info(f"waiting for {', '.join(missing)}; meanwhile {self.meanwhile}")
+        else:
+            log.info(f"ready: {', '.join(now)} present")
+
+
+def publisher_of(subscription, who: str) -> tuple[str, Callable]:
+    """A need for a publisher of a subscribed topic (its resolved, remapped name)."""
+    return (
+        f"{who} (publishing {subscription.topic_name})",
+        lambda: subscription.get_publisher_count() > 0,
+    )
+
+
+def server_of(client, who: str, kind: str = "service") -> tuple[str, Callable]:
+    """A need for the server of a client's service (or, with ``kind='action'``, its action)."""
+    name = client.service_name
+    if kind == "action":
+        name = name.rsplit("/_action/", 1)[0]
+    return f"{who} ({kind} {name})", client.service_is_ready
 
 
 #: How long a node may take to tear down once it was asked to stop, s: past it the node prints

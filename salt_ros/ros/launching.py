@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from salt_ros.ros.interfaces import NAMESPACE, NODES, SIGNED
 
 #: How the launch serves the person: ``terminal`` starts no human_interface (a launched
@@ -16,11 +14,12 @@ def graph_launch_description(params_file: str):
     """The graph's nodes in the default namespace, with ``params`` as a launch argument.
 
     The goal filter and the executor share a hand-over secret: the file named by the
-    ``handover_secret_file`` launch argument, or a fresh one (mode 0600) made for this launch.
+    ``handover_secret_file`` launch argument, or by default the user's own
+    (``$ROS_HOME/salt_ros/handover.secret``, made on first use), which a node started later
+    with ``ros2 run`` shares too.
     The ``operator`` launch argument (one of :data:`OPERATORS`) says who answers suggestions.
     """
     import os
-    import tempfile
 
     from ament_index_python.packages import get_package_share_directory
     from launch import LaunchDescription
@@ -29,13 +28,10 @@ def graph_launch_description(params_file: str):
     from launch.substitutions import EqualsSubstitution, LaunchConfiguration
     from launch_ros.actions import Node
 
-    from salt_ros.safety.handover import make_secret_file
-
     share = get_package_share_directory("salt_ros")
     default = os.path.join(share, "params", params_file)
     params = LaunchConfiguration("params")
     operator = LaunchConfiguration("operator")
-    fresh = make_secret_file(Path(tempfile.mkdtemp(prefix="salt_launch_")) / "handover.secret")
     secret = LaunchConfiguration("handover_secret_file")
     ns = NAMESPACE.strip("/")
 
@@ -75,7 +71,11 @@ def graph_launch_description(params_file: str):
     return LaunchDescription(
         [
             DeclareLaunchArgument("params", default_value=default),
-            DeclareLaunchArgument("handover_secret_file", default_value=str(fresh)),
+            DeclareLaunchArgument(
+                "handover_secret_file",
+                default_value="",
+                description="the hand-over secret file (mode 0600); empty: the user's default",
+            ),
             DeclareLaunchArgument(
                 "operator",
                 default_value="terminal",

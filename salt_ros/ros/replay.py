@@ -155,6 +155,7 @@ def replay(session: dict, client, timing: str = "fast") -> dict:
             out = client.outcome(rid, timeout=60)
             row["outcome"] = outcome_name(out.outcome) if out else None
             row["recorded_outcome"] = outcome_name(old_out.outcome) if old_out else None
+            row["outcome_reason"] = out.reason if out else None
         rows.append(row)
     n = len(rows)
     agree = sum(r["recorded"] == r["replayed"] for r in rows)

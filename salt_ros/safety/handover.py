@@ -2,8 +2,10 @@
 
 The filter attaches to every goal it hands over a deadline, the stamp of the state it checked
 the goal against, and a token: the HMAC-SHA256 of all of these under a secret that only the
-graph's processes can read (a file, mode 0600, named by the ``handover_secret_file``
-parameter; there is no default secret). The executor refuses a goal whose token does not
+graph's processes can read: a file, mode 0600, named by the ``handover_secret_file``
+parameter or, where that is empty, the user's default secret (``default_secret_path``), made on
+first use and shared by every node of that user on that host. The executor refuses a goal whose
+token does not
 verify (anyone else's goal), whose deadline has passed (a hand-over the filter gave up on and
 answered "nothing executed"), or that it has run before (a replay). ROS-free.
 """
@@ -23,8 +25,10 @@ SECRET_MIN_BYTES = 16
 HOW_TO_MAKE = (
     "create one with `python -m salt_ros.safety.handover <path>` (or `head -c 32 /dev/urandom "
     "| xxd -p > <path> && chmod 600 <path>`) and give both goal_filter and policy_executor its "
-    "path"
+    "path, or leave it empty for the per-user default"
 )
+#: The default secret's place under ``$ROS_HOME`` (``~/.ros`` when unset), as ROS keeps logs.
+DEFAULT_SECRET = Path("salt_ros") / "handover.secret"
 
 
 class HandoverSecretError(ValueError):
@@ -51,6 +55,61 @@ def load_secret(path: str | os.PathLike | None) -> bytes:
             f"handover secret {p} holds {len(data)} bytes; at least {SECRET_MIN_BYTES} needed"
         )
     return data
+
+
+def default_secret_path(environ: dict | None = None) -> Path:
+    """The user's default secret file: ``$ROS_HOME/salt_ros/handover.secret``.
+
+    ``ROS_HOME`` defaults to ``~/.ros`` as in rcl's logging, so every node of one user on one
+    host finds the same file, and another user (another home) a different one.
+    """
+    env = os.environ if environ is None else environ
+    home = env.get("ROS_HOME") or os.path.join(os.path.expanduser("~"), ".ros")
+    return Path(home) / DEFAULT_SECRET
+
+
+def ensure_default_secret(path: str | os.PathLike | None = None) -> Path:
+    """The default secret file, created on first use; every caller gets the same file.
+
+    Made atomically: a complete private file is written beside it and hard-linked into place,
+    which fails if the file exists. Two nodes starting at the same moment therefore never see a
+    half-written file or two different secrets: the loser of the race removes its own and reads
+    the winner's. An existing file is left as it is (``load_secret`` then checks it).
+    """
+    p = Path(path) if path else default_secret_path()
+    if p.exists():
+        return p
+    try:
+        p.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        tmp = make_secret_file(p.with_name(f".{p.name}.{os.getpid()}.{secrets.token_hex(4)}"))
+    except OSError as exc:
+        raise HandoverSecretError(
+            f"cannot create the default handover secret {p}: {exc.strerror}; {HOW_TO_MAKE}"
+        ) from exc
+    try:
+        os.link(tmp, p)
+    except FileExistsError:
+        pass  # another node made it first: use theirs
+    except OSError as exc:
+        raise HandoverSecretError(
+            f"cannot create the default handover secret {p} ({exc.strerror}; the folder "
+            f"must allow hard links); {HOW_TO_MAKE}"
+        ) from exc
+    finally:
+        tmp.unlink(missing_ok=True)
+    return p
+
+
+def resolve_secret(path: str | os.PathLike | None) -> tuple[bytes, Path, bool]:
+    """The secret a node signs or verifies with: ``path``'s, else the default's.
+
+    Returns the secret, its file, and whether that is the per-user default. Both are checked
+    alike by ``load_secret`` (owner-only, at least 16 bytes).
+    """
+    if path:
+        return load_secret(path), Path(path), False
+    p = ensure_default_secret()
+    return load_secret(p), p, True
 
 
 def make_secret_file(path: str | os.PathLike) -> Path:
@@ -103,9 +162,17 @@ def main(argv: list[str] | None = None) -> None:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("path", help="where to write the secret")
+    ap.add_argument(
+        "path",
+        nargs="?",
+        help=f"where to write the secret (default: make the per-user one, {default_secret_path()},"
+        " if it does not exist, and print its path)",
+    )
     args = ap.parse_args(argv)
-    print(f"wrote {make_secret_file(args.path)} (mode 600)")
+    if args.path:
+        print(f"wrote {make_secret_file(args.path)} (mode 600)")
+    else:
+        print(ensure_default_secret())
 
 
 if __name__ == "__main__":

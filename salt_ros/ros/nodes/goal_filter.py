@@ -35,15 +35,18 @@ from unique_identifier_msgs.msg import UUID
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
+    Needs,
     ParameterError,
     declare,
     declare_env,
+    declare_handover_secret,
     declare_state_timeout,
     declare_threshold,
     diagnostics,
     non_negative,
     positive,
     run,
+    server_of,
 )
 from salt_ros.ros.conversions import decision_to_msg, request_from_msg, request_to_msg
 from salt_ros.safety.goal_filter import (
@@ -56,7 +59,7 @@ from salt_ros.safety.goal_filter import (
     goal_tensor,
 )
 from salt_ros.safety.goal_search import ContinuousSearchConfig
-from salt_ros.safety.handover import HandoverSecretError, Ticket, load_secret, sign
+from salt_ros.safety.handover import Ticket, sign
 from salt_ros.similarity import MEASURES, SimilarityConfigError, measure_for_env
 
 
@@ -207,12 +210,7 @@ class GoalFilterNode(Node):
             live=lambda v: setattr(self, "service_timeout", v),
         )
         self.measure = declare_similarity(self, env)
-        try:
-            self.secret = load_secret(
-                declare(self, "handover_secret_file", "", "file of the hand-over secret")
-            )
-        except HandoverSecretError as exc:
-            raise ParameterError(str(exc)) from exc
+        self.secret = declare_handover_secret(self)
         self.core = GoalFilter(env, cfg, similarity=self.measure)
         self.goal_dim = env.goal_space.dim
         self.serial = MutuallyExclusiveCallbackGroup()
@@ -243,6 +241,17 @@ class GoalFilterNode(Node):
             RespondToSuggestion, names.RESPOND, self.on_respond, callback_group=self.serial
         )
         self.create_timer(1.0, self.publish_diagnostics, callback_group=io)
+        Needs(
+            self,
+            dict(
+                [
+                    server_of(self.eval_client, "reach_avoid_monitor"),
+                    server_of(self.exec_client, "policy_executor", "action"),
+                ]
+            ),
+            "every request is answered UNAVAILABLE and nothing is executed",
+            group=io,
+        )
         self.decisions = 0
         self.last_ms = float("nan")
         self.last_age = float("nan")

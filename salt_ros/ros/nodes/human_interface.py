@@ -31,7 +31,15 @@ from salt_msgs.srv import EvaluateGoals, ResetState, RespondToSuggestion
 
 from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
-from salt_ros.ros.common import ParameterError, declare, declare_env, run
+from salt_ros.ros.common import (
+    Needs,
+    ParameterError,
+    declare,
+    declare_env,
+    publisher_of,
+    run,
+    server_of,
+)
 from salt_ros.safety.goal_filter import status_name
 from salt_ros.tasks import get_task
 
@@ -85,7 +93,9 @@ class HumanInterface(Node):
         self.reset_cli = self.create_client(ResetState, names.RESET, callback_group=io)
         self.eval_cli = self.create_client(EvaluateGoals, names.EVALUATE_GOALS, callback_group=io)
         self.pub = self.create_publisher(GoalRequest, names.GOAL_REQUEST, names.REQUESTS)
-        self.create_subscription(GoalSuggestion, names.SUGGESTION, self.on_suggestion, 10)
+        suggestion_sub = self.create_subscription(
+            GoalSuggestion, names.SUGGESTION, self.on_suggestion, 10
+        )
         self.create_subscription(ExecutionOutcome, names.OUTCOME, self.on_outcome, 10)
         self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
         self.pending: str | None = None
@@ -93,6 +103,17 @@ class HumanInterface(Node):
         self.state_wall = -math.inf
         self.last_decision = "none yet"
         self.last_outcome = "none yet"
+        Needs(
+            self,
+            dict(
+                [
+                    publisher_of(suggestion_sub, "goal_filter"),
+                    server_of(self.client, "goal_filter"),
+                ]
+            ),
+            "no request can be decided and no suggestion answered",
+            group=io,
+        )
         if self.mode == "interactive":
             threading.Thread(target=self.read_terminal, daemon=True).start()
 

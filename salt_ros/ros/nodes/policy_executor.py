@@ -29,18 +29,21 @@ from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError, load_model
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
+    Needs,
     ParameterError,
     declare,
     declare_env,
+    declare_handover_secret,
     declare_state_timeout,
     diagnostics,
     positive,
+    publisher_of,
     run,
 )
 from salt_ros.ros.conversions import request_from_msg, state_tensor
 from salt_ros.safety.executor import Command, ExecutionMachine, Run
 from salt_ros.safety.goal_filter import goal_tensor
-from salt_ros.safety.handover import HandoverSecretError, Ticket, load_secret, verify
+from salt_ros.safety.handover import Ticket, verify
 from salt_ros.tasks import get_task
 
 R = ExecuteGoal.Result
@@ -55,12 +58,7 @@ class PolicyExecutor(Node):
         model_file = declare(self, "model_file", "policy.pt", "policy file in model_dir")
         self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
-        try:
-            self.secret = load_secret(
-                declare(self, "handover_secret_file", "", "file of the filter's signing secret")
-            )
-        except HandoverSecretError as exc:
-            raise ParameterError(str(exc)) from exc
+        self.secret = declare_handover_secret(self)
         self.refused = 0
         self.last_refusal = ""
         folder = model_dir or get_task(self.env.name).model_dir
@@ -91,10 +89,10 @@ class PolicyExecutor(Node):
         self.action_pub = self.create_publisher(ActionStamped, names.ACTION, 10)
         self.active_pub = self.create_publisher(GoalRequest, names.ACTIVE_GOAL, names.LATCHED)
         self.outcome_pub = self.create_publisher(ExecutionOutcome, names.OUTCOME, 10)
-        self.create_subscription(
+        state_sub = self.create_subscription(
             StateStamped, names.STATE, self.on_state, 10, callback_group=group
         )
-        self.create_subscription(
+        self.monitor_sub = monitor_sub = self.create_subscription(
             MonitorStatus,
             names.MONITOR,
             lambda m: self.machine.on_monitor(m.goal.request_id),
@@ -126,6 +124,16 @@ class PolicyExecutor(Node):
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
         self.create_timer(1.0, self.publish_diagnostics, callback_group=group)
         self.active_pub.publish(GoalRequest())  # idle
+        Needs(
+            self,
+            dict(
+                [
+                    publisher_of(state_sub, "sim_bridge"),
+                    publisher_of(monitor_sub, "reach_avoid_monitor"),
+                ]
+            ),
+            "every goal is refused (no fresh state) and a run stops without the monitor",
+        )
 
     def on_goal(self, goal) -> GoalResponse:
         """Admit a handed-over goal only if the filter signed it and it is still current."""
@@ -170,6 +178,9 @@ class PolicyExecutor(Node):
                 f"executing {run_.request_id!r}" if run_ is not None else "idle",
                 {
                     "state_age_s": f"{self.machine.state_age():.3f}",
+                    # Discovery goes pair by pair: a run approved before this hears the
+                    # monitor would be stopped for the monitor's silence.
+                    "monitor_heard": self.monitor_sub.get_publisher_count() > 0,
                     "refused_goals": self.refused,
                     "last_refusal": self.last_refusal,
                     "last_outcome": self.last_outcome,

@@ -28,12 +28,14 @@ from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
+    Needs,
     ParameterError,
     declare,
     declare_env,
     declare_state_timeout,
     declare_threshold,
     diagnostics,
+    publisher_of,
     run,
 )
 from salt_ros.ros.conversions import age_seconds, request_from_msg, state_tensor
@@ -113,10 +115,17 @@ class ReachAvoidMonitor(Node):
         self.loop_ms = math.nan
         self.pub = self.create_publisher(MonitorStatus, names.MONITOR, 10)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
-        self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
-        self.create_subscription(GoalRequest, names.ACTIVE_GOAL, self.on_goal, names.LATCHED)
+        state_sub = self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
+        self.goal_sub = self.create_subscription(
+            GoalRequest, names.ACTIVE_GOAL, self.on_goal, names.LATCHED
+        )
         self.create_service(EvaluateGoals, names.EVALUATE_GOALS, self.on_evaluate)
         self.create_timer(1.0, self.publish_diagnostics)
+        Needs(
+            self,
+            dict([publisher_of(state_sub, "sim_bridge")]),
+            "every evaluation is answered 'no state received yet' (not ok)",
+        )
 
     def on_goal(self, msg: GoalRequest) -> None:
         """Track the goal being executed (an empty request_id means none)."""
@@ -208,6 +217,8 @@ class ReachAvoidMonitor(Node):
                 msg,
                 {
                     "state_age_s": f"{age:.3f}",
+                    # the executor's active goal: without it no running goal gets its value
+                    "executor_heard": self.goal_sub.get_publisher_count() > 0,
                     "loop_ms": f"{self.loop_ms:.3f}",
                     "model_loaded": True,
                     "model": self.model,

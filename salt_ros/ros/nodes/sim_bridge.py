@@ -25,7 +25,15 @@ from salt_msgs.srv import ResetState
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
-from salt_ros.ros.common import ParameterError, declare, declare_env, positive, run
+from salt_ros.ros.common import (
+    Needs,
+    ParameterError,
+    declare,
+    declare_env,
+    positive,
+    publisher_of,
+    run,
+)
 from salt_ros.tasks import get_task
 
 
@@ -88,10 +96,15 @@ class SimBridge(Node):
         self.action_for = 0  # ns: stamp of the state the held command was computed for
         self.state_since = 0  # ns: stamp of the first publication of the current state
         self.pub = self.create_publisher(StateStamped, names.STATE, 10)
-        self.create_subscription(ActionStamped, names.ACTION, self.on_action, 10)
+        action_sub = self.create_subscription(ActionStamped, names.ACTION, self.on_action, 10)
         self.create_service(ResetState, names.RESET, self.on_reset)
         self.period = 1.0 / (self.rate * self.rtf)
         self.timer = self.create_timer(self.period, self.tick)
+        Needs(
+            self,
+            dict([publisher_of(action_sub, "policy_executor")]),
+            f"the robot is held still and its state published on {self.pub.topic_name}",
+        )
 
     def set_real_time_factor(self, rtf: float) -> None:
         """Apply a new real-time factor: the step timer's wall period changes with it."""

@@ -49,12 +49,14 @@ from salt_ros.core.model_store import ModelError
 from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
+    Needs,
     ParameterError,
     declare,
     declare_env,
     declare_state_timeout,
     declare_threshold,
     diagnostics,
+    publisher_of,
     run,
 )
 from salt_ros.safety.goal_filter import status_name
@@ -339,8 +341,8 @@ class WebInterface(Node):
         self.pub = self.create_publisher(GoalRequest, names.GOAL_REQUEST, names.REQUESTS)
         self.respond_cli = self.create_client(RespondToSuggestion, names.RESPOND)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
-        self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
-        self.create_subscription(
+        state_sub = self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
+        suggestion_sub = self.create_subscription(
             GoalSuggestion, names.SUGGESTION, self.on_suggestion, names.SUGGESTIONS
         )
         self.create_subscription(ExecutionOutcome, names.OUTCOME, self.on_outcome, 10)
@@ -348,6 +350,16 @@ class WebInterface(Node):
         self.create_subscription(GoalRequest, names.ACTIVE_GOAL, self.on_active, names.LATCHED)
         self.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self.on_diagnostics, 10)
         self.create_timer(1.0, self.publish_diagnostics)
+        Needs(
+            self,
+            dict(
+                [
+                    publisher_of(state_sub, "sim_bridge"),
+                    publisher_of(suggestion_sub, "goal_filter"),
+                ]
+            ),
+            "the page shows no robot, or its requests go unanswered",
+        )
         self.mapper = threading.Thread(target=self.map_loop, name="value_map", daemon=True)
         if self.nav:
             self.mapper.start()
