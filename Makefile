@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-manip demo-offline graph test test-fast mutate venv lint models manip-models manip-table1 report similarity bench lock clean
+.PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to bags/nav_session.mcap.
@@ -30,6 +30,10 @@ test: $(STAMP)
 # The unit tier only (no robosuite episodes, no ROS processes): about a minute.
 test-fast: $(STAMP)
 	$(PY) -m pytest -q test -m "not sim and not graph"
+
+# The package through the real `ros2` command line (needs ../shared/ros2-cli; about 5 minutes).
+test-cli: $(STAMP)
+	$(PY) -m pytest -q test -m ros2cli
 
 # Mutation testing of the safety-critical core: the score and every survivor in docs/mutation.md
 # (about 10 minutes here; fails below 85 % killed).
