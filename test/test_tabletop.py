@@ -114,6 +114,49 @@ def test_seeded_resets_repeat_and_objects_rest_on_the_table(sim):
 
 
 @pytest.mark.sim
+def test_the_fast_control_path_simulates_exactly_what_robosuite_does():
+    """FastControl against robosuite's own step: the same episodes, bit for bit.
+
+    Deployment starts (the arm up to 0.25 rad from its home pose), the shipped policy until it
+    lifts, fails or 60 steps pass, then random actions with the gripper opening and closing; the
+    scene state after every step must be equal, not close. A fast path that drops one substep,
+    rounds anything differently or passes an array of another layout to robosuite's numba
+    kernels (which compile per layout, with their own roundings) fails here.
+    """
+    from salt_ros.core.model_store import load_model
+    from salt_ros.envs.robosuite_tabletop import FastControl, SimConfig, TabletopSim
+    from salt_ros.envs.tabletop_spec import TabletopTask
+    from salt_ros.rollouts.pool import EpisodeTask, run_episode
+    from salt_ros.tasks import get_task
+
+    env = TabletopTask()
+    policy, _ = load_model(get_task("manip").model_dir, "policy.pt", kind="policy")
+
+    def act(x):
+        with torch.inference_mode():
+            return policy(x.unsqueeze(0))[0].numpy()
+
+    cfg = {"position_noise": 0.04, "joint_noise": 0.25}
+    plain = TabletopSim(SimConfig(**cfg, fast_control=False))
+    fast = TabletopSim(SimConfig(**cfg, fast_control=True))
+    rng = np.random.default_rng(0)
+    try:
+        assert FastControl.supports(fast.env) and fast.env.fast_control
+        for k in range(3):
+            task = EpisodeTask(seed=7_100_000 + k, goal=k, max_steps=60, record=True)
+            a, b = (run_episode(s, act, task, env) for s in (plain, fast))
+            assert (a.outcome, a.steps) == (b.outcome, b.steps)
+            assert np.array_equal(a.scenes, b.scenes) and np.array_equal(a.actions, b.actions)
+            for _ in range(20):  # then off the policy's path, gripper included
+                u = rng.uniform(-1, 1, 7)
+                assert np.array_equal(plain.step(u), fast.step(u))
+        assert fast.env._fast is not None  # the fast path ran, not a fallback
+    finally:
+        plain.close()
+        fast.close()
+
+
+@pytest.mark.sim
 def test_closing_on_nothing_sets_both_flags(sim):
     sim.reset(3)
     for _ in range(15):

@@ -91,6 +91,12 @@ class Environment(ABC):
     def failure_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """Margin h(s, g) of the failure set, [N]; the state has failed where h > 0."""
 
+    def margins(
+        self, states: torch.Tensor, goals: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Both margins (l, h), each [N]; an environment may compute them in one pass."""
+        return self.target_margin(states, goals), self.failure_margin(states, goals)
+
     @abstractmethod
     def features(self) -> torch.nn.Module:
         """A scriptable module mapping augmented states [N, state_dim + goal_dim] to features."""

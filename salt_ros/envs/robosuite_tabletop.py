@@ -15,6 +15,7 @@ import logging
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import robosuite
 from robosuite.controllers import load_composite_controller_config
@@ -99,14 +100,260 @@ class VesselObject(CompositeObject):
         super().__init__(**geoms)
 
 
-class SaltTabletop(Lift):
-    """robosuite's Lift scene with the three vessels; poses come from ``episode_poses``."""
+class FastControl:
+    """The Panda's control at the substeps between two actions, without robosuite's overhead.
 
-    def __init__(self, specs: tuple[VesselSpec, ...] = OBJECTS, **kwargs):
+    robosuite runs the arm's OSC and the gripper at every physics substep (50 per 0.1 s step),
+    and at each it recomputes the action's size and limits, looks sites up by name, takes every
+    Jacobian twice and updates observables that nobody here reads: about half of an episode's
+    time. This is the same computation (robosuite's own code still sets each step's goal), and
+    MuJoCo skips the wrist's force-torque sensors (``sensordata`` is not updated): the
+    same numpy and MuJoCo calls on the same values, in the same order, writing the same
+    controller attributes, so the simulation is bit for bit robosuite's (``test/test_tabletop.py``
+    and ``bench/manip_episodes.py`` compare whole episodes).
+    It applies only to this configuration (one Panda, OSC pose in the base frame, uncoupled,
+    fixed impedance, no interpolators, lite physics, the simple gripper); :meth:`supports` says
+    whether an environment has it.
+    """
+
+    def __init__(self, env):
+        self.sim = env.sim
+        robot = self.robot = env.robots[0]
+        cc = robot.composite_controller
+        self.arm = cc.part_controllers["right"]
+        self.grip = cc.part_controllers["right_gripper"]
+        model = self.sim.model
+        arm = self.arm
+        self.m, self.d = model._model, self.sim.data._data
+        # The wrist's force-torque sensors feed only robosuite's observables, which nobody
+        # reads here; computing them costs MuJoCo a pass over every body (mj_rnePostConstraint)
+        # at each substep, and nothing else depends on it.
+        self.m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        self.ref_id = model.site_name2id(arm.ref_name)
+        self.base_id = model.site_name2id(f"{arm.naming_prefix}{arm.part_name}_center")
+        # Index lists as slices where contiguous (the same elements, without fancy indexing)
+        self.arm_qpos, self.arm_qvel = _index(arm.qpos_index), _index(arm.qvel_index)
+        q = self.arm_qvel  # the arm's block of the mass matrix
+        self.arm_block = (q, q) if isinstance(q, slice) else np.ix_(q, q)
+        self.grip_qpos = _index(self.grip.qpos_index)
+        self.grip_qvel = _index(self.grip.qvel_index)
+        idx = robot._ref_actuators_indexes_dict
+        self.arm_act, self.grip_act = _index(idx["right"]), _index(idx["right_gripper"])
+        rng = model.actuator_ctrlrange
+        self.arm_low, self.arm_high = rng[self.arm_act, 0], rng[self.arm_act, 1]
+        self.grip_low, self.grip_high = rng[self.grip_act, 0], rng[self.grip_act, 1]
+        g = self.grip  # SimpleGripController's action scaling, as it computes it each time
+        ctrl_range = np.stack([g.actuator_min, g.actuator_max], axis=-1)
+        self.grip_bias = 0.5 * (ctrl_range[:, 1] + ctrl_range[:, 0])
+        self.grip_weight = 0.5 * (ctrl_range[:, 1] - ctrl_range[:, 0])
+        self.nv = model.nv
+        self.jacp = np.zeros((3, self.nv))  # mj_jacSite writes every entry
+        self.jacr = np.zeros((3, self.nv))
+        self.full_mass = np.ndarray(shape=(self.nv, self.nv), dtype=np.float64, order="C")
+        self.kp_pos, self.kp_ori = np.array(arm.kp[0:3]), np.array(arm.kp[3:6])
+        self.kd_pos, self.kd_ori = arm.kd[0:3], arm.kd[3:6]
+        from robosuite.utils.control_utils import nullspace_torques, opspace_matrices
+
+        self.opspace = _Compiled(opspace_matrices)
+        self.nullspace = _Compiled(nullspace_torques)
+
+    @staticmethod
+    def supports(env) -> bool:
+        """Whether ``env`` has exactly the configuration this reproduces."""
+        from robosuite.controllers.parts.arm.osc import OperationalSpaceController
+        from robosuite.controllers.parts.gripper.simple_grip import SimpleGripController
+
+        if len(env.robots) != 1 or not env.lite_physics:
+            return False
+        robot = env.robots[0]
+        parts = robot.composite_controller.part_controllers
+        arm, grip = parts.get("right"), parts.get("right_gripper")
+        return (
+            set(parts) == {"right", "right_gripper"}
+            and list(robot.composite_controller.arms) == ["right"]
+            and type(arm) is OperationalSpaceController
+            and type(grip) is SimpleGripController
+            and arm.interpolator_pos is None
+            and arm.interpolator_ori is None
+            and grip.interpolator is None
+            and arm.input_ref_frame == "base"
+            and arm.uncoupling
+            and arm.impedance_mode == "fixed"
+            and arm.num_ref_sites == 1
+            and arm.lite_physics
+            and bool(grip.use_action_scaling)
+            and all(robot._enabled_parts.get(p, False) for p in parts)
+        )
+
+    def new_goal(self, action) -> None:
+        """``robot.control(action, policy_step=True)``: robosuite sets the goal, then a substep."""
+        robot = self.robot
+        robot.composite_controller.update_state()
+        robot.composite_controller.set_goal(action)
+        self.substep()
+        # the proprioceptive history robosuite's observables read (kept as it keeps it)
+        robot.recent_qpos.push(robot._joint_positions)
+        robot.recent_actions.push(action)
+        robot.recent_torques.push(robot.torques)
+
+    def substep(self) -> None:
+        """``robot.control(action, policy_step=False)`` for this configuration."""
+        m, arm, grip = self.m, self.arm, self.grip
+        d = self.sim.data._data  # MuJoCo's own MjData (robosuite's wrapper costs a call each)
+        jacp, jacr = self.jacp, self.jacr
+        # CompositeController.update_state: the controller's origin, the arm base's pose
+        origin_pos = arm.origin_pos = np.array(d.site_xpos[self.base_id])
+        origin_ori = arm.origin_ori = np.array(d.site_xmat[self.base_id].reshape([3, 3]))
+        qvel = d.qvel
+        # OperationalSpaceController.run_controller -> Controller.update (lite physics: no
+        # forward): the reference site's pose, velocities and Jacobians, joints, mass matrix
+        if arm.new_update:
+            mujoco.mj_jacSite(m, d, jacp, jacr, self.ref_id)
+            arm.ref_pos[:] = d.site_xpos[self.ref_id]
+            arm.ref_ori_mat[:, :] = d.site_xmat[self.ref_id].reshape([3, 3])
+            arm.ref_pos_vel[:] = np.dot(jacp, qvel)
+            arm.ref_ori_vel[:] = np.dot(jacr, qvel)
+            arm.J_pos[:, :] = jacp[:, self.arm_qvel]
+            arm.J_ori[:, :] = jacr[:, self.arm_qvel]
+            arm.J_full[:3] = arm.J_pos
+            arm.J_full[3:] = arm.J_ori
+            arm.joint_pos = d.qpos[self.arm_qpos].copy()
+            arm.joint_vel = qvel[self.arm_qvel].copy()
+            mujoco.mj_fullM(m, self.full_mass, d.qM)
+            # Fortran-ordered, as robosuite's fancy indexing leaves it: numba compiles
+            # opspace_matrices and nullspace_torques per layout, each with its own roundings
+            arm.mass_matrix = np.asfortranarray(self.full_mass[self.arm_block])
+            arm.new_update = False
+        desired_world_pos = origin_pos + np.dot(origin_ori, arm.goal_pos)
+        desired = np.dot(origin_ori, arm.goal_ori).T.tolist()  # its columns
+        current = arm.ref_ori_mat.T.tolist()
+        # control_utils.orientation_error: 0.5 (rc1 x rd1 + rc2 x rd2 + rc3 x rd3), each cross
+        # product as np.cross computes it (a1 b2 - a2 b1, ...), in plain floats: no FMA, the
+        # same roundings, a tenth of np.cross's time
+        c = [_cross(current[k], desired[k]) for k in range(3)]
+        ori_error = np.array([0.5 * (c[0][i] + c[1][i] + c[2][i]) for i in range(3)])
+        position_error = desired_world_pos - arm.ref_pos
+        mujoco.mj_jacSite(m, d, jacp, jacr, self.base_id)
+        vel_pos_error = -(arm.ref_pos_vel - np.dot(jacp, qvel))
+        desired_force = position_error * self.kp_pos + vel_pos_error * self.kd_pos
+        vel_ori_error = -(arm.ref_ori_vel - np.dot(jacr, qvel))
+        desired_torque = ori_error * self.kp_ori + vel_ori_error * self.kd_ori
+        _, lambda_pos, lambda_ori, nullspace_matrix = self.opspace(
+            arm.mass_matrix, arm.J_full, arm.J_pos, arm.J_ori
+        )
+        decoupled_wrench = np.concatenate(
+            [np.dot(lambda_pos, desired_force), np.dot(lambda_ori, desired_torque)]
+        )
+        torques = np.dot(arm.J_full.T, decoupled_wrench) + d.qfrc_bias[self.arm_qvel]
+        torques += self.nullspace(
+            arm.mass_matrix, nullspace_matrix, arm.initial_joint, arm.joint_pos, arm.joint_vel
+        )
+        arm.torques = torques
+        arm.new_update = True
+        # SimpleGripController.run_controller
+        if grip.new_update:
+            grip.joint_pos = d.qpos[self.grip_qpos].copy()
+            grip.joint_vel = qvel[self.grip_qvel].copy()
+            grip.new_update = False
+        grip.vels = self.grip_bias + self.grip_weight * np.array(grip.goal_qvel)
+        grip.new_update = True
+        # FixedBaseRobot.control: clip to the actuators' ranges (np.clip's ufunc, without its
+        # argument checks)
+        d.ctrl[self.arm_act] = _clip(torques, self.arm_low, self.arm_high)
+        d.ctrl[self.grip_act] = _clip(grip.vels, self.grip_low, self.grip_high)
+
+
+class _Compiled:
+    """A numba function called through the machine code of its first call's signature.
+
+    numba's dispatcher works out the argument types on every call (about 10 us here, 100 times
+    per step); the arrays this module passes keep their types (dtype, layout) from call to
+    call, so the overload the first call chose is the one every call would choose. Anything
+    but a numba dispatcher (robosuite without numba) is called as it is.
+    """
+
+    def __init__(self, function):
+        self.function = function
+        self.call = None
+
+    def __call__(self, *args):
+        if self.call is not None:
+            return self.call(*args)
+        out = self.function(*args)
+        try:
+            import numba
+
+            key = tuple(numba.typeof(a) for a in args)
+            self.call = self.function.overloads[key].entry_point
+        except (AttributeError, KeyError, ImportError, ValueError):
+            self.call = self.function  # not numba, or not found: the dispatcher every time
+        return out
+
+
+def _cross(a: list, b: list) -> tuple[float, float, float]:
+    """``np.cross`` of two 3-vectors, operation for operation."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+_clip = np.core.umath.clip  # what np.clip calls for float arrays
+
+
+def _index(indexes) -> slice | np.ndarray:
+    """A slice for a contiguous, increasing index list; else the list as an index array."""
+    idx = [int(i) for i in indexes]
+    if idx and idx == list(range(idx[0], idx[-1] + 1)):
+        return slice(idx[0], idx[-1] + 1)
+    return np.array(idx, dtype=np.intp)
+
+
+class SaltTabletop(Lift):
+    """robosuite's Lift scene with the three vessels; poses come from ``episode_poses``.
+
+    With ``fast_control`` (and a configuration :class:`FastControl` supports) a step runs the
+    substeps that set no new goal through it, and skips robosuite's observables (no one reads
+    them here): the same simulation, about twice as fast (``bench/manip_sim.py``).
+    """
+
+    def __init__(self, specs: tuple[VesselSpec, ...] = OBJECTS, fast_control: bool = True, **kw):
         self.specs = specs
         # [(position xyz, quaternion wxyz)] per object, set before every reset
         self.episode_poses = [((*s.home, s.rest_z), (1.0, 0.0, 0.0, 0.0)) for s in specs]
-        super().__init__(**kwargs)
+        self.fast_control = fast_control
+        self._fast: FastControl | None = None
+        super().__init__(**kw)
+
+    def step(self, action):
+        """As ``MujocoEnv.step``, with the substeps of :class:`FastControl` if it is on."""
+        fast = self._fast_path()
+        if fast is None:
+            return super().step(action)
+        if self.done:
+            raise ValueError("executing action in terminated episode")
+        self.timestep += 1
+        for i in range(int(self.control_timestep / self.model_timestep)):
+            self.sim.step1()
+            if i == 0:
+                fast.new_goal(action)
+            else:
+                fast.substep()
+            self.sim.step2()
+        self.cur_time += self.control_timestep
+        return None, *self._post_action(action)
+
+    def _fast_path(self) -> FastControl | None:
+        if not self.fast_control:
+            return None
+        # A reset builds new controllers (and a hard one a new sim): look again after one.
+        parts = self.robots[0].composite_controller.part_controllers
+        if (
+            self._fast is None
+            or self._fast.sim is not self.sim
+            or self._fast.arm is not parts.get("right")
+        ):
+            self._fast = FastControl(self) if FastControl.supports(self) else None
+            if self._fast is None:
+                self.fast_control = False  # say so once: the plain step from now on
+        return self._fast
 
     def _load_model(self):
         ManipulationEnv._load_model(self)  # robots only; the scene is ours
@@ -154,6 +401,8 @@ class SimConfig:
     position_noise: float = 0.03  # m: uniform +- around each object's home spot
     joint_noise: float = 0.02  # rad: Gaussian noise on the Panda's initial joints
     lite_physics: bool = True
+    #: The same simulation through :class:`FastControl` (False: robosuite's own step, slower).
+    fast_control: bool = True
 
 
 class TabletopSim:
@@ -175,6 +424,7 @@ class TabletopSim:
             hard_reset=False,
             lite_physics=self.config.lite_physics,
             initialization_noise=None,
+            fast_control=self.config.fast_control,
         )
         self.robot = self.env.robots[0]
         self.steps = 0
@@ -234,6 +484,20 @@ class TabletopSim:
             out[12 + 7 * k : 16 + 7 * k] = (x, y, z, w)
         return out
 
+    def joints(self) -> np.ndarray:
+        """The arm's 7 joint angles (rad) and 7 joint velocities (rad/s), [14].
+
+        What the 20D state leaves out: the end-effector pose fixes all but the arm's null-space
+        (elbow) posture, and nothing of the joints' velocities.
+        """
+        d = self.env.sim.data
+        return np.concatenate(
+            [
+                d.qpos[self.robot._ref_joint_pos_indexes],
+                d.qvel[self.robot._ref_joint_vel_indexes],
+            ]
+        )
+
     def fingers(self) -> np.ndarray:
         """Finger joint positions (m), for diagnostics."""
         return np.array(self.env.sim.data.qpos[self.robot._ref_gripper_joint_pos_indexes["right"]])
@@ -244,8 +508,6 @@ class TabletopSim:
 
 
 def _mat_to_quat_xyzw(mat) -> np.ndarray:
-    import mujoco
-
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.asarray(mat, dtype=float).reshape(9))
     return np.array([q[1], q[2], q[3], q[0]])

@@ -270,6 +270,12 @@ class TabletopTask(Environment):
         """Failure margin h (m); > 0: gripper closed 0.1 m or more from the goal object."""
         return self._margins(self.augment(states, goals))[1]
 
+    def margins(
+        self, states: torch.Tensor, goals: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(l, h) from one 20D state per scene (the two margins apart take it twice)."""
+        return self._margins(self.augment(states, goals))
+
     def features(self) -> torch.nn.Module:
         """Encoding of the 20D state for the networks."""
         return TabletopFeatures()
