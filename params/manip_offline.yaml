@@ -49,6 +49,12 @@ deployment:
     trajectories: 500       # a wider distribution: more episodes than the demonstrations' 300
   value_file: value_deploy.pt   # the deployment value (value.pt stays the demonstrations')
 
+episodes:                   # salt_ros.rollouts.episode_store: recorded deployment episodes
+  seed_base: 5000000        # episode i: seed seed_base + i, goal i % 3 (5.0 M .. 5.1 M: no other stage's)
+  count: 5000               # what the value study and the deployment value draw from
+  chunk: 25                 # episodes per cached file: a stopped run loses at most one chunk
+  folder: artifacts/manip/episodes
+
 bc:
   epochs: 100
   patience: 100

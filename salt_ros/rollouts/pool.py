@@ -84,6 +84,8 @@ class EpisodeResult:
     scenes: np.ndarray | None = None  # [T, 30] scene states before each action
     actions: np.ndarray | None = None  # [T, 7]
     final_scene: np.ndarray | None = None  # [30] the scene where the outcome was decided
+    joints: np.ndarray | None = None  # [T, 14] the arm's joint angles (rad) and velocities
+    final_joints: np.ndarray | None = None  # [14] with the final scene
 
     @property
     def success(self) -> bool:
@@ -98,7 +100,7 @@ def run_episode(sim, act, task: EpisodeTask, env=None) -> EpisodeResult:
     env = env or TabletopTask()
     goal = torch.tensor([[float(task.goal)]])
     scene = sim.reset(task.seed)
-    scenes, actions = [], []
+    scenes, actions, joints = [], [], []
     outcome, steps = Outcome.TIMED_OUT, task.max_steps
     for k in range(task.max_steps):
         s = torch.as_tensor(scene, dtype=torch.float32).unsqueeze(0)
@@ -110,6 +112,7 @@ def run_episode(sim, act, task: EpisodeTask, env=None) -> EpisodeResult:
         if task.record:
             scenes.append(scene.copy())
             actions.append(a.copy())
+            joints.append(sim.joints())
         scene = sim.step(a)
     else:
         s = torch.as_tensor(scene, dtype=torch.float32).unsqueeze(0)
@@ -121,6 +124,8 @@ def run_episode(sim, act, task: EpisodeTask, env=None) -> EpisodeResult:
         res.scenes = np.array(scenes).reshape(-1, scene.shape[0])
         res.actions = np.array(actions).reshape(-1, 7)
         res.final_scene = np.array(scene)
+        res.joints = np.array(joints).reshape(-1, 14)
+        res.final_joints = sim.joints()
     return res
 
 
@@ -274,9 +279,17 @@ class RolloutPool:
         return self._starting[w]
 
     def run(
-        self, tasks: list[EpisodeTask], policy: PolicySpec, progress: bool = True, desc="episodes"
+        self,
+        tasks: list[EpisodeTask],
+        policy: PolicySpec,
+        progress: bool = True,
+        desc="episodes",
+        on_result=None,
     ) -> list[EpisodeResult]:
         """Run every task; results in the tasks' order.
+
+        ``on_result(index, result)`` is called as each episode comes back (in any order), so
+        that a caller can keep what is done before the whole run ends.
 
         If the run fails, episodes still running finish on their actors and are ignored: each
         answer belongs to its own call, so none can be read as an answer of the next run.
@@ -333,6 +346,8 @@ class RolloutPool:
                 idle.append(w)
                 results[t] = _owned(res, attempts[t] + 1)
                 bar.update(1)
+                if on_result is not None:
+                    on_result(t, results[t])
         finally:
             bar.close()
         return results  # type: ignore[return-value]
@@ -364,7 +379,7 @@ def _owned(res: EpisodeResult, attempts: int) -> EpisodeResult:
     writable, as the episode's own arrays are, and let the store free the object.
     """
     res.attempts = attempts
-    for name in ("scenes", "actions", "final_scene"):
+    for name in ("scenes", "actions", "final_scene", "joints", "final_joints"):
         if getattr(res, name) is not None:
             setattr(res, name, np.array(getattr(res, name)))
     return res
