@@ -36,9 +36,9 @@ def step_outcome(env, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor
     """Outcome decided at these states, int8 [N]: the one definition of the ground-truth rule.
 
     FAILED where h > 0, REACHED where l <= 0 with h <= 0, RUNNING where neither. ``env`` is any
-    environment (its ``margins``: ``target_margin`` and ``failure_margin``).
+    environment (its ``margin_pair``: ``target_margin`` and ``failure_margin``).
     """
-    lm, h = env.margins(states, goals)
+    lm, h = env.margin_pair(states, goals)
     out = torch.full((states.shape[0],), int(Outcome.RUNNING), dtype=torch.int8)
     out[h > 0] = Outcome.FAILED
     out[(h <= 0) & (lm <= 0)] = Outcome.REACHED

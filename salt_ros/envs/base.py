@@ -91,7 +91,7 @@ class Environment(ABC):
     def failure_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """Margin h(s, g) of the failure set, [N]; the state has failed where h > 0."""
 
-    def margins(
+    def margin_pair(
         self, states: torch.Tensor, goals: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Both margins (l, h), each [N]; an environment may compute them in one pass."""

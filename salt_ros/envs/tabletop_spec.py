@@ -200,6 +200,25 @@ class TabletopFeatures(torch.nn.Module):
         )
 
 
+#: What a tabletop state may add to the paper's 20D: the arm's joints (see TabletopTask).
+JOINT_MODES = {"none": 0, "angles": 7, "angles_velocities": 14}
+JOINT_DIM = 14  # the arm's 7 joint angles (rad) then its 7 joint velocities (rad/s)
+
+
+class TabletopJointFeatures(torch.nn.Module):
+    """:class:`TabletopFeatures` of the 20D part, then the joints: angles / 2 rad, speeds / 2."""
+
+    def __init__(self, extra: int):
+        super().__init__()
+        self.base = TabletopFeatures()
+        self.extra = int(extra)
+        self.out_dim = self.base.out_dim + self.extra
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Encode [N, 20 + extra] states as [N, 26 + extra] features."""
+        return torch.cat([self.base(x), x[:, STATE_DIM : STATE_DIM + self.extra] / 2.0], dim=1)
+
+
 class TabletopTask(Environment):
     """The tabletop behind the Environment interface: margins, goals and layout, no physics.
 
@@ -207,13 +226,22 @@ class TabletopTask(Environment):
     goal is an object index [1]; :meth:`augment` turns the pair into the paper's 20D state,
     which is what the policy and the value network take (``aug_dim`` = 20). The dynamics live in
     robosuite (:class:`salt_ros.envs.robosuite_tabletop.TabletopSim`), so :meth:`step` refuses.
+
+    With ``joints`` other than ``"none"`` a state is the scene followed by the arm's 7 joint
+    angles and 7 joint velocities (44D, ``TabletopSim.joints``), and the augmented state is the
+    20D one followed by the angles (``"angles"``, 27D) or by both (``"angles_velocities"``,
+    34D): the end-effector pose fixes all but the arm's null-space posture, and none of its
+    speed. The margins read only the 20D part.
     """
 
     name = "robosuite"
     dt = 0.1
     horizon = 500
 
-    def __init__(self):
+    def __init__(self, joints: str = "none"):
+        if joints not in JOINT_MODES:
+            raise ValueError(f"unknown joints mode {joints!r}; choose from {sorted(JOINT_MODES)}")
+        self.joints = joints
         names = (
             ["ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw", "left_closed"]
             + ["right_closed"]
@@ -224,6 +252,10 @@ class TabletopTask(Environment):
         for _ in OBJECTS:
             low += [-0.6, -0.6, TABLE_TOP_Z - 0.2, -1, -1, -1, -1]
             high += [0.6, 0.6, TABLE_TOP_Z + 0.8, 1, 1, 1, 1]
+        if joints != "none":  # the Panda's joint limits are within +-3.0 rad
+            names += [f"q{i}" for i in range(1, 8)] + [f"dq{i}" for i in range(1, 8)]
+            low += [-3.1] * 7 + [-10.0] * 7
+            high += [3.1] * 7 + [10.0] * 7
         self.state_space = Box(tuple(low), tuple(high), tuple(names))
         self.goal_space = Box((0.0,), (float(len(OBJECTS) - 1),), ("object_index",))
         self.action_space = Box(
@@ -233,12 +265,16 @@ class TabletopTask(Environment):
 
     @property
     def aug_dim(self) -> int:
-        """The paper's 20D state."""
-        return STATE_DIM
+        """The paper's 20D state, and the joints it adds (``joints``)."""
+        return STATE_DIM + JOINT_MODES[self.joints]
 
     def augment(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
-        """20D states [N, 20] of scene states [N, 30] and goal indices [N, 1]."""
-        return goal_state(states, goals)
+        """20D states [N, 20] of scene states [N, 30] and goal indices [N, 1] (and joints)."""
+        x = goal_state(states[:, :SCENE_DIM], goals)
+        extra = JOINT_MODES[self.joints]
+        if not extra:
+            return x
+        return torch.cat([x, states[:, SCENE_DIM : SCENE_DIM + extra]], dim=1)
 
     def split(self, augmented: torch.Tensor):
         """Not invertible: a 20D state holds one object of the scene."""
@@ -270,15 +306,16 @@ class TabletopTask(Environment):
         """Failure margin h (m); > 0: gripper closed 0.1 m or more from the goal object."""
         return self._margins(self.augment(states, goals))[1]
 
-    def margins(
+    def margin_pair(
         self, states: torch.Tensor, goals: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(l, h) from one 20D state per scene (the two margins apart take it twice)."""
         return self._margins(self.augment(states, goals))
 
     def features(self) -> torch.nn.Module:
-        """Encoding of the 20D state for the networks."""
-        return TabletopFeatures()
+        """Encoding of the 20D state (and the joints) for the networks."""
+        extra = JOINT_MODES[self.joints]
+        return TabletopJointFeatures(extra) if extra else TabletopFeatures()
 
     def margin_module(self) -> torch.nn.Module:
         """(l, h) of 20D states."""
@@ -303,4 +340,5 @@ class TabletopTask(Environment):
             "lift_height": LIFT_HEIGHT,
             "failure_distance": FAILURE_DISTANCE,
             "objects": [asdict(o) for o in OBJECTS],
+            **({"joints": self.joints} if self.joints != "none" else {}),
         }

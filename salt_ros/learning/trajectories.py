@@ -97,8 +97,14 @@ class TrajectoryBatch:
         margins = env.margin_module()
         parts: dict[str, list[torch.Tensor]] = {k: [] for k in ("x", "v", "n", "t")}
         offset = 0
+        with_joints = env.state_space.dim > 30  # a state that adds the arm's joints
         for k, (r, last) in enumerate(zip(results, final_scenes, strict=True)):
             scenes = np.concatenate([r.scenes.reshape(-1, 30), np.asarray(last).reshape(1, 30)])
+            if with_joints:
+                if r.joints is None or r.final_joints is None:
+                    raise ValueError(f"episode seed {r.seed} was recorded without its joints")
+                joints = np.concatenate([r.joints, np.asarray(r.final_joints).reshape(1, -1)])
+                scenes = np.concatenate([scenes, joints], axis=1)
             s = torch.as_tensor(scenes, dtype=torch.float32)
             x = env.augment(s, torch.full((s.shape[0], 1), float(r.goal)))
             lm, h = margins(x)  # per episode for its labels (as recorded)
