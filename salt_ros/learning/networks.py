@@ -87,9 +87,10 @@ class PolicyNet(nn.Module):
 class ValueNet(nn.Module):
     """Reach-avoid value V(s; g): raw augmented state -> V (V <= 0: safe and live).
 
-    The network regresses ``f(V)`` for the SymLog squashing ``f`` of scale ``value_scale``
-    (``value_scale <= 0`` means no squashing); ``forward`` returns V in margin units and
-    ``squashed`` returns f(V) itself. Both have the same sign.
+    The network regresses ``f(V / target_scale)`` for the SymLog squashing ``f`` of scale
+    ``value_scale`` (``value_scale <= 0`` means no squashing; ``target_scale`` brings labels of
+    a few millimetres to order one); ``forward`` returns V in margin units and ``squashed``
+    returns f(V / target_scale) itself. Both have the same sign.
 
     With ``structured`` the MLP's estimate W of f(V) is projected onto the bounds that the
     true value always satisfies, h <= V <= max{l, h} (from V = max{h, min{l, V(s+)}}):
@@ -111,13 +112,17 @@ class ValueNet(nn.Module):
         activation: str = "tanh",
         value_scale: float = 0.0,
         structured: bool = False,
+        target_scale: float = 1.0,
     ):
         super().__init__()
+        if not target_scale > 0:
+            raise ValueError(f"target_scale must be > 0, got {target_scale}")
         self.features = features
         self.margins = margins
         self.body = mlp(feature_dim, hidden, layers, 1, activation)
         self.squash = SymLog(value_scale)
         self.structured = bool(structured)
+        self.target_scale = float(target_scale)
 
     @torch.jit.export
     def raw(self, aug: torch.Tensor) -> torch.Tensor:
@@ -125,16 +130,17 @@ class ValueNet(nn.Module):
         return self.body(self.features(aug))[:, 0]
 
     def squashed(self, aug: torch.Tensor) -> torch.Tensor:
-        """f(V), [N] (projected onto the value's bounds when ``structured``)."""
+        """f(V / target_scale), [N] (projected onto the value's bounds when ``structured``)."""
         w = self.raw(aug)
         if self.structured:
             lm, h = self.margins(aug)
-            w = torch.maximum(self.squash(h), torch.minimum(self.squash(lm), w))
+            s = self.target_scale
+            w = torch.maximum(self.squash(h / s), torch.minimum(self.squash(lm / s), w))
         return w
 
     def forward(self, aug: torch.Tensor) -> torch.Tensor:
         """Value V in margin units, [N]."""
-        return self.squash.inverse(self.squashed(aug))
+        return self.target_scale * self.squash.inverse(self.squashed(aug))
 
 
 def build_policy(env, cfg: dict) -> PolicyNet:
@@ -163,4 +169,5 @@ def build_value(env, cfg: dict) -> ValueNet:
         activation=str(cfg.get("activation", "tanh")),
         value_scale=float(cfg.get("value_scale", 0.0)),
         structured=bool(cfg.get("structured", False)),
+        target_scale=float(cfg.get("target_scale", 1.0)),
     )

@@ -39,6 +39,7 @@ from salt_ros.learning.trajectories import TrajectoryBatch, ValidationSet
 
 SOLVERS = ("rollout", "rarl")
 OPTIMIZERS = ("adamw", "adam")
+LOSSES = ("huber", "logistic")
 LR_SCHEDULES = ("cosine", "cosine_to_last", "step")
 
 
@@ -71,6 +72,11 @@ class ValueConfig:
     lr_decay: float = 0.8  # step schedule: x lr_decay every gamma_period
     weight_decay: float = 1e-4  # adamw only
     huber_beta: float = 1.0
+    #: "huber": regress the label (what the paper does); "logistic": fit only its sign (the
+    #: outcome), a cross-entropy on W / sign_temperature, where W > 0 means failure.
+    loss: str = "huber"
+    #: keep the network of the best validation F1 among the learning-curve points
+    early_stopping: bool = False
     warmup_steps: int = 1000
     sign_weight: float = 0.0
     sign_temperature: float = 0.02
@@ -106,6 +112,7 @@ class ValueConfig:
             ("chosen", SOLVERS),
             ("optimizer", OPTIMIZERS),
             ("lr_schedule", LR_SCHEDULES),
+            ("loss", LOSSES),
         ):
             if getattr(self, key) not in allowed:
                 raise ValueError(
@@ -174,6 +181,8 @@ class _Trainer:
         self.env, self.cfg, self.val = env, cfg, val
         self.net = build_value(env, cfg.network)
         self.squash = SymLog(float(cfg.network.get("value_scale", 0.0)))
+        self.scale = float(cfg.network.get("target_scale", 1.0))  # labels / scale, then f
+        self.best: tuple[float, int, dict] | None = None  # (F1, step, weights) if early stopping
         if cfg.optimizer == "adamw":
             self.opt = torch.optim.AdamW(
                 self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
@@ -192,7 +201,13 @@ class _Trainer:
         concentrates the fit on the zero level set (the only thing the filter reads).
         """
         pred = self.net.raw(aug)
-        loss = torch.nn.functional.smooth_l1_loss(pred, target, beta=self.cfg.huber_beta)
+        if self.cfg.loss == "logistic":
+            fail = (target > 0).to(pred.dtype)
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(
+                pred / self.cfg.sign_temperature, fail
+            )
+        else:
+            loss = torch.nn.functional.smooth_l1_loss(pred, target, beta=self.cfg.huber_beta)
         if self.cfg.sign_weight > 0:
             k = self.cfg.sign_temperature
             sign = torch.where(target > 0, 1.0, -1.0)
@@ -220,8 +235,8 @@ class _Trainer:
                     f"value.warmup_steps = {steps}, but the {self.env.name} task cannot sample "
                     f"uniform states ({exc}); set it to 0"
                 ) from exc
-            lm = self.squash(self.env.target_margin(s, g))
-            h = self.squash(self.env.failure_margin(s, g))
+            lm = self.squash(self.env.target_margin(s, g) / self.scale)
+            h = self.squash(self.env.failure_margin(s, g) / self.scale)
             self.fit(aug, torch.maximum(lm, h))
 
     def record(self, loss: float, **extra) -> None:
@@ -237,6 +252,9 @@ class _Trainer:
             self.net.eval()
             point.update({f"val_{k}": v for k, v in self.val.score(self.net).items() if k != "n"})
             self.net.train()
+            f1 = point.get("val_f1", float("nan"))
+            if self.cfg.early_stopping and (self.best is None or f1 > self.best[0]):
+                self.best = (f1, self.step_count, copy.deepcopy(self.net.state_dict()))
         self.curve.append(point)
 
     def set_lr(self, lr: float) -> None:
@@ -263,7 +281,7 @@ def train_value(
     t_data = time.perf_counter()
     batch = data(tr.gen) if callable(data) else data
     data_seconds = time.perf_counter() - t_data
-    sl, sh, sv = tr.squash(batch.l), tr.squash(batch.h), tr.squash(batch.value)
+    sl, sh, sv = (tr.squash(v / tr.scale) for v in (batch.l, batch.h, batch.value))
     start_rows = torch.nonzero(batch.start)[:, 0]
     pool_rows = torch.nonzero(batch.pool)[:, 0]
     b_start = int(round(cfg.batch_size * cfg.start_fraction))
@@ -303,9 +321,14 @@ def train_value(
             bar.set_postfix(
                 loss=f"{loss:.4g}", f1=f"{tr.curve[-1].get('val_f1', float('nan')):.4f}"
             )
+    best_step = None
+    if tr.best is not None:  # early stopping: the best point's network
+        tr.net.load_state_dict(tr.best[2])
+        best_step = tr.best[1]
     tr.net.eval()
     info = {
         "solver": cfg.solver,
+        "best_step": best_step,
         "wall_seconds": round(time.perf_counter() - tr.t0, 2),
         "data_seconds": round(data_seconds, 2),
         "labelled_states": len(batch),
