@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 report similarity bench lock clean
+.PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 manip-episodes manip-study report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to bags/nav_session.mcap.
@@ -70,10 +70,18 @@ manip-models: $(STAMP)
 
 # The paper's full Table I run: 1,000 pairs x 10 seeds (hours on 2 cores).
 manip-table1: $(STAMP)
-	$(PY) -m salt_ros.evaluation.table1_manip --config params/manip_offline.yaml \
+	$(PY) -m salt_ros.evaluation.table1 --config params/manip_offline.yaml \
 		--set table1.seeds=10
 
-# Similarity (issue 4): the SIRL settings study, the shipped seeds, the Fig. 5 report.
+# The recorded deployment episodes (5,000; hours here, resumable) and the value study on them
+# (docs/manip/value_study.md).
+manip-episodes: $(STAMP)
+	$(PY) -m salt_ros.rollouts.episode_store --config params/manip_offline.yaml
+
+manip-study: $(STAMP)
+	$(PY) -m salt_ros.evaluation.manip_study --config params/manip_offline.yaml
+
+# Similarity: the SIRL settings study, the shipped seeds, the Fig. 5 report.
 similarity: $(STAMP)
 	$(PY) tools/sirl_selection.py --config params/kitchen_similarity.yaml
 	$(PY) -m salt_ros.learning.sirl --config params/kitchen_similarity.yaml

@@ -55,6 +55,18 @@ episodes:                   # salt_ros.rollouts.episode_store: recorded deployme
   chunk: 25                 # episodes per cached file: a stopped run loses at most one chunk
   folder: artifacts/manip/episodes
 
+study:                      # salt_ros.evaluation.manip_study: docs/manip/value_study.md
+  test: 1000                # episodes 0 .. 999 of the store: never trained on, never chosen on
+  train_sizes: [250, 500, 1000, 2000]   # the data curve (and all training episodes)
+  target_scale: 0.01        # m: the scaled-target variant divides labels of a few mm by this
+  value:                    # over the value section, for every study run
+    eval_every: 250
+    early_stopping: true
+  probe_starts: 60          # the null-space probe's fresh starts (seeds probe_seed_base + k)
+  probe_seed_base: 5600000
+  probe_amplitudes: [-0.4, -0.2, 0.2, 0.4]   # rad along the arm's null space
+  probe_workers: 2          # simulator workers (0: in this process)
+
 bc:
   epochs: 100
   patience: 100
@@ -97,7 +109,7 @@ value:                      # salt_ros.learning.value.ValueConfig (same schema a
   seed: 0
   network: {hidden: 512, layers: 3, activation: tanh, value_scale: 0.0, structured: true}
 
-table1:                     # salt_ros.evaluation.table1_manip
+table1:                     # salt_ros.evaluation.table1
   seeds: 1                  # the paper: 10 (make manip-table1); one fits a session here
   pairs: 1000               # as in the paper
   candidates: 10000         # starts drawn per seed; the pairs with the smallest |V| are kept

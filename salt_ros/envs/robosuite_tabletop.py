@@ -456,6 +456,68 @@ class TabletopSim:
         self.steps = 0
         return self.scene()
 
+    def set_arm(self, q) -> np.ndarray:
+        """Put the arm at joint angles ``q`` (7, rad) at rest, as a reset does; the scene state."""
+        q = np.asarray(q, dtype=float).reshape(7)
+        d = self.env.sim.data
+        d.qpos[self.robot._ref_joint_pos_indexes] = q
+        d.qvel[self.robot._ref_joint_vel_indexes] = 0.0
+        self.env.sim.forward()
+        self.robot.controller_reset_hint = True
+        self._reset_controller()
+        return self.scene()
+
+    def null_space_postures(self, amplitudes, tol: float = 1e-5, iterations: int = 50):
+        """Joint angles with the current end-effector pose and other elbow postures.
+
+        For each amplitude a (rad), the arm moves by a along the null space of its end-effector
+        Jacobian (the 7-DOF arm's one redundant direction), then Gauss-Newton steps on the pose
+        error bring the end effector back (position within ``tol`` m, orientation within
+        ``tol`` rad). The current posture is restored afterwards. Returns [(a, q or None)]:
+        None where no posture within the joint limits was found.
+        """
+        m, d = self.env.sim.model._model, self.env.sim.data._data
+        site = self.robot.eef_site_id["right"]
+        qi, vi = self.robot._ref_joint_pos_indexes, self.robot._ref_joint_vel_indexes
+        limits = m.jnt_range[[m.dof_jntid[v] for v in vi]]
+        q0 = d.qpos[qi].copy()
+        mujoco.mj_forward(m, d)
+        p0, r0 = d.site_xpos[site].copy(), d.site_xmat[site].reshape(3, 3).copy()
+        jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+
+        def jac() -> np.ndarray:
+            mujoco.mj_jacSite(m, d, jacp, jacr, site)
+            return np.vstack([jacp[:, vi], jacr[:, vi]])
+
+        out = []
+        for a in amplitudes:
+            d.qpos[qi] = q0
+            mujoco.mj_forward(m, d)
+            n = np.linalg.svd(jac())[2][-1]  # the direction the end effector does not see
+            q = q0 + float(a) * n * np.sign(n[np.argmax(np.abs(n))])
+            found = None
+            for _ in range(iterations):
+                d.qpos[qi] = q
+                mujoco.mj_forward(m, d)
+                r = d.site_xmat[site].reshape(3, 3)
+                err = np.concatenate(
+                    [
+                        p0 - d.site_xpos[site],
+                        0.5 * sum(np.cross(r[:, k], r0[:, k]) for k in range(3)),
+                    ]
+                )
+                if np.abs(err).max() < tol:
+                    found = q.copy()
+                    break
+                q = q + np.linalg.lstsq(jac(), err, rcond=None)[0]
+            inside = found is not None and bool(
+                ((found >= limits[:, 0]) & (found <= limits[:, 1])).all()
+            )
+            out.append((float(a), found if inside else None))
+        d.qpos[qi] = q0
+        mujoco.mj_forward(m, d)
+        return out
+
     def _reset_controller(self) -> None:
         # The OSC goal is set from the current pose at reset; after moving the joints it must be
         # taken again, or the first steps would pull the arm back.

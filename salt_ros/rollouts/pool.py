@@ -69,6 +69,7 @@ class EpisodeTask:
     max_steps: int = 500
     record: bool = False
     noise_seed: int = 0  # the expert's noise
+    arm: tuple[float, ...] | None = None  # start the arm here (7 rad) instead of the seed's
     crash_on_attempts: int = 0  # tests only: the worker dies while attempt < this
 
 
@@ -100,6 +101,8 @@ def run_episode(sim, act, task: EpisodeTask, env=None) -> EpisodeResult:
     env = env or TabletopTask()
     goal = torch.tensor([[float(task.goal)]])
     scene = sim.reset(task.seed)
+    if task.arm is not None:
+        scene = sim.set_arm(task.arm)
     scenes, actions, joints = [], [], []
     outcome, steps = Outcome.TIMED_OUT, task.max_steps
     for k in range(task.max_steps):

@@ -1,0 +1,509 @@
+"""What the manipulation value needs, by experiment: data, the state, the labels' scale and loss.
+
+On the recorded deployment episodes (:mod:`salt_ros.rollouts.episode_store`, episode ``i`` with
+seed ``5,000,000 + i`` and goal ``i % 3``; objects +-4 cm, the arm's joints with 0.25 rad of
+noise, the shipped BC policy):
+
+- **test**: episodes ``0 .. test - 1`` (1,000). No training run and no choice sees them; every
+  figure of the report is on their starts, against their recorded outcome.
+- **validation**: every 10th of the remaining episodes (``i % 10 == 0``): early stopping (the
+  learning-curve point of the best validation F1) and the thresholds chosen on data.
+- **training**: the other remaining ones; a run with ``n`` training episodes takes the first
+  ``n`` of them.
+
+Each run trains SALT's value with the rollout solver (exact labels along each recorded
+episode, ``salt_ros.learning.value``) or the RewardSum baseline on the same episodes and inputs,
+and is cached by its settings in ``artifacts/manip/study/`` (a stopped study resumes):
+
+1. **data**: today's value (20D state, Huber on labels in metres) with ``n`` training episodes;
+2. **state**: the 20D state, plus the arm's 7 joint angles, plus their velocities (largest n);
+3. **labels and loss**: Huber in metres (today), Huber on targets divided by ``target_scale``,
+   and the logistic loss on the label's sign alone;
+4. **RewardSum** (exact discounted returns of the sparse reward) on the same inputs;
+5. **the joint hypothesis, directly**: from ``probe_starts`` fresh starts, the arm moved along
+   the null space of its end-effector Jacobian to other elbow postures with the same 20D state
+   (within 1e-5), each run with the policy; how often the outcome changes with the posture.
+
+    python -m salt_ros.evaluation.manip_study --config params/manip_offline.yaml [--only probe]
+
+writes ``docs/manip/value_study.md``, ``.json`` and ``.png``.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import time
+from pathlib import Path
+
+import torch
+
+from salt_ros.core.metrics import value_confusion
+from salt_ros.core.outcome import Outcome
+from salt_ros.envs.tabletop_spec import TabletopTask
+from salt_ros.learning.trajectories import TrajectoryBatch, ValidationSet
+
+STATES = {
+    "20D": "none",
+    "20D + joint angles": "angles",
+    "20D + angles + velocities": ("angles_velocities"),
+}
+
+
+# ------------------------------------------------------------------ data
+def splits(n_episodes: int, test: int) -> dict[str, list[int]]:
+    """Episode indices of the test, validation and training sets (see the module doc)."""
+    rest = range(test, n_episodes)
+    return {
+        "test": list(range(min(test, n_episodes))),
+        "validation": [i for i in rest if i % 10 == 0],
+        "train": [i for i in rest if i % 10 != 0],
+    }
+
+
+class StudyData:
+    """The recorded episodes, and trajectory batches of them per state variant (cached)."""
+
+    def __init__(self, episodes: list, test: int):
+        self.episodes = episodes
+        self.split = splits(len(episodes), test)
+        self._batches: dict = {}
+
+    def env(self, joints: str) -> TabletopTask:
+        """The task with the given joints mode."""
+        return TabletopTask(joints=joints)
+
+    def batch(self, joints: str, which: str, n: int | None = None) -> TrajectoryBatch:
+        """The rows of a split's (first ``n``) episodes for a state variant."""
+        key = (joints, which, n)
+        if key not in self._batches:
+            idx = self.split[which][:n] if n else self.split[which]
+            res = [self.episodes[i] for i in idx]
+            self._batches[key] = TrajectoryBatch.from_episodes(
+                self.env(joints), res, [r.final_scene for r in res]
+            )
+        return self._batches[key]
+
+    def starts(self, joints: str, which: str) -> ValidationSet:
+        """A split's start states and their true outcome."""
+        return ValidationSet.from_starts(self.batch(joints, which))
+
+
+# ------------------------------------------------------------------ scoring
+def scores_at_starts(net, starts: ValidationSet) -> torch.Tensor:
+    """The network's output on the starts (V, or RewardSum's return)."""
+    from salt_ros.core.batching import batched_forward
+
+    with torch.no_grad():
+        return batched_forward(net, starts.aug)
+
+
+def best_threshold(score: torch.Tensor, success: torch.Tensor, safe_below: bool) -> float:
+    """The threshold of the best validation F1 (``score <= t`` safe, or ``>= t`` if not)."""
+    s = score.double()
+    cands = torch.unique(s)
+    best, best_t = -1.0, 0.0
+    for t in cands.tolist():
+        pred = s <= t if safe_below else s >= t
+        f1 = value_confusion(torch.where(pred, -1.0, 1.0), success).f1
+        if f1 > best:
+            best, best_t = f1, t
+    return float(best_t)
+
+
+def rates(pred_success: torch.Tensor, success: torch.Tensor) -> dict:
+    """Table I's rates, F1, and the monitor's failure recall and flag precision."""
+    c = value_confusion(torch.where(pred_success, -1.0, 1.0), success).as_dict()
+    caught, missed, false = c["tfr"], c["fsr"], c["ffr"]
+    c["failure_recall"] = caught / (caught + missed) if caught + missed else float("nan")
+    c["flag_precision"] = caught / (caught + false) if caught + false else float("nan")
+    return c
+
+
+def f1_stderr(f1: float, n: int) -> float:
+    """A rough standard error of an F1 on n points (binomial, as for a proportion)."""
+    return math.sqrt(max(f1 * (1 - f1), 1e-9) / max(n, 1))
+
+
+# ------------------------------------------------------------------ runs
+def run_key(run: dict, data_ids: dict) -> str:
+    """A run's cache name: its settings and which episodes it used."""
+    text = json.dumps({"run": run, "data": data_ids}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def salt_run(data: StudyData, base_cfg: dict, run: dict, progress: bool) -> dict:
+    """Train one value variant; its test and validation scores."""
+    from salt_ros.learning.value import ValueConfig, train_value
+
+    joints = STATES[run["state"]]
+    env = data.env(joints)
+    cfg = copy.deepcopy(base_cfg)
+    cfg.update(run.get("value", {}))
+    cfg["network"] = {**base_cfg.get("network", {}), **run.get("network", {})}
+    vcfg = ValueConfig.from_dict(cfg).for_solver("rollout")
+    train = data.batch(joints, "train", run["n"])
+    val = data.starts(joints, "validation")
+    fit = train_value(env, vcfg, train, val, progress=progress)
+    return score_run(fit.net, data, joints, True, fit.info, fit.curve)
+
+
+def rewardsum_run(data: StudyData, base_cfg: dict, run: dict, progress: bool) -> dict:
+    """Train RewardSum on the same episodes and inputs; its scores."""
+    from salt_ros.learning.rewardsum import RewardSumConfig, train_rewardsum_on_batch
+
+    joints = STATES[run["state"]]
+    env = data.env(joints)
+    rs = RewardSumConfig.from_dict(base_cfg)
+    net, record = train_rewardsum_on_batch(
+        env, data.batch(joints, "train", run["n"]), rs, progress
+    )
+    return score_run(net, data, joints, False, record, [], fixed=rs.threshold)
+
+
+def score_run(net, data, joints, safe_below: bool, info, curve, fixed: float = 0.0) -> dict:
+    """Test rates at the fixed rule and at the threshold chosen on validation."""
+    val, test = data.starts(joints, "validation"), data.starts(joints, "test")
+    v_val, v_test = scores_at_starts(net, val), scores_at_starts(net, test)
+    chosen = best_threshold(v_val, val.success, safe_below)
+
+    def predict(v, t):
+        return v <= t if safe_below else v >= t
+
+    return {
+        "test_fixed": rates(predict(v_test, fixed), test.success),
+        "test_chosen": rates(predict(v_test, chosen), test.success),
+        "validation_fixed": rates(predict(v_val, fixed), val.success),
+        "fixed_threshold": fixed,
+        "chosen_threshold": chosen,
+        "test_score_abs_median": float(v_test.abs().median()),
+        "info": {k: v for k, v in info.items() if k != "settings"},
+        "curve": curve,
+    }
+
+
+def plan(cfg: dict, n_train: int) -> list[dict]:
+    """The study's runs: the data curve, the states, the losses, RewardSum."""
+    st = cfg["study"]
+    sizes = sorted({n for n in st["train_sizes"] if n < n_train} | {n_train})
+    today = {"state": "20D", "loss": "huber (m)"}
+    runs = [{"kind": "salt", **today, "n": n} for n in sizes]
+    for state in list(STATES)[1:]:
+        runs.append({"kind": "salt", "state": state, "loss": "huber (m)", "n": n_train})
+    for state in STATES:
+        for loss, extra in (
+            (
+                "huber (scaled)",  # the same loss shape, targets of order one
+                {
+                    "network": {"target_scale": float(st["target_scale"])},
+                    "value": {
+                        "huber_beta": float(cfg["value"]["huber_beta"]) / float(st["target_scale"])
+                    },
+                },
+            ),
+            ("logistic (sign)", {"value": {"loss": "logistic", "sign_temperature": 1.0}}),
+        ):
+            runs.append({"kind": "salt", "state": state, "loss": loss, "n": n_train, **extra})
+    for state in STATES:
+        runs.append({"kind": "rewardsum", "state": state, "loss": "mse (return)", "n": n_train})
+    for n in sizes[:-1]:  # RewardSum's own data curve, at the paper's state
+        runs.append({"kind": "rewardsum", "state": "20D", "loss": "mse (return)", "n": n})
+    return runs
+
+
+def run_all(cfg: dict, data: StudyData, progress: bool = True) -> list[dict]:
+    """Every planned run, from the cache where it was run before with the same data."""
+    folder = Path(cfg["paths"]["artifacts"]) / "study"
+    folder.mkdir(parents=True, exist_ok=True)
+    vbase = {**cfg["value"], **cfg["study"]["value"]}
+    ids = {
+        "episodes": len(data.episodes),
+        "first_seed": data.episodes[0].seed,
+        "test": len(data.split["test"]),
+    }
+    out = []
+    runs = plan(cfg, len(data.split["train"]))
+    for k, run in enumerate(runs):
+        base = vbase if run["kind"] == "salt" else cfg["rewardsum"]
+        path = folder / f"{run_key({**run, 'base': base}, ids)}.json"
+        if path.is_file():
+            result = json.loads(path.read_text())
+        else:
+            print(f"study run {k + 1} of {len(runs)}: {run}", flush=True)
+            t0 = time.perf_counter()
+            fn = salt_run if run["kind"] == "salt" else rewardsum_run
+            result = {"run": run, **fn(data, base, run, progress)}
+            result["seconds"] = round(time.perf_counter() - t0, 1)
+            path.write_text(json.dumps(result, default=float))
+        out.append(result)
+    return out
+
+
+# ------------------------------------------------------------------ the null-space probe
+def probe(cfg: dict, progress: bool = True) -> dict:
+    """Outcomes of the same 20D start with other elbow postures (see the module doc)."""
+    from salt_ros.core.model_store import load_model
+    from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
+    from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
+
+    st = cfg["study"]
+    amps = [float(a) for a in st["probe_amplitudes"]]
+    env = TabletopTask()
+    sim = TabletopSim(SimConfig(**cfg["sim"]))
+    tasks, starts = [], []
+    for k in range(int(st["probe_starts"])):
+        seed, goal = int(st["probe_seed_base"]) + k, k % 3
+        s0 = sim.reset(seed)
+        q0 = sim.joints()[:7]
+        postures = [(0.0, q0)] + [
+            (a, q) for a, q in sim.null_space_postures(amps) if q is not None
+        ]
+        x0 = env.augment(
+            torch.tensor(s0, dtype=torch.float32)[None], torch.tensor([[float(goal)]])
+        )
+        gap = 0.0
+        for _, q in postures[1:]:
+            s = sim.set_arm(q)
+            x = env.augment(
+                torch.tensor(s, dtype=torch.float32)[None], torch.tensor([[float(goal)]])
+            )
+            gap = max(gap, float((x - x0).abs().max()))
+        starts.append(
+            {"seed": seed, "goal": goal, "postures": [a for a, _ in postures], "state_gap": gap}
+        )
+        for _, q in postures:
+            tasks.append(EpisodeTask(seed, goal, int(cfg["sim"]["horizon"]), arm=tuple(q)))
+    policy, info = load_model(cfg["paths"]["models"], "policy.pt", kind="policy")
+    workers = int(st.get("probe_workers", cfg.get("workers", 2)))
+    if workers > 0:
+        sim.close()
+        spec = PolicySpec.of_module(policy, info["sha256"])
+        with RolloutPool(workers, SimConfig(**cfg["sim"])) as pool:
+            res = pool.run(tasks, spec, progress, desc="null-space probe")
+    else:  # in this process (beside another run that holds the machine's Ray)
+        from tqdm import tqdm
+
+        from salt_ros.rollouts.pool import run_episode
+
+        def act(x: torch.Tensor):
+            with torch.inference_mode():
+                return policy(x.unsqueeze(0))[0].numpy()
+
+        res = [
+            run_episode(sim, act, t, env)
+            for t in tqdm(tasks, desc="null-space probe", disable=not progress)
+        ]
+        sim.close()
+    i = 0
+    for s in starts:
+        n = len(s["postures"])
+        s["outcomes"] = [int(r.outcome) for r in res[i : i + n]]
+        i += n
+    with_alt = [s for s in starts if len(s["outcomes"]) > 1]
+    changed = [s for s in with_alt if len(set(s["outcomes"])) > 1]
+    success_changed = [
+        s for s in with_alt if len({o == Outcome.REACHED for o in s["outcomes"]}) > 1
+    ]
+    return {
+        "starts": len(starts),
+        "with_other_postures": len(with_alt),
+        "outcome_changed": len(changed),
+        "success_changed": len(success_changed),
+        "amplitudes": amps,
+        "max_state_gap": max(s["state_gap"] for s in starts),
+        "episodes": len(tasks),
+        "per_start": starts,
+    }
+
+
+# ------------------------------------------------------------------ report
+def summarise(results: list[dict]) -> list[dict]:
+    """One row per run for the report's tables."""
+    rows = []
+    for r in results:
+        run, t = r["run"], r["test_fixed"]
+        rows.append(
+            {
+                "kind": run["kind"],
+                "state": run["state"],
+                "loss": run["loss"],
+                "n": run["n"],
+                "f1": t["f1"],
+                "f1_chosen": r["test_chosen"]["f1"],
+                "fsr": t["fsr"],
+                "ffr": t["ffr"],
+                "recall": t["failure_recall"],
+                "precision": t["flag_precision"],
+                "best_step": r["info"].get("best_step"),
+            }
+        )
+    return rows
+
+
+def plot(rows: list[dict], never_f1: float, path: Path) -> None:
+    """F1 against training episodes; F1 per state and loss at the largest n (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for kind, state, loss, style in (
+        ("salt", "20D", "huber (m)", "o-"),
+        ("rewardsum", "20D", "mse (return)", "s--"),
+    ):
+        pts = sorted(
+            (r["n"], r["f1"])
+            for r in rows
+            if (r["kind"], r["state"], r["loss"]) == (kind, state, loss)
+        )
+        if pts:
+            a.plot(*zip(*pts, strict=True), style, label=f"{kind}, {state}, {loss}")
+    a.axhline(never_f1, color="grey", ls=":", label="never flag")
+    a.set_xscale("log")
+    a.set_xlabel("training episodes")
+    a.set_ylabel("F1 on the 1,000 test starts (V <= 0)")
+    a.set_title("data")
+    a.legend(fontsize=8)
+    n_max = max(r["n"] for r in rows)
+    top = [r for r in rows if r["n"] == n_max]
+    labels = [f"{r['kind']}\n{r['state']}\n{r['loss']}" for r in top]
+    b.barh(
+        range(len(top)),
+        [r["f1"] for r in top],
+        color=["tab:blue" if r["kind"] == "salt" else "tab:orange" for r in top],
+    )
+    b.axvline(never_f1, color="grey", ls=":")
+    b.set_yticks(range(len(top)), labels, fontsize=6)
+    b.set_xlabel("test F1")
+    b.set_xlim(0.5, 1.0)
+    b.set_title(f"state and loss, {n_max} training episodes")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, out: Path):
+    """The JSON, the PNG and the Markdown report."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = summarise(results)
+    test = data.starts("none", "test")
+    never = rates(torch.ones_like(test.success), test.success)
+    failed = 100.0 * float((~test.success).float().mean())
+    payload = {
+        "episodes": len(data.episodes),
+        "split": {k: len(v) for k, v in data.split.items()},
+        "test_failed_pct": failed,
+        "never_flag": never,
+        "rows": rows,
+        "probe": probe_result,
+        "runs": results,
+    }
+    (out / "value_study.json").write_text(json.dumps(payload, indent=1, default=float))
+    plot(rows, never["f1"], out / "value_study.png")
+    n_max = max(r["n"] for r in rows)
+
+    def table(sel) -> list[str]:
+        lines = [
+            "| model | state | loss | training episodes | F1 (V <= 0) | F1 (threshold from "
+            "validation) | FSR % | FFR % | failure recall | flag precision |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in sel:
+            lines.append(
+                f"| {r['kind']} | {r['state']} | {r['loss']} | {r['n']} | {r['f1']:.3f} | "
+                f"{r['f1_chosen']:.3f} | {r['fsr']:.1f} | {r['ffr']:.1f} | {r['recall']:.2f} | "
+                f"{r['precision']:.2f} |"
+            )
+        return lines
+
+    se = f1_stderr(never["f1"], len(data.split["test"]))
+    md = [
+        "# What the manipulation value needs (generated by `python -m "
+        "salt_ros.evaluation.manip_study`)",
+        "",
+        f"Data: {len(data.episodes)} recorded deployment episodes (seeds 5,000,000 + i, goal "
+        f"i % 3; objects +-4 cm, the arm's joints with 0.25 rad of noise, the shipped BC policy, "
+        f"horizon 500). Test: episodes 0-{len(data.split['test']) - 1}, "
+        f"{failed:.1f} % of which fail; no run trains on them or chooses anything on them. "
+        f"Validation: {len(data.split['validation'])} episodes (every 10th of the rest: early "
+        f"stopping, thresholds chosen on data). Training: up to {len(data.split['train'])}. "
+        f"F1 has success as the positive class (Table I's); on the test starts 'never flag' "
+        f"scores {never['f1']:.3f}, and an F1 there has a standard error of about {se:.3f}. "
+        "Figures are from one training seed each.",
+        "",
+        "![value study](value_study.png)",
+        "",
+        "## Data: today's value against the number of training episodes",
+        "",
+        *table(
+            [r for r in rows if r["state"] == "20D" and r["loss"] in ("huber (m)", "mse (return)")]
+        ),
+        "",
+        f"## State and loss at {n_max} training episodes",
+        "",
+        *table([r for r in rows if r["n"] == n_max]),
+        "",
+    ]
+    if probe_result:
+        p = probe_result
+        md += [
+            "## The joint hypothesis, directly: other elbow postures, the same 20D state",
+            "",
+            f"{p['starts']} fresh deployment starts (seeds {cfg['study']['probe_seed_base']:,} + "
+            f"k); for {p['with_other_postures']} of them other postures were found by moving "
+            f"the arm along its null space by {p['amplitudes']} rad and restoring the "
+            f"end-effector pose (20D states equal within {p['max_state_gap']:.1e}). "
+            f"{p['episodes']} episodes. The outcome changed with the posture alone from "
+            f"{p['outcome_changed']} of {p['with_other_postures']} starts; success against "
+            f"failure or time-out changed from {p['success_changed']}.",
+            "",
+        ]
+    (out / "value_study.md").write_text("\n".join(md) + "\n")
+    return payload
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: the study on the recorded episodes, and the probe."""
+    from salt_ros.core.config import deployment_config, load_stage_config, stage_parser
+    from salt_ros.core.model_store import read_manifest
+    from salt_ros.rollouts.episode_store import store_of
+
+    ap = stage_parser(__doc__)
+    ap.add_argument("--only", choices=("runs", "probe"), default=None)
+    ap.add_argument("--episodes", type=int, default=None, help="default: every recorded chunk")
+    args = ap.parse_args(argv)
+    cfg = deployment_config(load_stage_config(args))
+    sha = read_manifest(cfg["paths"]["models"])["models"]["policy.pt"]["sha256"]
+    store = store_of(cfg, sha)
+    art = Path(cfg["paths"]["artifacts"])
+    probe_path = art / "study" / "probe.json"
+    probe_result = json.loads(probe_path.read_text()) if probe_path.is_file() else None
+    if args.only in (None, "probe") and probe_result is None:
+        probe_result = probe(cfg)
+        probe_path.parent.mkdir(parents=True, exist_ok=True)
+        probe_path.write_text(json.dumps(probe_result, indent=1))
+    if args.only == "probe":
+        print({k: v for k, v in probe_result.items() if k != "per_start"})
+        return
+    want = args.episodes or int(cfg["episodes"]["count"])
+    have = store.cached(want)
+    prefix = 0
+    while prefix in have:
+        prefix += 1
+    episodes = [r for c in range(prefix) for r in have[c]]
+    test = int(cfg["study"]["test"])
+    if len(episodes) < test + 200:
+        raise SystemExit(f"only {len(episodes)} episodes recorded; the study needs {test + 200}")
+    data = StudyData(episodes, test)
+    results = run_all(cfg, data)
+    out = Path(cfg["paths"]["report"])
+    payload = write_report(cfg, data, results, probe_result, out)
+    for r in payload["rows"]:
+        print(r)
+
+
+if __name__ == "__main__":
+    main()

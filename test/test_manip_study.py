@@ -1,0 +1,91 @@
+"""The manipulation value study: held-out sets stay held out, thresholds and rates are right,
+and the null-space probe changes the elbow and nothing the 20D state shows.
+"""
+
+import numpy as np
+import pytest
+import torch
+
+from salt_ros.evaluation.manip_study import best_threshold, rates, splits
+from salt_ros.learning.trajectories import ValidationSet
+
+
+def test_the_splits_are_disjoint_and_the_test_set_never_moves():
+    a, b = splits(3000, 1000), splits(5000, 1000)
+    for s in (a, b):
+        assert set(s["test"]).isdisjoint(s["validation"]) and set(s["test"]).isdisjoint(s["train"])
+        assert set(s["validation"]).isdisjoint(s["train"])
+        assert sorted(s["test"] + s["validation"] + s["train"]) == list(
+            range(len(s["test"]) + len(s["validation"]) + len(s["train"]))
+        )
+    assert a["test"] == b["test"] == list(range(1000))  # more data never changes the test set
+    assert a["train"] == b["train"][: len(a["train"])]  # and extends training at its end
+    assert all(i % 10 == 0 for i in a["validation"]) and len(a["validation"]) == 200
+
+
+def test_the_validation_threshold_maximises_f1_and_respects_the_direction():
+    success = torch.tensor([True, True, True, False, False])
+    v = torch.tensor([-0.3, -0.2, 0.1, 0.2, 0.4])  # a threshold of 0.1 separates them
+    assert best_threshold(v, success, safe_below=True) == pytest.approx(0.1)
+    # RewardSum's return: higher is safer
+    assert best_threshold(-v, success, safe_below=False) == pytest.approx(-0.1)
+
+
+def test_rates_match_hand_counts():
+    success = torch.tensor([True, True, False, False, True, False])
+    pred = torch.tensor([True, False, True, False, True, False])
+    r = rates(pred, success)
+    # TSR 2/6, FFR 1/6, FSR 1/6, TFR 2/6; failure recall 2 / 3, flag precision 2 / 3
+    assert r["tsr"] == pytest.approx(100 * 2 / 6) and r["fsr"] == pytest.approx(100 / 6)
+    assert r["failure_recall"] == pytest.approx(2 / 3)
+    assert r["flag_precision"] == pytest.approx(2 / 3)
+    assert r["f1"] == pytest.approx((2 / 6) / (2 / 6 + (2 / 6) / 2))
+
+
+def test_starts_with_joints_keep_the_paper_state_first():
+    from salt_ros.envs.tabletop_spec import JOINT_MODES, TabletopTask
+    from salt_ros.learning.trajectories import TrajectoryBatch
+    from salt_ros.rollouts.pool import EpisodeResult
+
+    r = EpisodeResult(1, 2, 0, 3)
+    r.scenes = np.random.default_rng(0).uniform(-0.1, 0.1, (3, 30))
+    r.scenes[:, 2] += 0.85  # the end effector above the table
+    r.joints = np.arange(42, dtype=float).reshape(3, 14) / 100
+    r.final_scene, r.final_joints = r.scenes[-1], r.joints[-1] + 1
+    plain = TrajectoryBatch.from_episodes(TabletopTask(), [r], [r.final_scene])
+    for mode, extra in JOINT_MODES.items():
+        b = TrajectoryBatch.from_episodes(TabletopTask(joints=mode), [r], [r.final_scene])
+        assert b.x.shape == (4, 20 + extra)
+        assert torch.equal(b.x[:, :20], plain.x) and torch.equal(b.value, plain.value)
+        if extra:
+            assert torch.allclose(b.x[:3, 20:], torch.tensor(r.joints[:, :extra]).float())
+            start = ValidationSet.from_starts(b)
+            assert start.aug.shape == (1, 20 + extra)
+    with pytest.raises(ValueError, match="without its joints"):
+        r.joints = None
+        TrajectoryBatch.from_episodes(TabletopTask(joints="angles"), [r], [r.final_scene])
+
+
+@pytest.mark.sim
+def test_null_space_postures_move_the_elbow_not_the_end_effector():
+    from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
+    from salt_ros.envs.tabletop_spec import TabletopTask
+
+    env = TabletopTask()
+    sim = TabletopSim(SimConfig(position_noise=0.04, joint_noise=0.25))
+    try:
+        s0 = sim.reset(5_600_001)
+        q0 = sim.joints()[:7].copy()
+        found = [(a, q) for a, q in sim.null_space_postures([-0.3, 0.3]) if q is not None]
+        assert found, "no other posture found"
+        assert np.array_equal(sim.joints()[:7], q0)  # the current posture is kept
+        g = torch.tensor([[0.0]])
+        x0 = env.augment(torch.tensor(s0, dtype=torch.float32)[None], g)
+        for _, q in found:
+            assert np.abs(q - q0).max() > 0.1  # the elbow moved
+            s = sim.set_arm(q)
+            x = env.augment(torch.tensor(s, dtype=torch.float32)[None], g)
+            assert float((x - x0).abs().max()) < 1e-4  # the 20D state did not
+            assert np.allclose(sim.joints()[:7], q) and not sim.joints()[7:].any()
+    finally:
+        sim.close()
