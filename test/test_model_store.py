@@ -144,3 +144,29 @@ def test_listed_file_that_is_not_torchscript(saved):
     (folder / MANIFEST).write_text(json.dumps(manifest))
     with pytest.raises(ModelError, match="not a loadable TorchScript"):
         load_model(folder, "policy.pt")
+
+
+def test_a_model_of_a_variant_environment_keeps_its_own_and_the_folder_keeps_the_task(saved, env):
+    """A value on a richer state beside the task's policy: each is checked against its own."""
+    folder, path = saved
+    variant = {**env.describe(), "joints": "angles"}
+    save_model(
+        torch.nn.Linear(4, 1),
+        folder,
+        "value_variant.pt",
+        kind="value",
+        env_description=variant,
+        config={},
+        seed=0,
+        metrics={},
+        input_dim=5,
+    )
+    manifest = read_manifest(folder)
+    assert manifest["env"] == env.describe()  # the folder's stays the task's
+    assert manifest["models"]["value_variant.pt"]["env"] == variant
+    load_model(folder, "policy.pt", env_description=env.describe())
+    load_model(folder, "value_variant.pt", env_description=variant)
+    with pytest.raises(ModelError, match="was trained for environment"):
+        load_model(folder, "value_variant.pt", env_description=env.describe())
+    with pytest.raises(ModelError, match="was trained for environment"):
+        load_model(folder, "policy.pt", env_description=variant)

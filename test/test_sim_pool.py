@@ -171,5 +171,8 @@ def test_the_task_behind_the_environment_interface():
     flipped = x.clone()
     flipped[:, 3:7] = -q  # the same rotation: the same features
     assert torch.allclose(env.features()(x), env.features()(flipped), atol=1e-6)
-    with pytest.raises(ValueError, match="takes no parameters"):
+    with pytest.raises(ValueError, match="takes only 'joints'"):
         make_env({"name": "robosuite", "speed": 2})
+    with pytest.raises(ValueError, match="unknown joints mode"):
+        make_env({"name": "robosuite", "joints": "elbows"})
+    assert make_env({"name": "robosuite", "joints": "angles"}).aug_dim == 27

@@ -83,9 +83,12 @@ def save_model(
     path = folder / filename
     scripted.save(str(path))
     manifest = read_manifest(folder)
-    manifest["env"] = env_description
+    # The folder's environment is the task's; a model trained on a variant of it (a state
+    # with more in it) records its own, which is what loading checks it against.
+    manifest.setdefault("env", env_description)
     manifest["models"][filename] = {
         "kind": kind,
+        "env": env_description,
         "input_dim": input_dim,
         "sha256": sha256_of(path),
         "bytes": path.stat().st_size,
@@ -165,7 +168,7 @@ def load_model(
     if kind is not None and entry.get("kind") != kind:
         raise ModelError(f"{path} is a {entry.get('kind')!r} model, expected {kind!r}")
     if env_description is not None:
-        trained_for = read_manifest(folder).get("env")
+        trained_for = entry.get("env", read_manifest(folder).get("env"))
         if trained_for != json.loads(json.dumps(env_description)):
             raise ModelError(
                 f"{path} was trained for environment {trained_for}, not {env_description}"
