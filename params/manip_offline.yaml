@@ -118,14 +118,17 @@ table1:                     # salt_ros.evaluation.table1
 
 ensemble:                   # salt_ros.learning.ensemble: the Table II Ensemble baseline
   members: 5                # the paper's M
-  bootstrap: true           # each member on a resample of the demonstration trajectories
+  bootstrap: false          # the paper: the same demonstrations, different seeds (true: each
+                            # member on a resample of them, labelled "bootstrap" in Table II)
   seed_base: 1              # member k trains with seed seed_base + k - 1 (the policy: 0)
   patience: 20              # no rollout selection for members: the lowest held-out MSE
   folder: artifacts/manip/ensemble  # 5 x 4.4 MB: not shipped; Table II and the graph read it here
 
 table2:                     # salt_ros.evaluation.table2, on the deployment distribution
-  pairs: 1000               # episodes per seed: fresh starts, goals uniform over the objects
-  seeds: 1                  # simulated in this run (the paper: 10; about 17 min each here)
+  episodes: store           # store: the episode store's held-out test episodes (seed k: test
+                            # episodes 100 k .. 100 k + 99); pool: simulate fresh seeds
+  pairs: 100                # episodes per seed (the paper: 1,000 states over 10 seeds)
+  seeds: 10                 # store: seeds 0 .. 9; pool: simulated in this run
   first_seed: 0             # earlier seeds cached in the artifacts are reported beside them
   salt_threshold: 0.0       # SALT flags V > this
   ensemble:

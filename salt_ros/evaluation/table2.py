@@ -102,6 +102,8 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     """Table II for the config's task, by its rollouts (batched tensors or the simulator pool)."""
     task = get_task(cfg["env"]["name"])
     if task.rollouts == "pool":
+        if cfg.get("table2", {}).get("episodes") == "store":
+            return evaluate_store(cfg, progress)
         return evaluate_pool(cfg, progress)
     env = task.make_env()
     t2 = cfg.get("table2", {})
@@ -219,13 +221,158 @@ def pool_seed_episodes(cfg: dict, pool, spec, seed: int, progress: bool) -> dict
 def pool_seed_rows(env, data: dict, value, threshold: float, ensemble, sweep, rewardsum):
     """Every monitor's rates on one seed's recorded episodes, and the Ensemble's sweep."""
     s, g, success = data["start"], data["goal"], data["success"]
-    n = s.shape[0]
-    peak = torch.zeros(n)  # largest disagreement over the states the policy acted in
+    peak = _peaks(env, data, ensemble)
+    return seed_rows(s, g, success, peak, value, threshold, ensemble, sweep, rewardsum)
+
+
+def store_seed_data(episodes: list, states_of) -> dict:
+    """Table II's data of recorded store episodes (as ``pool_seed_episodes`` keeps it).
+
+    ``states_of(episode)`` gives an episode's states [T + 1, D] (the scenes, and the joints
+    where a monitor's state adds them), the last row being the final one.
+    """
+    from salt_ros.core.outcome import Outcome
+
+    rows = [states_of(r) for r in episodes]
+    return {
+        "goal": torch.tensor([r.goal for r in episodes], dtype=torch.float32).unsqueeze(1),
+        "success": torch.tensor([r.outcome == Outcome.REACHED for r in episodes]),
+        "outcome": torch.tensor([r.outcome for r in episodes]),
+        "start": torch.stack([x[0] for x in rows]),
+        "acting": [x[:-1] for x in rows],
+    }
+
+
+def episode_states(r, joints: bool) -> torch.Tensor:
+    """An episode's scenes and final scene (with the arm's joints if ``joints``), float32."""
+    import numpy as np
+
+    scenes = np.concatenate([r.scenes.reshape(-1, 30), r.final_scene.reshape(1, 30)])
+    if joints:
+        scenes = np.concatenate(
+            [scenes, np.concatenate([r.joints, r.final_joints.reshape(1, -1)])], axis=1
+        )
+    return torch.as_tensor(scenes, dtype=torch.float32)
+
+
+def evaluate_store(cfg: dict, progress: bool = True) -> dict:
+    """Table II on the recorded deployment episodes' held-out test set (no new simulation).
+
+    Seed k is test episodes ``k * pairs .. (k + 1) * pairs - 1`` of the episode store (the
+    value study's test set: no model was trained or chosen on them). Each monitor sees the
+    state its model was trained on (its manifest's environment). The Ensemble is scored at the
+    paper's epsilon and at the epsilon of the best F1 on the store's validation episodes,
+    never on the pairs it is scored on.
+    """
+    from salt_ros.core.config import deployment_config
+    from salt_ros.envs import env_of_model
+    from salt_ros.evaluation.manip_study import splits
+    from salt_ros.rollouts.episode_store import store_of
+
+    cfg = deployment_config(cfg)
+    task = get_task(cfg["env"]["name"])
+    env = task.make_env()
+    t2 = cfg["table2"]
+    models = Path(cfg["paths"]["models"])
+    manifest = read_manifest(models)
+    value_file = cfg.get("value_file", "value.pt")
+    vent = manifest["models"][value_file]
+    venv = env_of_model(vent, manifest["env"])
+    value = LearnedValueMonitor.from_folder(venv, models, value_file)
+    ens = t2.get("ensemble", {})
+    ens_folder = Path(cfg.get("ensemble", {}).get("folder", models))
+    members = int(ens.get("members", cfg.get("ensemble", {}).get("members", MEMBERS)))
+    ensemble = EnsembleMonitor.from_folder(
+        env, float(ens.get("epsilon", task.ensemble_epsilon)), ens_folder, members
+    )
+    sweep = [float(e) for e in ens.get("sweep", [])]
+    rewardsum = renv = None
+    if "rewardsum.pt" in manifest["models"]:
+        renv = env_of_model(manifest["models"]["rewardsum.pt"], manifest["env"])
+        rewardsum = RewardSumMonitor.from_folder(renv, models)
+    threshold = float(t2.get("salt_threshold", 0.0))
+    n, seeds = int(t2.get("pairs", 100)), int(t2.get("seeds", 10))
+    store = store_of(cfg, manifest["models"]["policy.pt"]["sha256"])
+    test = int(cfg["study"]["test"])
+    if n * seeds > test:
+        raise ValueError(f"{seeds} seeds x {n} pairs need {n * seeds} test episodes; {test}")
+    have = store.cached(int(cfg["episodes"]["count"]))
+    prefix = 0
+    while prefix in have:
+        prefix += 1
+    episodes = [r for c in range(prefix) for r in have[c]]
+    if len(episodes) < test:
+        raise ValueError(f"the store holds {len(episodes)} episodes; Table II needs {test}")
+    joints = {
+        "value": venv.state_space.dim > 30,
+        "rewardsum": renv is not None and renv.state_space.dim > 30,
+    }
+    t0 = time.perf_counter()
+
+    def seed_of(eps: list) -> tuple[dict, dict]:
+        plain = store_seed_data(eps, lambda r: episode_states(r, False))
+        rich = {
+            k: store_seed_data(eps, lambda r, j=j: episode_states(r, j)) for k, j in joints.items()
+        }
+        return plain, rich
+
+    # The Ensemble's epsilon, chosen on the validation episodes (never on scored ones).
+    val_eps = [episodes[i] for i in splits(len(episodes), test)["validation"]]
+    plain_val, _ = seed_of(val_eps)
+    peak_val = _peaks(env, plain_val, ensemble)
+    chosen = max(sweep, key=lambda e: flag_rates(peak_val > e, plain_val["success"])["f1"])
+    per_seed, sweeps, failed = [], [], []
+    for k in tqdm(range(seeds), desc="Table II seeds", disable=not progress):
+        plain, rich = seed_of(episodes[k * n : (k + 1) * n])
+        peak = _peaks(env, plain, ensemble)
+        s_v, g = rich["value"]["start"], plain["goal"]
+        rows, swept, fail_pct = seed_rows(
+            s_v, g, plain["success"], peak, value, threshold, ensemble, sweep, None
+        )
+        rows["ensemble (validation epsilon)"] = flag_rates(peak > chosen, plain["success"])
+        if rewardsum is not None:
+            rows["rewardsum"] = flag_rates(
+                rewardsum.flags(rich["rewardsum"]["start"], g), plain["success"]
+            )
+        per_seed.append(rows)
+        sweeps.append(swept)
+        failed.append(fail_pct)
+    sweep_table = aggregate(sweeps) if sweep else {}
+    best = max(sweep_table, key=lambda e: sweep_table[e]["f1"]["mean"]) if sweep else None
+    return {
+        "task": task.name,
+        "env": env.name,
+        "pairs_per_seed": n,
+        "seeds": seeds,
+        "seed_list": list(range(seeds)),
+        "source": f"episode store {store.folder}, test episodes 0-{n * seeds - 1}",
+        "distribution": {"sim": cfg["sim"], "value_file": value_file},
+        "salt_threshold": threshold,
+        "value_state": vent.get("env", manifest["env"]).get("joints", "none"),
+        "ensemble_epsilon": ensemble.epsilon,
+        "ensemble_validation_epsilon": chosen,
+        "ensemble_members": len(ensemble.members),
+        "ensemble_bootstrap": bool(cfg.get("ensemble", {}).get("bootstrap", False)),
+        "rewardsum_threshold": rewardsum.threshold if rewardsum is not None else None,
+        "failed_pct": _mean_std(failed),
+        "table": aggregate(per_seed),
+        "per_seed": per_seed,
+        "epsilon_sweep": sweep_table,
+        "best_epsilon": best,
+        "paper_f1": PAPER_F1.get(env.name, {}),
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+
+
+def _peaks(env, data: dict, ensemble) -> torch.Tensor:
+    """The members' largest disagreement over the states the policy acted in, per episode."""
+    g, n = data["goal"], data["goal"].shape[0]
+    peak = torch.zeros(n)
     for i, scenes in enumerate(data["acting"]):
         if scenes.shape[0]:
             aug = env.augment(scenes, g[i].expand(scenes.shape[0], 1))
             peak[i] = ensemble.variance(aug).max()
-    return seed_rows(s, g, success, peak, value, threshold, ensemble, sweep, rewardsum)
+    return peak
 
 
 def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
@@ -386,8 +533,17 @@ def save(result: dict, cfg: dict) -> Path:
         "Generated by `python -m salt_ros.evaluation.table2 --config <task config>`; the numbers "
         "are in `table2.json`.",
         "",
-        f"{result['seeds']} seeds x {result['pairs_per_seed']} uniform pairs (free starts, "
-        f"goals); {_cell(result['failed_pct'], True)} % of the pairs fail under the base policy. "
+        (
+            f"{result['seeds']} seeds x {result['pairs_per_seed']} recorded deployment episodes "
+            f"({result['source']}: the value study's held-out test set; no monitor was trained "
+            f"or tuned on them; the Ensemble's second epsilon, "
+            f"{result['ensemble_validation_epsilon']:g}, is the best F1 on the validation "
+            f"episodes); "
+            if result.get("source")
+            else f"{result['seeds']} seeds x {result['pairs_per_seed']} uniform pairs (free "
+            "starts, goals); "
+        )
+        + f"{_cell(result['failed_pct'], True)} % of the pairs fail under the base policy. "
         f"A raised flag is the positive class: TNR no flag and success, TPR flag and failure, "
         f"FPR flag and success, FNR no flag and failure, in percent of pairs, mean ± std over "
         f"seeds. F1 = TNR / (TNR + (FPR + FNR) / 2). SALT flags V > {result['salt_threshold']}; "
