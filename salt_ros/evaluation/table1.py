@@ -34,8 +34,9 @@ from tqdm import tqdm
 
 from salt_ros.core.batching import batched_forward
 from salt_ros.core.metrics import calibrate_threshold, value_confusion
-from salt_ros.core.model_store import load_model, sha256_of, update_metrics
+from salt_ros.core.model_store import load_model, read_manifest, sha256_of, update_metrics
 from salt_ros.core.outcome import Outcome
+from salt_ros.envs import env_of_model
 from salt_ros.envs.base import Environment
 from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
 from salt_ros.learning.trajectories import ValidationSet
@@ -168,16 +169,24 @@ def dense_grid_table(cfg: dict, progress: bool = True) -> dict:
 # ------------------------------------------------------------- near boundary (manipulation)
 
 
-def near_boundary_starts(sim, value, n_candidates: int, n_pairs: int, seed: int):
-    """Seeds and goals of the ``n_pairs`` starts with the smallest |V| among the candidates."""
-    env = TabletopTask()
+def near_boundary_starts(sim, value, n_candidates: int, n_pairs: int, seed: int, env=None):
+    """Seeds and goals of the ``n_pairs`` starts with the smallest |V| among the candidates.
+
+    ``env`` is the value's environment (default the paper's 20D state); one whose state adds the
+    arm's joints gets them from the simulator at each candidate start.
+    """
+    env = env or TabletopTask()
+    joints = env.state_space.dim > 30
     gen = torch.Generator().manual_seed(seed)
     base = 10_000_000 * (seed + 1)
     seeds = [base + i for i in range(n_candidates)]
     goals = torch.randint(0, len(OBJECT_IDS), (n_candidates,), generator=gen)
     scenes = []
     for s in tqdm(seeds, desc=f"candidate starts (seed {seed})", leave=False):
-        scenes.append(torch.as_tensor(sim.reset(s), dtype=torch.float32))
+        scene = sim.reset(s)
+        if joints:
+            scene = np.concatenate([scene, sim.joints()])
+        scenes.append(torch.as_tensor(scene, dtype=torch.float32))
     x = env.augment(torch.stack(scenes), goals.float().unsqueeze(1))
     with torch.no_grad():
         v = value(x)
@@ -194,7 +203,9 @@ def near_boundary_table(cfg: dict, progress: bool = True) -> dict:
     folder = Path(cfg["paths"]["models"])
     t = cfg["table1"]
     name = t.get("value_file", "value.pt")
-    value, entry = load_model(folder, name, kind="value", env_description=env.describe())
+    entry0 = read_manifest(folder)["models"].get(name, {})
+    venv = env_of_model(entry0, read_manifest(folder)["env"]) if entry0 else env
+    value, entry = load_model(folder, name, kind="value", env_description=venv.describe())
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     sim = TabletopSim(SimConfig(**cfg["sim"]))
     rows = []
@@ -203,7 +214,7 @@ def near_boundary_table(cfg: dict, progress: bool = True) -> dict:
         first = int(t.get("first_seed", 0))
         for seed in range(first, first + int(t["seeds"])):
             seeds, goals, v = near_boundary_starts(
-                sim, value, int(t["candidates"]), int(t["pairs"]), seed
+                sim, value, int(t["candidates"]), int(t["pairs"]), seed, venv
             )
             horizon = int(cfg["sim"]["horizon"])
             tasks = [EpisodeTask(s, g, horizon) for s, g in zip(seeds, goals, strict=True)]
