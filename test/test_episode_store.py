@@ -150,7 +150,9 @@ def test_a_stopped_recording_resumes_with_the_same_episodes(tmp_path):
         assert simulated == [5_000_002, 5_000_003]  # only the damaged chunk, once
     for a, b in zip(first, again, strict=True):
         assert (a.seed, a.goal, a.outcome, a.steps) == (b.seed, b.goal, b.outcome, b.steps)
-        assert np.array_equal(a.scenes, b.scenes) and np.array_equal(a.joints, b.joints)
+        for name in ("scenes", "joints", "actions"):  # as stored (float32), first run or not
+            assert getattr(a, name).dtype == np.float32, name
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
         assert a.joints.shape == (a.steps, 14) and a.scenes.shape == (a.steps, 30)
 
 

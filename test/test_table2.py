@@ -292,7 +292,8 @@ def test_tabletop_table2_counts_match_episodes_run_here_and_the_cache_is_reused(
     cfg = load_config("params/manip_offline.yaml")
     cfg["paths"]["artifacts"] = str(tmp_path / "art")
     cfg["ensemble"]["folder"] = str(members)
-    cfg["table2"].update(pairs=6, seeds=1, first_seed=3)
+    # Fresh episodes in the pool (the protocol before the episode store), cached under art/.
+    cfg["table2"].update(pairs=6, seeds=1, first_seed=3, episodes="pool")
     cfg["table2"]["ensemble"].update(members=2, epsilon=0.001, sweep=[0.001, 1.0])
     result = table2.evaluate(cfg, progress=False)
     assert result["seeds"] == 1 and result["seed_list"] == [3]

@@ -102,7 +102,10 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     """Table II for the config's task, by its rollouts (batched tensors or the simulator pool)."""
     task = get_task(cfg["env"]["name"])
     if task.rollouts == "pool":
-        if cfg.get("table2", {}).get("episodes") == "store":
+        episodes = cfg.get("table2", {}).get("episodes", "pool")
+        if episodes not in ("store", "pool"):
+            raise ValueError(f"table2.episodes is {episodes!r}; expected 'store' or 'pool'")
+        if episodes == "store":
             return evaluate_store(cfg, progress)
         return evaluate_pool(cfg, progress)
     env = task.make_env()

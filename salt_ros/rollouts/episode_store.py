@@ -199,7 +199,10 @@ class EpisodeStore:
                 if len(pending[c]) == self.chunk:
                     done = [pending[c][s] for s in self._seeds(c)]
                     self.save_chunk(c, done)
-                    have[c] = done
+                    # What a later run reads (float32), so a first run returns the same arrays.
+                    have[c] = self.load_chunk(c)
+                    if have[c] is None:
+                        raise OSError(f"chunk {c} of {self.folder} did not read back")
                     del pending[c]
 
             self.log(
