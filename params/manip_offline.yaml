@@ -57,6 +57,7 @@ episodes:                   # salt_ros.rollouts.episode_store: recorded deployme
 
 study:                      # salt_ros.evaluation.manip_study: docs/manip/value_study.md
   test: 1000                # episodes 0 .. 999 of the store: never trained on, never chosen on
+  validation: 400           # episodes 1000 .. 1399: early stopping and chosen thresholds
   train_sizes: [250, 500, 1000, 2000]   # the data curve (and all training episodes)
   target_scale: 0.01        # m: the scaled-target variant divides labels of a few mm by this
   value:                    # over the value section, for every study run

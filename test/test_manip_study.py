@@ -10,8 +10,8 @@ from salt_ros.evaluation.manip_study import best_threshold, rates, splits
 from salt_ros.learning.trajectories import ValidationSet
 
 
-def test_the_splits_are_disjoint_and_the_test_set_never_moves():
-    a, b = splits(3000, 1000), splits(5000, 1000)
+def test_the_splits_are_disjoint_and_more_data_only_extends_training():
+    a, b = splits(3000, 1000, 400), splits(5000, 1000, 400)
     for s in (a, b):
         assert set(s["test"]).isdisjoint(s["validation"]) and set(s["test"]).isdisjoint(s["train"])
         assert set(s["validation"]).isdisjoint(s["train"])
@@ -19,8 +19,11 @@ def test_the_splits_are_disjoint_and_the_test_set_never_moves():
             range(len(s["test"]) + len(s["validation"]) + len(s["train"]))
         )
     assert a["test"] == b["test"] == list(range(1000))  # more data never changes the test set
+    assert a["validation"] == b["validation"] == list(range(1000, 1400))  # nor validation
     assert a["train"] == b["train"][: len(a["train"])]  # and extends training at its end
-    assert all(i % 10 == 0 for i in a["validation"]) and len(a["validation"]) == 200
+    assert len(a["train"]) == 1600
+    short = splits(1200, 1000, 400)  # too few for all three: test first, no training
+    assert len(short["test"]) == 1000 and len(short["validation"]) == 200 and not short["train"]
 
 
 def test_the_validation_threshold_maximises_f1_and_respects_the_direction():
@@ -89,3 +92,39 @@ def test_null_space_postures_move_the_elbow_not_the_end_effector():
             assert np.allclose(sim.joints()[:7], q) and not sim.joints()[7:].any()
     finally:
         sim.close()
+
+
+@pytest.mark.sim
+def test_the_probe_resumes_from_its_cached_chunks(tmp_path, monkeypatch):
+    """A probe of 3 starts in chunks of 2: a second run simulates only the chunk that is gone."""
+    from salt_ros.core.config import deployment_config, load_config
+    from salt_ros.evaluation import manip_study
+    from salt_ros.rollouts import pool
+
+    cfg = deployment_config(load_config("params/manip_offline.yaml"))
+    cfg["paths"]["artifacts"] = str(tmp_path)
+    cfg["sim"]["horizon"] = 8
+    cfg["study"].update(probe_starts=3, probe_chunk=2, probe_workers=0, probe_amplitudes=[0.3])
+    ran = []
+    real = pool.run_episode
+
+    def counted(sim, act, task, env=None):  # the real episode, counted
+        ran.append(task.seed)
+        return real(sim, act, task, env)
+
+    monkeypatch.setattr(pool, "run_episode", counted)
+    first = manip_study.probe(cfg, progress=False)
+    assert first["starts"] == 3 and len(ran) == first["episodes"]
+    (folder,) = (tmp_path / "study").glob("probe_*")
+    assert sorted(p.name for p in folder.iterdir()) == ["chunk_000.json", "chunk_001.json"]
+    (folder / "chunk_000.json").unlink()
+    ran.clear()
+    again = manip_study.probe(cfg, progress=False)
+    seeds = {s["seed"] for s in first["per_start"][:2]}
+    assert ran and set(ran) == seeds  # only the first chunk's starts ran again
+    assert [s["outcomes"] for s in again["per_start"]] == [
+        s["outcomes"] for s in first["per_start"]
+    ]
+    ran.clear()
+    manip_study.probe(cfg, progress=False)
+    assert ran == []  # everything cached

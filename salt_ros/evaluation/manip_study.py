@@ -6,10 +6,10 @@ noise, the shipped BC policy):
 
 - **test**: episodes ``0 .. test - 1`` (1,000). No training run and no choice sees them; every
   figure of the report is on their starts, against their recorded outcome.
-- **validation**: every 10th of the remaining episodes (``i % 10 == 0``): early stopping (the
-  learning-curve point of the best validation F1) and the thresholds chosen on data.
-- **training**: the other remaining ones; a run with ``n`` training episodes takes the first
-  ``n`` of them.
+- **validation**: the next ``validation`` episodes (400): early stopping (the learning-curve
+  point of the best validation F1) and the thresholds chosen on data.
+- **training**: the episodes after them; a run with ``n`` training episodes takes the first
+  ``n`` of them, so it is the same run however many more have been recorded since.
 
 Each run trains SALT's value with the rollout solver (exact labels along each recorded
 episode, ``salt_ros.learning.value``) or the RewardSum baseline on the same episodes and inputs,
@@ -53,22 +53,27 @@ STATES = {
 
 
 # ------------------------------------------------------------------ data
-def splits(n_episodes: int, test: int) -> dict[str, list[int]]:
-    """Episode indices of the test, validation and training sets (see the module doc)."""
-    rest = range(test, n_episodes)
+def splits(n_episodes: int, test: int, validation: int) -> dict[str, list[int]]:
+    """Episode indices of the test, validation and training sets (see the module doc).
+
+    Fixed blocks: more recorded episodes extend training at its end and move neither the test
+    nor the validation set, so a run with ``n`` training episodes is the same run in a study
+    of 2,000 episodes and in one of 5,000 (and is read from the cache).
+    """
+    end_val = min(test + validation, n_episodes)
     return {
         "test": list(range(min(test, n_episodes))),
-        "validation": [i for i in rest if i % 10 == 0],
-        "train": [i for i in rest if i % 10 != 0],
+        "validation": list(range(min(test, n_episodes), end_val)),
+        "train": list(range(end_val, n_episodes)),
     }
 
 
 class StudyData:
     """The recorded episodes, and trajectory batches of them per state variant (cached)."""
 
-    def __init__(self, episodes: list, test: int):
+    def __init__(self, episodes: list, test: int, validation: int):
         self.episodes = episodes
-        self.split = splits(len(episodes), test)
+        self.split = splits(len(episodes), test, validation)
         self._batches: dict = {}
 
     def env(self, joints: str) -> TabletopTask:
@@ -218,10 +223,10 @@ def run_all(cfg: dict, data: StudyData, progress: bool = True) -> list[dict]:
     folder = Path(cfg["paths"]["artifacts"]) / "study"
     folder.mkdir(parents=True, exist_ok=True)
     vbase = {**cfg["value"], **cfg["study"]["value"]}
-    ids = {
-        "episodes": len(data.episodes),
+    ids = {  # a run's n names its training episodes; these name the rest of its data
         "first_seed": data.episodes[0].seed,
         "test": len(data.split["test"]),
+        "validation": len(data.split["validation"]),
     }
     out = []
     runs = plan(cfg, len(data.split["train"]))
@@ -276,13 +281,81 @@ def probe(cfg: dict, progress: bool = True) -> dict:
         for _, q in postures:
             tasks.append(EpisodeTask(seed, goal, int(cfg["sim"]["horizon"]), arm=tuple(q)))
     policy, info = load_model(cfg["paths"]["models"], "policy.pt", kind="policy")
+    # Cached per chunk of starts (a stopped probe resumes), keyed by everything that decides
+    # its episodes.
+    size = int(st.get("probe_chunk", 10))
+    key = hashlib.sha256(
+        json.dumps(
+            {
+                "sim": cfg["sim"],
+                "policy": info["sha256"],
+                "amplitudes": amps,
+                "seed_base": int(st["probe_seed_base"]),
+                "chunk": size,
+            },
+            sort_keys=True,
+            default=str,
+        ).encode()
+    ).hexdigest()[:16]
+    folder = Path(cfg["paths"]["artifacts"]) / "study" / f"probe_{key}"
+    folder.mkdir(parents=True, exist_ok=True)
+    first = [0]  # index of each start's first task
+    for s in starts:
+        first.append(first[-1] + len(s["postures"]))
+    chunks = [range(c, min(c + size, len(starts))) for c in range(0, len(starts), size)]
+    outcomes: dict[int, list[int]] = {}
+    for c, idx in enumerate(chunks):
+        path = folder / f"chunk_{c:03d}.json"
+        if path.is_file():
+            saved = json.loads(path.read_text())
+            if saved.get("seeds") == [starts[i]["seed"] for i in idx]:
+                outcomes.update({i: o for i, o in zip(idx, saved["outcomes"], strict=True)})
+    todo = [i for i in range(len(starts)) if i not in outcomes]
+    pending = {i: {} for i in todo}
+    run_tasks = [(i, j) for i in todo for j in range(first[i], first[i + 1])]
+
+    def keep(t: int, result) -> None:
+        i, j = run_tasks[t]
+        pending[i][j] = int(result.outcome)
+        c = i // size
+        if all(
+            len(pending.get(k, {})) == len(starts[k]["postures"])
+            for k in chunks[c]
+            if k not in outcomes
+        ):
+            for k in chunks[c]:
+                if k not in outcomes:
+                    outcomes[k] = [pending[k][j] for j in range(first[k], first[k + 1])]
+            tmp = folder / f".chunk_{c:03d}.json.tmp"
+            tmp.write_text(
+                json.dumps(
+                    {
+                        "seeds": [starts[k]["seed"] for k in chunks[c]],
+                        "outcomes": [outcomes[k] for k in chunks[c]],
+                    }
+                )
+            )
+            tmp.replace(folder / f"chunk_{c:03d}.json")
+
+    if run_tasks:
+        print(
+            f"null-space probe {folder}: {len(starts) - len(todo)} of {len(starts)} starts "
+            f"cached; simulating {len(run_tasks)} episodes",
+            flush=True,
+        )
     workers = int(st.get("probe_workers", cfg.get("workers", 2)))
-    if workers > 0:
+    if run_tasks and workers > 0:
         sim.close()
         spec = PolicySpec.of_module(policy, info["sha256"])
         with RolloutPool(workers, SimConfig(**cfg["sim"])) as pool:
-            res = pool.run(tasks, spec, progress, desc="null-space probe")
-    else:  # in this process (beside another run that holds the machine's Ray)
+            pool.run(
+                [tasks[j] for _, j in run_tasks],
+                spec,
+                progress,
+                desc="null-space probe",
+                on_result=keep,
+            )
+    elif run_tasks:  # in this process (beside another run that holds the machine's Ray)
         from tqdm import tqdm
 
         from salt_ros.rollouts.pool import run_episode
@@ -291,16 +364,13 @@ def probe(cfg: dict, progress: bool = True) -> dict:
             with torch.inference_mode():
                 return policy(x.unsqueeze(0))[0].numpy()
 
-        res = [
-            run_episode(sim, act, t, env)
-            for t in tqdm(tasks, desc="null-space probe", disable=not progress)
-        ]
+        for t, (_, j) in enumerate(tqdm(run_tasks, desc="null-space probe", disable=not progress)):
+            keep(t, run_episode(sim, act, tasks[j], env))
         sim.close()
-    i = 0
-    for s in starts:
-        n = len(s["postures"])
-        s["outcomes"] = [int(r.outcome) for r in res[i : i + n]]
-        i += n
+    else:
+        sim.close()
+    for i, s in enumerate(starts):
+        s["outcomes"] = outcomes[i]
     with_alt = [s for s in starts if len(s["outcomes"]) > 1]
     changed = [s for s in with_alt if len(set(s["outcomes"])) > 1]
     success_changed = [
@@ -428,8 +498,9 @@ def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, 
         f"i % 3; objects +-4 cm, the arm's joints with 0.25 rad of noise, the shipped BC policy, "
         f"horizon 500). Test: episodes 0-{len(data.split['test']) - 1}, "
         f"{failed:.1f} % of which fail; no run trains on them or chooses anything on them. "
-        f"Validation: {len(data.split['validation'])} episodes (every 10th of the rest: early "
-        f"stopping, thresholds chosen on data). Training: up to {len(data.split['train'])}. "
+        f"Validation: episodes {data.split['validation'][0]}-{data.split['validation'][-1]} "
+        f"(early stopping, thresholds chosen on data). Training: the next "
+        f"{len(data.split['train'])}. "
         f"F1 has success as the positive class (Table I's); on the test starts 'never flag' "
         f"scores {never['f1']:.3f}, and an F1 there has a standard error of about {se:.3f}. "
         "Figures are from one training seed each.",
@@ -494,10 +565,11 @@ def main(argv: list[str] | None = None) -> None:
     while prefix in have:
         prefix += 1
     episodes = [r for c in range(prefix) for r in have[c]]
-    test = int(cfg["study"]["test"])
-    if len(episodes) < test + 200:
-        raise SystemExit(f"only {len(episodes)} episodes recorded; the study needs {test + 200}")
-    data = StudyData(episodes, test)
+    test, validation = int(cfg["study"]["test"]), int(cfg["study"]["validation"])
+    least = test + validation + min(int(n) for n in cfg["study"]["train_sizes"])
+    if len(episodes) < least:
+        raise SystemExit(f"only {len(episodes)} episodes recorded; the study needs {least}")
+    data = StudyData(episodes, test, validation)
     results = run_all(cfg, data)
     out = Path(cfg["paths"]["report"])
     payload = write_report(cfg, data, results, probe_result, out)

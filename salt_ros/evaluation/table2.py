@@ -320,7 +320,8 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
         return plain, rich
 
     # The Ensemble's epsilon, chosen on the validation episodes (never on scored ones).
-    val_eps = [episodes[i] for i in splits(len(episodes), test)["validation"]]
+    val_ids = splits(len(episodes), test, int(cfg["study"]["validation"]))["validation"]
+    val_eps = [episodes[i] for i in val_ids]
     plain_val, _ = seed_of(val_eps)
     peak_val = _peaks(env, plain_val, ensemble)
     chosen = max(sweep, key=lambda e: flag_rates(peak_val > e, plain_val["success"])["f1"])
