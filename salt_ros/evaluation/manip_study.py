@@ -16,7 +16,8 @@ episode, ``salt_ros.learning.value``) or the RewardSum baseline on the same epis
 and is cached by its settings in ``artifacts/manip/study/`` (a stopped study resumes):
 
 1. **data**: today's value (20D state, Huber on labels in metres) with ``n`` training episodes;
-2. **state**: the 20D state, plus the arm's 7 joint angles, plus their velocities (largest n);
+2. **state**: the 20D state, plus the arm's 7 joint angles, plus their velocities (at the
+   largest of ``train_sizes`` that is recorded, so that these runs are cached across sessions);
 3. **labels and loss**: Huber in metres (today), Huber on targets divided by ``target_scale``,
    and the logistic loss on the label's sign alone;
 4. **RewardSum** (exact discounted returns of the sparse reward) on the same inputs;
@@ -193,10 +194,14 @@ def plan(cfg: dict, n_train: int) -> list[dict]:
     """The study's runs: the data curve, the states, the losses, RewardSum."""
     st = cfg["study"]
     sizes = sorted({n for n in st["train_sizes"] if n < n_train} | {n_train})
+    # The comparisons run at the largest listed size that is recorded, not at "all": the same
+    # runs (read from the cache) until the next listed size has been recorded.
+    listed = [n for n in st["train_sizes"] if n <= n_train]
+    n_cmp = max(listed) if listed else n_train
     today = {"state": "20D", "loss": "huber (m)"}
     runs = [{"kind": "salt", **today, "n": n} for n in sizes]
     for state in list(STATES)[1:]:
-        runs.append({"kind": "salt", "state": state, "loss": "huber (m)", "n": n_train})
+        runs.append({"kind": "salt", "state": state, "loss": "huber (m)", "n": n_cmp})
     for state in STATES:
         for loss, extra in (
             (
@@ -210,11 +215,12 @@ def plan(cfg: dict, n_train: int) -> list[dict]:
             ),
             ("logistic (sign)", {"value": {"loss": "logistic", "sign_temperature": 1.0}}),
         ):
-            runs.append({"kind": "salt", "state": state, "loss": loss, "n": n_train, **extra})
+            runs.append({"kind": "salt", "state": state, "loss": loss, "n": n_cmp, **extra})
     for state in STATES:
-        runs.append({"kind": "rewardsum", "state": state, "loss": "mse (return)", "n": n_train})
-    for n in sizes[:-1]:  # RewardSum's own data curve, at the paper's state
-        runs.append({"kind": "rewardsum", "state": "20D", "loss": "mse (return)", "n": n})
+        runs.append({"kind": "rewardsum", "state": state, "loss": "mse (return)", "n": n_cmp})
+    for n in sizes:  # RewardSum's own data curve, at the paper's state
+        if n != n_cmp:
+            runs.append({"kind": "rewardsum", "state": "20D", "loss": "mse (return)", "n": n})
     return runs
 
 
@@ -412,6 +418,11 @@ def summarise(results: list[dict]) -> list[dict]:
     return rows
 
 
+def comparison_n(rows: list[dict]) -> int:
+    """The training episodes of the state and loss comparisons (see :func:`plan`)."""
+    return next((r["n"] for r in rows if r["state"] != "20D"), max(r["n"] for r in rows))
+
+
 def plot(rows: list[dict], never_f1: float, path: Path) -> None:
     """F1 against training episodes; F1 per state and loss at the largest n (PNG)."""
     import matplotlib
@@ -437,7 +448,7 @@ def plot(rows: list[dict], never_f1: float, path: Path) -> None:
     a.set_ylabel("F1 on the 1,000 test starts (V <= 0)")
     a.set_title("data")
     a.legend(fontsize=8)
-    n_max = max(r["n"] for r in rows)
+    n_max = comparison_n(rows)
     top = [r for r in rows if r["n"] == n_max]
     labels = [f"{r['kind']}\n{r['state']}\n{r['loss']}" for r in top]
     b.barh(
@@ -473,7 +484,7 @@ def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, 
     }
     (out / "value_study.json").write_text(json.dumps(payload, indent=1, default=float))
     plot(rows, never["f1"], out / "value_study.png")
-    n_max = max(r["n"] for r in rows)
+    n_max = comparison_n(rows)
 
     def table(sel) -> list[str]:
         lines = [
@@ -552,7 +563,7 @@ def main(argv: list[str] | None = None) -> None:
     art = Path(cfg["paths"]["artifacts"])
     probe_path = art / "study" / "probe.json"
     probe_result = json.loads(probe_path.read_text()) if probe_path.is_file() else None
-    if args.only in (None, "probe") and probe_result is None:
+    if args.only in (None, "probe"):  # from its cached chunks where it ran before
         probe_result = probe(cfg)
         probe_path.parent.mkdir(parents=True, exist_ok=True)
         probe_path.write_text(json.dumps(probe_result, indent=1))
