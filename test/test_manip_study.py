@@ -128,3 +128,95 @@ def test_the_probe_resumes_from_its_cached_chunks(tmp_path, monkeypatch):
     ran.clear()
     manip_study.probe(cfg, progress=False)
     assert ran == []  # everything cached
+
+
+def test_the_shipped_run_is_chosen_on_validation_never_on_test():
+    from salt_ros.evaluation.manip_study import chosen_run
+
+    def result(kind, val_f1, test_f1, n=500):
+        return {
+            "run": {"kind": kind, "n": n},
+            "validation_fixed": {"f1": val_f1},
+            "test_fixed": {"f1": test_f1},
+        }
+
+    runs = [
+        result("salt", 0.70, 0.90),  # best on test, not on validation
+        result("salt", 0.80, 0.60),
+        result("rewardsum", 0.95, 0.95),  # not a value of SALT's
+        result("salt", 0.80, 0.70, n=250),  # a tie on validation: the one with less data
+    ]
+    assert chosen_run(runs) is runs[3]
+
+
+@pytest.mark.sim
+def test_the_study_runs_end_to_end_resumes_and_ships_its_chosen_value(tmp_path):
+    """Record 30 short episodes, run a tiny study twice (the second from its cache), export."""
+    import json
+    import shutil
+
+    from salt_ros.core.config import load_config
+    from salt_ros.core.model_store import load_model, read_manifest
+    from salt_ros.evaluation import manip_study
+    from salt_ros.rollouts import episode_store
+    from salt_ros.tasks import get_task
+
+    models = tmp_path / "models"
+    shutil.copytree(get_task("manip").model_dir, models)
+    sets = [
+        f"paths.artifacts={tmp_path / 'art'}",
+        f"paths.report={tmp_path / 'report'}",
+        f"paths.models={models}",
+        f"episodes.folder={tmp_path / 'episodes'}",
+        "episodes.chunk=10",
+        "episodes.count=30",
+        "sim.horizon=15",
+        "workers=1",
+        "study.test=10",
+        "study.validation=8",
+        "study.train_sizes=[6]",
+        "study.value.eval_every=10",
+        "study.probe_starts=1",
+        "study.probe_amplitudes=[0.3]",
+        "study.probe_workers=0",
+        "value.steps=20",
+        "rewardsum.steps=20",
+    ]
+    episode_store.main(["--config", "params/manip_offline.yaml", "--set", *sets])
+    argv = ["--config", "params/manip_offline.yaml", "--set", *sets, "--export", "v.pt"]
+    manip_study.main(argv)
+    study = tmp_path / "art" / "study"
+    runs = sorted(p.name for p in study.glob("*.json") if p.name != "probe.json")
+    cfg = load_config("params/manip_offline.yaml")
+    cfg["study"]["train_sizes"] = [6]
+    assert len(runs) == len(manip_study.plan(cfg, 12))  # every planned run, once
+    first = json.loads((tmp_path / "report" / "value_study.json").read_text())
+    assert first["split"] == {"test": 10, "validation": 8, "train": 12}
+    assert first["probe"]["starts"] == 1
+    stamps = {p: p.stat().st_mtime_ns for p in study.glob("*.pt")}
+    manip_study.main(argv)  # everything from the cache: no run is trained again
+    assert {p: p.stat().st_mtime_ns for p in study.glob("*.pt")} == stamps
+    entry = read_manifest(models)["models"]["v.pt"]
+    best = manip_study.chosen_run(first["runs"])
+    assert entry["metrics"]["study_run"] == best["key"]
+    same = json.dumps(entry["metrics"]["test"], sort_keys=True)
+    assert same == json.dumps(best["test_fixed"], sort_keys=True)  # NaN (no success) too
+    assert (
+        entry["input_dim"]
+        == 20
+        + {"none": 0, "angles": 7, "angles_velocities": 14}[
+            manip_study.STATES[best["run"]["state"]]
+        ]
+    )
+    net, _ = load_model(models, "v.pt", kind="value")  # loads against its own environment
+    assert net is not None
+
+
+@pytest.mark.parametrize("extra", [7, 14])
+def test_joint_features_script_to_the_same_function(extra):
+    """A value with the joints must export as TorchScript (what the graph loads)."""
+    from salt_ros.envs.tabletop_spec import TabletopJointFeatures
+
+    f = TabletopJointFeatures(extra)
+    x = torch.randn(5, 20 + extra)
+    assert torch.equal(torch.jit.script(f)(x), f(x))

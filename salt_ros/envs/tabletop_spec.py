@@ -212,11 +212,13 @@ class TabletopJointFeatures(torch.nn.Module):
         super().__init__()
         self.base = TabletopFeatures()
         self.extra = int(extra)
+        self.start = STATE_DIM  # an attribute: TorchScript reads no module globals
         self.out_dim = self.base.out_dim + self.extra
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Encode [N, 20 + extra] states as [N, 26 + extra] features."""
-        return torch.cat([self.base(x), x[:, STATE_DIM : STATE_DIM + self.extra] / 2.0], dim=1)
+        joints = x[:, self.start : self.start + self.extra]
+        return torch.cat([self.base(x), joints / 2.0], dim=1)
 
 
 class TabletopTask(Environment):

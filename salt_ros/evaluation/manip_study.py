@@ -153,7 +153,7 @@ def salt_run(data: StudyData, base_cfg: dict, run: dict, progress: bool) -> dict
     train = data.batch(joints, "train", run["n"])
     val = data.starts(joints, "validation")
     fit = train_value(env, vcfg, train, val, progress=progress)
-    return score_run(fit.net, data, joints, True, fit.info, fit.curve)
+    return score_run(fit.net, data, joints, True, fit.info, fit.curve), fit.net
 
 
 def rewardsum_run(data: StudyData, base_cfg: dict, run: dict, progress: bool) -> dict:
@@ -166,7 +166,7 @@ def rewardsum_run(data: StudyData, base_cfg: dict, run: dict, progress: bool) ->
     net, record = train_rewardsum_on_batch(
         env, data.batch(joints, "train", run["n"]), rs, progress
     )
-    return score_run(net, data, joints, False, record, [], fixed=rs.threshold)
+    return score_run(net, data, joints, False, record, [], fixed=rs.threshold), net
 
 
 def score_run(net, data, joints, safe_below: bool, info, curve, fixed: float = 0.0) -> dict:
@@ -224,12 +224,18 @@ def plan(cfg: dict, n_train: int) -> list[dict]:
     return runs
 
 
-def run_all(cfg: dict, data: StudyData, progress: bool = True) -> list[dict]:
-    """Every planned run, from the cache where it was run before with the same data."""
+def run_all(cfg: dict, data: StudyData, store: str, progress: bool = True) -> list[dict]:
+    """Every planned run, from the cache where it was run before with the same data.
+
+    ``store`` names the recorded episodes (the episode store's digest: simulator, policy,
+    horizon, seeds). Each run leaves ``<key>.json`` (its scores) and ``<key>.pt`` (its network,
+    TorchScript) in ``artifacts/manip/study/``; ``result["key"]`` names them.
+    """
     folder = Path(cfg["paths"]["artifacts"]) / "study"
     folder.mkdir(parents=True, exist_ok=True)
     vbase = {**cfg["value"], **cfg["study"]["value"]}
     ids = {  # a run's n names its training episodes; these name the rest of its data
+        "store": store,
         "first_seed": data.episodes[0].seed,
         "test": len(data.split["test"]),
         "validation": len(data.split["validation"]),
@@ -238,15 +244,18 @@ def run_all(cfg: dict, data: StudyData, progress: bool = True) -> list[dict]:
     runs = plan(cfg, len(data.split["train"]))
     for k, run in enumerate(runs):
         base = vbase if run["kind"] == "salt" else cfg["rewardsum"]
-        path = folder / f"{run_key({**run, 'base': base}, ids)}.json"
-        if path.is_file():
+        key = run_key({**run, "base": base}, ids)
+        path, net_path = folder / f"{key}.json", folder / f"{key}.pt"
+        if path.is_file() and net_path.is_file():
             result = json.loads(path.read_text())
         else:
             print(f"study run {k + 1} of {len(runs)}: {run}", flush=True)
             t0 = time.perf_counter()
             fn = salt_run if run["kind"] == "salt" else rewardsum_run
-            result = {"run": run, **fn(data, base, run, progress)}
+            scores, net = fn(data, base, run, progress)
+            result = {"run": run, "key": key, "base": base, **scores}
             result["seconds"] = round(time.perf_counter() - t0, 1)
+            torch.jit.script(net.eval()).save(str(net_path))  # before the json: it marks done
             path.write_text(json.dumps(result, default=float))
         out.append(result)
     return out
@@ -529,6 +538,18 @@ def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, 
         *table([r for r in rows if r["n"] == n_max]),
         "",
     ]
+    best = chosen_run(results)
+    b = best["run"]
+    md += [
+        "## The value chosen on validation",
+        "",
+        f"Among the SALT runs, the best validation F1 at V <= 0 ("
+        f"{best['validation_fixed']['f1']:.3f}) is {b['state']}, {b['loss']}, {b['n']} training "
+        f"episodes (run `{best['key']}`); on the test starts F1 {best['test_fixed']['f1']:.3f}, "
+        f"failure recall {best['test_fixed']['failure_recall']:.2f}, flag precision "
+        f"{best['test_fixed']['flag_precision']:.2f}. `--export FILE` ships it.",
+        "",
+    ]
     if probe_result:
         p = probe_result
         md += [
@@ -547,6 +568,51 @@ def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, 
     return payload
 
 
+def chosen_run(results: list[dict]) -> dict:
+    """The SALT value run with the best validation F1 at V <= 0 (never chosen on test)."""
+    salt = [r for r in results if r["run"]["kind"] == "salt"]
+    return max(salt, key=lambda r: (r["validation_fixed"]["f1"], -r["run"]["n"]))
+
+
+def export(cfg: dict, data: StudyData, results: list[dict], store: str, filename: str) -> Path:
+    """Ship the run chosen on validation as ``filename`` beside the task's models.
+
+    Its manifest entry records the run's settings, its training episodes and store, and its
+    rates on the test starts (held out from every run and every choice).
+    """
+    from salt_ros.core.model_store import save_model
+
+    best = chosen_run(results)
+    run = best["run"]
+    env = data.env(STATES[run["state"]])
+    net = torch.jit.load(str(Path(cfg["paths"]["artifacts"]) / "study" / f"{best['key']}.pt"))
+    split = data.split
+    metrics = {
+        "selection": "best validation F1 at V <= 0 among the value study's SALT runs",
+        "study_run": best["key"],
+        "episode_store": store,
+        "training_episodes": run["n"],
+        "validation_episodes": [split["validation"][0], split["validation"][-1]],
+        "test_episodes": [split["test"][0], split["test"][-1]],
+        "test": best["test_fixed"],
+        "test_threshold_from_validation": best["test_chosen"],
+        "validation": best["validation_fixed"],
+        "best_step": best["info"].get("best_step"),
+    }
+    config = {**best["base"], **run.get("value", {}), "run": run}
+    return save_model(
+        net,
+        Path(cfg["paths"]["models"]),
+        filename,
+        kind="value",
+        env_description=env.describe(),
+        config=config,
+        seed=int(best["base"].get("seed", 0)),
+        metrics=metrics,
+        input_dim=env.aug_dim,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line: the study on the recorded episodes, and the probe."""
     from salt_ros.core.config import deployment_config, load_stage_config, stage_parser
@@ -556,6 +622,12 @@ def main(argv: list[str] | None = None) -> None:
     ap = stage_parser(__doc__)
     ap.add_argument("--only", choices=("runs", "probe"), default=None)
     ap.add_argument("--episodes", type=int, default=None, help="default: every recorded chunk")
+    ap.add_argument(
+        "--export",
+        metavar="FILE",
+        default=None,
+        help="ship the SALT run chosen on validation as FILE in the task's model folder",
+    )
     args = ap.parse_args(argv)
     cfg = deployment_config(load_stage_config(args))
     sha = read_manifest(cfg["paths"]["models"])["models"]["policy.pt"]["sha256"]
@@ -581,9 +653,12 @@ def main(argv: list[str] | None = None) -> None:
     if len(episodes) < least:
         raise SystemExit(f"only {len(episodes)} episodes recorded; the study needs {least}")
     data = StudyData(episodes, test, validation)
-    results = run_all(cfg, data)
+    results = run_all(cfg, data, store.key.digest())
     out = Path(cfg["paths"]["report"])
     payload = write_report(cfg, data, results, probe_result, out)
+    if args.export:
+        path = export(cfg, data, results, store.key.digest(), args.export)
+        print(f"shipped {path} (study run {chosen_run(results)['key']})")
     for r in payload["rows"]:
         print(r)
 
