@@ -1,9 +1,15 @@
 """Fig. 6 (alignment of suggestions): what the study's numbers rest on.
 
-- The simulated panel: its generator is deterministic, follows the documented acceptance rule,
+- The teacher panel: its generator is deterministic, follows the documented acceptance rule,
   has strict annotators who accept neither alternative, and the shipped answers file is exactly
   what the generator writes from the config (so the report's panel is reproducible); a file
   with a missing answer is refused.
+- The independent panel: reproducible from its seed and config (the shipped file too), its
+  rules and noise act as documented, and it is generated without the catalog: with the
+  catalog's features, weights and simulated-human distance made to fail, and unchanged by a
+  perturbed catalog (the teacher panel does change), so wiring it to SIRL's teacher fails here.
+- The report (no simulator): both panels scored on the same decisions, the independent one as
+  the headline per intent and object, and the words "simulated, not people".
 - Counting: approved -> success for every annotator; an alternative -> success only for the
   annotators who accept it; NO_SAFE_GOAL -> failure; AltSuggest counts only unsafe requests,
   "offered" only those with an alternative, "choice" only those with several safe ones.
@@ -19,23 +25,28 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from salt_ros.core.config import load_config
-from salt_ros.evaluation import fig6
+from salt_ros.evaluation import annotators, fig6
 from salt_ros.evaluation.annotators import (
     Annotator,
+    IndependentConfig,
     Panel,
     PanelConfig,
     PanelError,
     accepts,
+    independent_cost,
+    make_independent_panel,
     make_panel,
 )
-from salt_ros.similarity.catalog import ObjectCatalog
+from salt_ros.similarity.catalog import ObjectCatalog, SimulatedHuman
 
 OBJECTS = ["red_mug", "brown_bowl", "red_bowl"]
 CONFIG = "params/manip_offline.yaml"
@@ -122,6 +133,21 @@ def test_shipped_panel_file_is_what_the_generator_writes(cfg, catalog, shipped_c
     loaded = Panel.load(shipped)
     assert loaded.intents == list(cfg["fig6"]["intents"])
     assert len(loaded.annotators) == shipped_config.count
+    assert loaded.kind == "teacher" and "upper bound" in loaded.label
+
+
+def test_make_panel_writes_both_shipped_files(cfg):
+    f6 = fig6.fig6_section(cfg)
+    files = {"independent": f6["independent_panel"], "teacher": f6["panel"]}
+    made = fig6.generate_panels(cfg)
+    assert list(made) == list(fig6.PANELS) == ["independent", "teacher"]
+    for kind, panel in made.items():
+        assert panel.kind == kind
+        assert Path(files[kind]).read_text() == panel.to_yaml(), (
+            f"the shipped {kind} panel differs from a fresh --make-panel: regenerate it"
+        )
+    loaded = fig6.load_panels(f6, list(cfg["fig6"]["intents"]), OBJECTS)
+    assert {k: p.kind for k, p in loaded.items()} == {k: k for k in fig6.PANELS}
 
 
 def test_panel_round_trip_and_refuses_a_missing_answer(tmp_path, cfg, catalog, shipped_config):
@@ -133,6 +159,143 @@ def test_panel_round_trip_and_refuses_a_missing_answer(tmp_path, cfg, catalog, s
     (tmp_path / "bad.yaml").write_text(bad)
     with pytest.raises(PanelError, match="yes/no"):
         Panel.load(tmp_path / "bad.yaml")
+
+
+# ------------------------------------------------------------------ the independent panel
+
+INTENTS = ["drinking soup", "sorting kitchen by the same color"]
+
+
+@pytest.fixture(scope="module")
+def independent_config(cfg):
+    return IndependentConfig.from_dict(cfg["fig6"]["independent_annotators"])
+
+
+def _independent(config):
+    return make_independent_panel(INTENTS, OBJECTS, config)
+
+
+def test_independent_panel_is_reproducible_from_its_seed(independent_config):
+    a, b = _independent(independent_config), _independent(independent_config)
+    assert a.to_yaml() == b.to_yaml()
+    other = _independent(dataclasses.replace(independent_config, seed=1))
+    assert [x.tolerance for x in other.annotators] != [x.tolerance for x in a.annotators]
+    assert other.to_yaml() != a.to_yaml()
+
+
+def test_independent_panel_file_round_trip(tmp_path, independent_config):
+    panel = _independent(independent_config)
+    back = Panel.load(panel.save(tmp_path / "i.yaml"))
+    assert back.kind == "independent" and "never learned" in back.label
+    assert back.to_yaml() == panel.to_yaml()
+
+
+def test_independent_panel_does_not_read_the_catalog(monkeypatch, independent_config):
+    """Generated with every catalog input made to fail: no features, weights or distance."""
+    want = _independent(independent_config).to_yaml()
+
+    def boom(*args, **kwargs):
+        raise AssertionError("the independent panel read the catalog (SIRL's teacher)")
+
+    monkeypatch.setattr(SimulatedHuman, "__init__", boom)
+    monkeypatch.setattr(SimulatedHuman, "distances", boom)
+    monkeypatch.setattr(SimulatedHuman, "most_similar_pair", boom)
+    for name in ("load", "feature_matrix", "intent", "human"):
+        monkeypatch.setattr(ObjectCatalog, name, boom)
+    monkeypatch.setattr(annotators, "annotator_weights", boom)
+    assert _independent(independent_config).to_yaml() == want
+
+
+def test_independent_panel_ignores_a_perturbed_catalog(tmp_path, cfg):
+    """Another catalog (features and weights changed) moves the teacher, not the independent."""
+    raw = yaml.safe_load(Path(ObjectCatalog.load().path).read_text())
+    for o in raw["objects"]:
+        o["features"] = [round(1.0 - v, 3) for v in o["features"]]  # every feature flipped
+    for i in raw["intents"]:
+        i["weights"] = {k: 1.0 for k in ("holds_liquid", "plastic", "metal", "blue")}
+    path = tmp_path / "kitchen.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    other = json.loads(json.dumps(cfg))
+    other["fig6"]["catalog"] = str(path)
+    base, moved = fig6.generate_panels(cfg), fig6.generate_panels(other)
+    assert moved["independent"].to_yaml() == base["independent"].to_yaml()
+    teacher = [a.answers for a in base["teacher"].annotators]
+    assert [a.answers for a in moved["teacher"].annotators] != teacher
+
+
+def test_independent_panel_shares_no_generating_feature_or_weight(catalog, independent_config):
+    """Its attributes are not catalog features, and its generator records no catalog."""
+    panel = _independent(independent_config)
+    attrs = {k for a in independent_config.objects.values() for k in a}
+    assert not attrs & set(catalog.feature_names)
+    assert "catalog" not in panel.generator
+    # its answers are not the teacher panel's: the models disagree somewhere
+    teacher = make_panel(catalog, INTENTS, OBJECTS, PanelConfig())
+    agree = [
+        x.answers == y.answers for x, y in zip(panel.annotators, teacher.annotators, strict=True)
+    ]
+    assert not all(agree)
+
+
+def test_independent_rules_costs_and_noise(independent_config):
+    cfg = dataclasses.replace(independent_config, noise=0.0)
+    soup, colour = INTENTS
+    # a held rule rejects whatever the tolerance: the plastic salad bowl cannot hold hot soup
+    held = {"held": [True], "scale": _ones(cfg, soup)}
+    assert math.isinf(independent_cost(cfg, soup, "red_mug", "red_bowl", held))
+    assert independent_cost(cfg, soup, "red_bowl", "brown_bowl", held) == pytest.approx(0.3)
+    waived = {"held": [False], "scale": _ones(cfg, soup)}
+    # waived: 0.8 (not hot-safe) + mug/bowl 0.5 + handle 0.2 + 2 size steps x 0.3 + 0.4
+    assert independent_cost(cfg, soup, "red_mug", "red_bowl", waived) == pytest.approx(2.5)
+    # colour: red to brown is a similar colour (0.6 x 1.0) when the rule is waived
+    w = {"held": [False], "scale": _ones(cfg, colour)}
+    assert independent_cost(cfg, colour, "red_mug", "brown_bowl", w) == pytest.approx(
+        0.6 + 0.2 + 0.1 + 0.05
+    )
+    held = {"held": [True], "scale": _ones(cfg, colour)}
+    assert math.isinf(independent_cost(cfg, colour, "red_mug", "brown_bowl", held))
+    # everyone holding the colour rule, no noise: nobody accepts a brown bowl for a red mug
+    strict = dataclasses.replace(
+        cfg,
+        intents={
+            **cfg.intents,
+            colour: {
+                **cfg.intents[colour],
+                "rules": [{**cfg.intents[colour]["rules"][0], "share": 1.0}],
+            },
+        },
+    )
+    p = _independent(strict)
+    assert int(p.acceptance(colour, "red_mug")["brown_bowl"].sum()) == 0
+    # answer noise flips about `noise` of the answers, the other draws kept
+    quiet = _independent(dataclasses.replace(cfg, count=300))
+    noisy = _independent(dataclasses.replace(cfg, count=300, noise=0.2))
+    flips = [
+        x.answers[i][r][g] != y.answers[i][r][g]
+        for x, y in zip(quiet.annotators, noisy.annotators, strict=True)
+        for i in INTENTS
+        for r in OBJECTS
+        for g in OBJECTS
+        if g != r
+    ]
+    assert 0.16 < np.mean(flips) < 0.24
+
+
+def _ones(cfg, intent):
+    spec = cfg.rules_for(intent)
+    return {f"{k}:{t}": 1.0 for k in ("differs", "steps", "lacks") for t in spec.get(k) or {}}
+
+
+def test_independent_config_is_checked(independent_config):
+    with pytest.raises(ValueError, match="noise"):
+        dataclasses.replace(independent_config, noise=0.6)
+    bad = {"drinking soup": {"rules": [{"require": "gold_rim", "share": 0.5, "waived_cost": 1}]}}
+    with pytest.raises(ValueError, match="gold_rim"):
+        dataclasses.replace(independent_config, intents=bad)
+    with pytest.raises(PanelError, match="no attributes"):
+        make_independent_panel(INTENTS, [*OBJECTS, "wine_glass"], independent_config)
+    with pytest.raises(PanelError, match="no rules"):
+        make_independent_panel(["microwaving soup"], OBJECTS, independent_config)
 
 
 # ------------------------------------------------------------------ counting
@@ -279,29 +442,139 @@ def test_tiny_study_counts_add_up_and_repeat(tmp_path, cfg, monkeypatch):
         assert st["seeds"][1] - st["seeds"][0] == st["states"] - 1
         for intent in a["intents"]:
             for m in ("euclidean", "sirl"):
-                c = a["per_goal"][intent][req][m]
+                c = a["decisions"][intent][req][m]
                 assert c["n"] == st["states"]
                 assert (
                     c["approved"] + sum(c["alternatives"].values()) + c["no_safe_goal"] == c["n"]
                 )
                 assert c["n"] - c["approved"] == st["altsuggest"]  # the monitor's split
                 assert c["no_safe_goal"] == st["no_safe_goal"]
-                assert c["altsuggest"]["n"] == st["altsuggest"]
-                assert c["offered"]["n"] == sum(c["alternatives"].values())
                 both = int(((v[:, k] > thr) & ((v <= thr).sum(dim=1) == 2)).sum())
-                assert c["choice"]["n"] == sum(c["choices"].values()) == both
-    # Re-scoring with the shipped generator settings reproduces the shipped panel's numbers.
-    t = str(a["panel"]["generator"]["tolerance_median"])
-    if t in a["sensitivity"]:
-        for intent, by_req in a["sensitivity"][t].items():
-            for req, by_m in by_req.items():
-                for m, means in by_m.items():
-                    for kind, mean in means.items():
-                        assert mean == a["per_goal"][intent][req][m][kind]["mean"]
+                assert sum(c["choices"].values()) == both
+                for pres in a["panels"].values():  # both panels score the same decisions
+                    al = pres["per_goal"][intent][req][m]
+                    assert al["altsuggest"]["n"] == st["altsuggest"]
+                    assert al["offered"]["n"] == sum(c["alternatives"].values())
+                    assert al["choice"]["n"] == both
+    assert list(a["panels"]) == ["independent", "teacher"]
     total = sum(s["states"] for s in a["states"].values())
-    for m in ("euclidean", "sirl"):
-        assert a["overall"][m]["all"]["n"] == total * len(a["intents"])
+    for pres in a["panels"].values():
+        # Re-scoring with the shipped generator settings reproduces the panel's own numbers.
+        t = str(pres["generator"]["tolerance_median"])
+        if t in pres["sensitivity"]:
+            for intent, by_req in pres["sensitivity"][t].items():
+                for req, by_m in by_req.items():
+                    for m, means in by_m.items():
+                        for kind, mean in means.items():
+                            assert mean == pres["per_goal"][intent][req][m][kind]["mean"]
+        for m in ("euclidean", "sirl"):
+            assert pres["overall"][m]["all"]["n"] == total * len(a["intents"])
     paths = fig6.save({**a, "_values": va}, tmp_path / "out", "test", tmp_path / "art")
     for key in ("json", "png", "md", "values"):
         assert paths[key].is_file() and paths[key].stat().st_size > 0
     assert json.loads(paths["json"].read_text())["total_states"] == total
+
+
+# ------------------------------------------------------------------ the report
+
+
+def _fake_study(cfg, catalog):
+    """A result as run_study returns it, from synthetic values (no simulator)."""
+    f6 = fig6.fig6_section(cfg)
+    intents = list(cfg["fig6"]["intents"])
+    gen = torch.Generator().manual_seed(0)
+    values = {r: torch.rand(40, 3, generator=gen) * 2 - 1.2 for r in OBJECTS}
+    # three measures that disagree: each prefers a different alternative order
+    order = {"euclidean": (0, 1, 2), "cosine": (0, 2, 1), "sirl": (1, 0, 2)}
+    tables = {
+        m: {
+            i: {
+                r: torch.tensor([0.0 if o == r else 1.0 + o_rank(o, r, perm) for o in OBJECTS])
+                for r in OBJECTS
+            }
+            for i in intents
+        }
+        for m, perm in order.items()
+    }
+    counts = fig6.evaluate_decisions(values, tables, OBJECTS, intents, f6, progress=False)
+    panels = fig6.load_panels(f6, intents, OBJECTS)
+    files = {"independent": f6["independent_panel"], "teacher": f6["panel"]}
+    ran = list(order)
+    return {
+        "figure": "fig6",
+        "value_file": "value.pt",
+        "value_sha256": "0" * 64,
+        "sim": {},
+        "threshold": 0.0,
+        "fig6": {k: v for k, v in f6.items() if k != "llm"},
+        "intents": intents,
+        "objects": OBJECTS,
+        "measures": {m: {"ran": True, "reason": ""} for m in ran},
+        "sirl_training": {},
+        "states": {
+            r: {
+                "states": 40,
+                "seeds": [0, 39],
+                "altsuggest": 0,
+                "altsuggest_pct": 0.0,
+                "no_safe_goal": 0,
+            }
+            for r in OBJECTS
+        },
+        "total_states": 120,
+        "starts_with_a_rejected_object_pct": 0.0,
+        "decisions": {
+            i: {r: {m: dataclasses.asdict(c) for m, c in by_m.items()} for r, by_m in b.items()}
+            for i, b in counts.items()
+        },
+        "panels": fig6.score_panels(counts, panels, files, catalog, ran),
+        "seconds": {"states": 0.0, "total": 0.0},
+    }
+
+
+def o_rank(o, r, perm):
+    """Rank of object ``o`` among the alternatives to ``r`` under a measure's order."""
+    alts = [OBJECTS[k] for k in perm if OBJECTS[k] != r]
+    return alts.index(o)
+
+
+def test_report_has_both_panels_with_the_independent_one_as_headline(tmp_path, cfg, catalog):
+    result = _fake_study(cfg, catalog)
+    paths = fig6.save(result, tmp_path, "test")
+    md = paths["md"].read_text()
+    data = json.loads(paths["json"].read_text())
+    assert list(data["panels"]) == ["independent", "teacher"]
+    assert "simulated, not people" in md.lower()
+    assert "teacher panel (upper bound: SIRL was trained on this model)" in md
+    assert "Independent panel (a model SIRL never learned from)" in md
+    assert md.index("## Headline: the independent panel") < md.index("## Setup")
+    for pk in ("independent", "teacher"):
+        assert Path(data["panels"][pk]["file"]).name in md
+        assert f"{'Independent panel' if pk == 'independent' else 'Teacher panel'}" in md
+    # each intent and requested object has a headline row with the independent panel's
+    # offered and choice shares, and the teacher's choice share as the upper bound
+    head = md[md.index("## Headline") : md.index("## Setup")]
+    ind, tea = data["panels"]["independent"], data["panels"]["teacher"]
+    differ = 0
+    for intent in data["intents"]:
+        for req in OBJECTS:
+            i_m, t_m = ind["per_goal"][intent][req], tea["per_goal"][intent][req]
+            cells = [
+                " / ".join(
+                    f"{m[:3]} {fig6._pct(by[m][k]['mean'])}"
+                    for m in ("euclidean", "cosine", "sirl")
+                )
+                for by, k in ((i_m, "offered"), (i_m, "choice"), (t_m, "choice"))
+            ]
+            rows = [ln for ln in head.splitlines() if ln.startswith(f"| {intent} | {req} |")]
+            assert len(rows) == 1
+            assert all(c in rows[0] for c in cells), (rows[0], cells)
+            differ += i_m["sirl"]["choice"]["mean"] != t_m["sirl"]["choice"]["mean"]
+    assert differ, "the two panels scored the same everywhere: the test shows nothing"
+
+
+def test_a_teacher_file_in_the_independent_slot_is_refused(cfg):
+    f6 = dict(fig6.fig6_section(cfg))
+    f6["independent_panel"] = f6["panel"]
+    with pytest.raises(PanelError, match="teacher panel, expected independent"):
+        fig6.load_panels(f6, list(cfg["fig6"]["intents"]), OBJECTS)

@@ -1,7 +1,10 @@
-# Fig. 6: answers of the simulated annotator panel (salt_ros.evaluation.annotators).
+# Fig. 6: answers of a simulated annotator panel (salt_ros.evaluation.annotators):
+# the teacher panel (upper bound: SIRL was trained on this model).
+# Simulated annotators, not people.
 # Written by: python -m salt_ros.evaluation.fig6 --config params/manip_offline.yaml --make-panel
 # Do not edit by hand: test/test_fig6.py checks it against a fresh generation.
 # answers: annotator -> intent -> requested goal -> {alternative: accepted}.
+kind: teacher
 generator:
   module: salt_ros.evaluation.annotators
   catalog: kitchen.yaml

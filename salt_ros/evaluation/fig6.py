@@ -8,9 +8,12 @@ filter runs it) decides with each similarity measure: APPROVED when V(s; g_h) <=
 the safe object closest to g_h by the measure (ALTERNATIVE), NO_SAFE_GOAL when none is safe.
 
 Alignment (the paper's): a decision succeeds for an annotator when the request is approved, or
-when the proposed alternative is one that annotator accepts (the panel of
-:mod:`salt_ros.evaluation.annotators`); NO_SAFE_GOAL is a failure (nothing the person wanted
-is offered). Mean over annotators and states, standard deviation over annotators (and over
+when the proposed alternative is one that annotator accepts; NO_SAFE_GOAL is a failure
+(nothing the person wanted is offered). The annotators are simulated, not people
+(:mod:`salt_ros.evaluation.annotators`), and every decision is scored against two panels: the
+independent panel (a rule-based model SIRL never learned from: the headline) and the teacher
+panel (drawn from the simulated-human distance SIRL's training triplets came from: an upper
+bound for SIRL). Mean over annotators and states, standard deviation over annotators (and over
 annotator-state pairs), per intent and initial goal; AltSuggest is the same on the states
 where the requested goal was unsafe only, "offered" over the states where an alternative was
 proposed (NO_SAFE_GOAL left out), and "choice" over those where several alternatives were safe
@@ -25,7 +28,8 @@ endpoint is configured, and is otherwise reported as not run.
     python -m salt_ros.evaluation.fig6 --config params/manip_offline.yaml [--make-panel]
 
 writes ``fig6.json``, ``fig6.md`` and ``fig6.png`` to ``fig6.out``; ``--make-panel`` (re)writes
-the panel's answers file from ``fig6.annotators`` and stops.
+both panels' answers files (``fig6.independent_panel`` from ``fig6.independent_annotators``,
+``fig6.panel`` from ``fig6.annotators``) and stops.
 """
 
 from __future__ import annotations
@@ -43,7 +47,16 @@ import torch
 from tqdm import tqdm
 
 from salt_ros.core.model_store import sha256_of
-from salt_ros.evaluation.annotators import DEFAULT_PANEL, Panel, PanelConfig, make_panel
+from salt_ros.evaluation.annotators import (
+    DEFAULT_INDEPENDENT_PANEL,
+    DEFAULT_PANEL,
+    IndependentConfig,
+    Panel,
+    PanelConfig,
+    PanelError,
+    make_independent_panel,
+    make_panel,
+)
 from salt_ros.safety.goal_search import ALTERNATIVE, NO_SAFE_GOAL, REQUESTED, enumerate_goals
 from salt_ros.similarity import MEASURES, measure_for_env
 from salt_ros.similarity.base import SimilarityConfigError, SimilarityUnavailableError
@@ -55,6 +68,8 @@ GOAL_STRIDE = 100_000
 #: The issue's target: SIRL's AltSuggest alignment on every initial goal with AltSuggest cases.
 GOAL_SIRL = 0.9
 PLOT_MEASURES = ("euclidean", "cosine", "sirl", "llm")
+#: The panels every decision is scored against, the headline first.
+PANELS = ("independent", "teacher")
 #: Tolerance medians of the panel-sensitivity table (the other draws kept).
 SENSITIVITY = (0.8, 1.0, 1.2, 1.4, 1.6)
 
@@ -274,6 +289,8 @@ def fig6_section(cfg: dict) -> dict:
         "seed_base": 9_000_000,
         "threshold": 0.0,
         "panel": str(DEFAULT_PANEL),
+        "independent_panel": str(DEFAULT_INDEPENDENT_PANEL),
+        "independent_annotators": {},
         "catalog": None,
         "cosine_model_path": None,
         "sirl_model": None,
@@ -298,16 +315,14 @@ def evaluate_decisions(values: dict, tables: dict, objects, intents, f6, progres
     return out
 
 
-def aggregate(counts: dict, panel: Panel, f6: dict, measures: list[str]) -> dict:
-    """Alignment per intent and initial goal, per intent, and overall, per measure."""
+def aggregate(counts: dict, panel: Panel, measures: list[str]) -> dict:
+    """Alignment with ``panel`` per intent and initial goal, per intent, and overall."""
     per_goal, per_intent, overall = {}, {}, {}
     for intent, by_req in counts.items():
-        per_goal[intent] = {}
-        for req, by_m in by_req.items():
-            per_goal[intent][req] = {
-                m: {**dataclasses.asdict(c), **alignment(c, panel, intent, req)}
-                for m, c in by_m.items()
-            }
+        per_goal[intent] = {
+            req: {m: alignment(c, panel, intent, req) for m, c in by_m.items()}
+            for req, by_m in by_req.items()
+        }
         per_intent[intent] = {
             m: {
                 kind: pooled([(by_req[r][m], intent, r) for r in by_req], panel, kind)
@@ -322,10 +337,10 @@ def aggregate(counts: dict, panel: Panel, f6: dict, measures: list[str]) -> dict
 
 
 def goal_check(per_goal: dict, measures: list[str], kind: str = "altsuggest") -> dict:
-    """The issue's target, per intent and initial goal with AltSuggest cases.
+    """The earlier target (SIRL >= 90 % and above both), per intent and initial goal.
 
-    ``kind`` "altsuggest" counts NO_SAFE_GOAL as a failure (the headline); "offered" scores
-    the states where an alternative was offered only, "choice" those where several were safe.
+    ``kind`` "altsuggest" counts NO_SAFE_GOAL as a failure; "offered" scores the states where
+    an alternative was offered only, "choice" those where several were safe.
     """
     rows, ok = [], True
     for intent, by_req in per_goal.items():
@@ -351,20 +366,65 @@ def goal_check(per_goal: dict, measures: list[str], kind: str = "altsuggest") ->
     return {"rows": rows, "all_met": ok and bool(rows)}
 
 
-def sensitivity(counts: dict, catalog, panel: Panel, objects: list[str]) -> dict:
-    """AltSuggest alignment per measure for panels redrawn with other tolerance medians.
+def beats_check(agg: dict, measures: list[str], kind: str) -> dict:
+    """Issue 22's goal: SIRL's alternatives accepted more often than Euclidean's and cosine's.
 
-    The generator settings are the shipped panel's; the draws (seed) stay the same and only
-    the median tolerance moves. The decisions do not depend on the panel, so this re-scores
-    the same counts.
+    Per intent and initial goal with states of ``kind`` ("offered": a safe alternative
+    existed; "choice": several did), per intent pooled, and over both intents. A tie is not
+    "more often". ``all_met`` is over the per-goal rows.
     """
-    names = {f.name for f in dataclasses.fields(PanelConfig)}
-    base = PanelConfig(**{k: v for k, v in panel.generator.items() if k in names})
+    others = [m for m in ("euclidean", "cosine") if m in measures]
+
+    def row(intent: str, req: str, by_m: dict) -> dict | None:
+        if "sirl" not in by_m or by_m["sirl"][kind]["n"] == 0:
+            return None
+        s = by_m["sirl"][kind]["mean"]
+        r = {
+            "intent": intent,
+            "initial_goal": req,
+            "n": by_m["sirl"][kind]["n"],
+            "means": {m: by_m[m][kind]["mean"] for m in (*others, "sirl")},
+            "sirl_above": {m: s > by_m[m][kind]["mean"] for m in others},
+            "sirl_tied": {m: s == by_m[m][kind]["mean"] for m in others},
+        }
+        r["met"] = bool(others) and all(r["sirl_above"].values())
+        below = any(s < by_m[m][kind]["mean"] for m in others)
+        r["outcome"] = "ahead" if r["met"] else ("behind" if below else "tied")
+        return r
+
+    goals = [
+        r
+        for intent, by_req in agg["per_goal"].items()
+        for req, by_m in by_req.items()
+        if (r := row(intent, req, by_m)) is not None
+    ]
+    intents = [
+        r for i, by_m in agg["per_intent"].items() if (r := row(i, "all", by_m)) is not None
+    ]
+    overall = row("all", "all", agg["overall"])
+    return {
+        "kind": kind,
+        "rows": goals,
+        "per_intent": intents,
+        "overall": overall,
+        "met_goals": sum(r["met"] for r in goals),
+        "outcomes": {
+            o: sum(r["outcome"] == o for r in goals) for o in ("ahead", "tied", "behind")
+        },
+        "all_met": bool(goals) and all(r["met"] for r in goals),
+    }
+
+
+def sensitivity(counts: dict, redraw) -> dict:
+    """AltSuggest, offered and choice alignment per measure for panels of other tolerances.
+
+    ``redraw(t)`` is the panel generated with median tolerance ``t`` and every other setting
+    and draw unchanged. The decisions do not depend on the panel, so this re-scores the same
+    counts.
+    """
     out = {}
     for t in SENSITIVITY:
-        panel = make_panel(
-            catalog, list(counts), objects, dataclasses.replace(base, tolerance_median=t)
-        )
+        panel = redraw(t)
         out[str(t)] = {
             intent: {
                 req: {
@@ -395,6 +455,93 @@ def panel_summary(panel: Panel, intents: list[str], goals: list[str]) -> dict:
     return out
 
 
+def load_panels(f6: dict, intents: list[str], objects: list[str]) -> dict[str, Panel]:
+    """The study's panels by kind, headline first; PanelError if one is unusable."""
+    files = {"independent": f6["independent_panel"], "teacher": f6["panel"]}
+    panels = {}
+    for kind in PANELS:
+        panel = Panel.load(files[kind])
+        if panel.kind != kind:
+            raise PanelError(f"{files[kind]} holds a {panel.kind} panel, expected {kind}")
+        panel.check_covers(intents, objects)
+        panels[kind] = panel
+    return panels
+
+
+def redrawer(panel: Panel, catalog: ObjectCatalog, intents: list[str], objects: list[str]):
+    """A function t -> ``panel`` regenerated with median tolerance t (for :func:`sensitivity`)."""
+    if panel.kind == "teacher":
+        names = {f.name for f in dataclasses.fields(PanelConfig)}
+        base = PanelConfig(**{k: v for k, v in panel.generator.items() if k in names})
+        return lambda t: make_panel(
+            catalog, intents, objects, dataclasses.replace(base, tolerance_median=t)
+        )
+    names = {f.name for f in dataclasses.fields(IndependentConfig)}
+    ibase = IndependentConfig(**{k: v for k, v in panel.generator.items() if k in names})
+    return lambda t: make_independent_panel(
+        intents, objects, dataclasses.replace(ibase, tolerance_median=t)
+    )
+
+
+def sirl_training_overlap(catalog: ObjectCatalog, entry: dict, intents, objects) -> dict:
+    """What SIRL's triplets held for the study's intents (was the table's own triplet shown).
+
+    Re-draws the shipped encoder's triplets (``labelled_triplets`` with its manifest's seed and
+    ``triplets_per_intent``) and reports, per intent, whether the triplet of the table objects
+    was among the shown ones and the simulated human's answer to it.
+    """
+    from salt_ros.learning.sirl import labelled_triplets
+
+    cfg = entry.get("config") or {}
+    if "triplets_per_intent" not in cfg or "seed" not in entry:
+        return {}
+    gen = torch.Generator().manual_seed(int(entry["seed"]))
+    shown, _ = labelled_triplets(catalog, int(cfg["triplets_per_intent"]), gen)
+    table = set(objects)
+    out = {"seed": int(entry["seed"]), "triplets_per_intent": int(cfg["triplets_per_intent"])}
+    out["intents_trained"] = list(shown)
+    out["table_triplet"] = {}
+    for intent in intents:
+        hit = [t for t in shown.get(intent, []) if set(t) == table]
+        out["table_triplet"][intent] = {
+            "shown": bool(hit),
+            "answer": list(hit[0])
+            if hit
+            else list(catalog.human(intent).most_similar_pair(tuple(objects))),
+        }
+    return out
+
+
+def score_panels(counts: dict, panels: dict, files: dict, catalog, measures: list[str]) -> dict:
+    """Every panel's alignment, checks and sensitivity for the same decisions, by kind.
+
+    ``counts`` is :func:`evaluate_decisions`' result, ``files`` the panels' answers files.
+    """
+    intents = list(counts)
+    out = {}
+    for kind, panel in panels.items():
+        agg = aggregate(counts, panel, measures)
+        goals = [r for by_req in counts.values() for r in by_req]
+        out[kind] = {
+            "kind": kind,
+            "label": panel.label,
+            "file": str(files[kind]),
+            "sha256": sha256_of(Path(files[kind])),
+            "annotators": len(panel.annotators),
+            "generator": panel.generator,
+            "summary": panel_summary(panel, intents, list(dict.fromkeys(goals))),
+            **agg,
+            "beats": {
+                k: beats_check(agg, measures, k) for k in ("offered", "choice", "altsuggest")
+            },
+            "goal": goal_check(agg["per_goal"], measures),
+            "goal_offered": goal_check(agg["per_goal"], measures, "offered"),
+            "goal_choice": goal_check(agg["per_goal"], measures, "choice"),
+            "sensitivity": sensitivity(counts, redrawer(panel, catalog, intents, panel.objects)),
+        }
+    return out
+
+
 def run_study(cfg: dict, progress: bool = True) -> dict:
     """The whole study on the config's deployment distribution; the result dict."""
     from salt_ros.core.config import deployment_config
@@ -408,8 +555,7 @@ def run_study(cfg: dict, progress: bool = True) -> dict:
     objects = env.object_ids()
     catalog = ObjectCatalog.load(f6.get("catalog") or None)
     intents = [catalog.intent(i).text for i in f6["intents"]]
-    panel = Panel.load(f6["panel"])
-    panel.check_covers(intents, objects)
+    panels = load_panels(f6, intents, objects)
     models = Path(cfg["paths"]["models"])
     value_file = cfg.get("value_file", "value.pt")
     monitor = LearnedValueMonitor.from_folder(env, models, value_file)
@@ -433,7 +579,9 @@ def run_study(cfg: dict, progress: bool = True) -> dict:
         sim.close()
     t_states = time.perf_counter() - t_states
     counts = evaluate_decisions(values, tables, objects, intents, f6, progress)
-    agg = aggregate(counts, panel, f6, ran)
+
+    files = {"independent": f6["independent_panel"], "teacher": f6["panel"]}
+    panel_results = score_panels(counts, panels, files, catalog, ran)
 
     states = {}
     for req, v in values.items():
@@ -452,6 +600,7 @@ def run_study(cfg: dict, progress: bool = True) -> dict:
         }
     total = sum(s["states"] for s in states.values())
     any_rejected = sum(int((v > threshold).any(dim=1).sum()) for v in values.values())
+    sirl_entry = getattr(measures.get("sirl"), "entry", None) or {}
     return {
         "figure": "fig6",
         "value_file": value_file,
@@ -459,24 +608,18 @@ def run_study(cfg: dict, progress: bool = True) -> dict:
         "sim": cfg["sim"],
         "threshold": threshold,
         "fig6": {k: v for k, v in f6.items() if k != "llm"},
-        "panel": {
-            "file": str(f6["panel"]),
-            "sha256": sha256_of(Path(f6["panel"])),
-            "annotators": len(panel.annotators),
-            "generator": panel.generator,
-            "summary": panel_summary(panel, intents, f6["initial_goals"]),
-        },
         "intents": intents,
         "objects": objects,
         "measures": {m: {"ran": m in tables, "reason": not_run.get(m, "")} for m in names},
+        "sirl_training": sirl_training_overlap(catalog, sirl_entry, intents, objects),
         "states": states,
         "total_states": total,
         "starts_with_a_rejected_object_pct": 100.0 * any_rejected / total,
-        **agg,
-        "goal": goal_check(agg["per_goal"], ran),
-        "goal_offered": goal_check(agg["per_goal"], ran, "offered"),
-        "goal_choice": goal_check(agg["per_goal"], ran, "choice"),
-        "sensitivity": sensitivity(counts, catalog, panel, objects),
+        "decisions": {
+            i: {r: {m: dataclasses.asdict(c) for m, c in by_m.items()} for r, by_m in by_r.items()}
+            for i, by_r in counts.items()
+        },
+        "panels": panel_results,
         "seconds": {
             "states": round(t_states, 1),
             "total": round(time.perf_counter() - t0, 1),
@@ -499,7 +642,7 @@ def _cell(s: dict) -> str:
 
 
 def plot_fig6(result: dict, path: Path) -> None:
-    """Grouped bars per intent and initial goal: all states, AltSuggest, and offers only."""
+    """Grouped bars per intent and initial goal, one column per panel (headline left)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -507,46 +650,200 @@ def plot_fig6(result: dict, path: Path) -> None:
 
     measures = [m for m in PLOT_MEASURES if result["measures"].get(m, {}).get("ran")]
     groups = [(i, r) for i in result["intents"] for r in result["fig6"]["initial_goals"]]
-    panels = (
-        ("all", "Alignment, all initial states"),
-        (
-            "altsuggest",
-            "AltSuggest: states where the requested goal was unsafe (NO_SAFE_GOAL fails)",
-        ),
-        ("offered", "AltSuggest states where an alternative was offered"),
-        ("choice", "AltSuggest states where several alternatives were safe (the measure chose)"),
+    rows = (
+        ("all", "all initial states"),
+        ("altsuggest", "requested goal unsafe (NO_SAFE_GOAL fails)"),
+        ("offered", "a safe alternative existed and was offered"),
+        ("choice", "several alternatives were safe (the measure chose)"),
     )
-    fig, axes = plt.subplots(len(panels), 1, figsize=(11, 11), sharex=True)
+    kinds = [k for k in PANELS if k in result["panels"]]
+    fig, axes = plt.subplots(
+        len(rows), len(kinds), figsize=(8 * len(kinds), 11), sharex=True, squeeze=False
+    )
     w = 0.8 / max(len(measures), 1)
-    for ax, (kind, title) in zip(axes, panels, strict=True):
-        for k, m in enumerate(measures):
-            xs, ys, es = [], [], []
-            for g, (intent, req) in enumerate(groups):
-                s = result["per_goal"][intent][req][m][kind]
-                if s["n"] == 0:
-                    continue
-                xs.append(g + (k - (len(measures) - 1) / 2) * w)
-                y, e = 100 * s["mean"], 100 * s["std_annotators"]
-                ys.append(y)
-                es.append((min(e, y), min(e, 100 - y)))  # a rate stays in [0, 100]
-            es = np.array(es).T if es else None
-            ax.bar(xs, ys, w, yerr=es, capsize=2, label=m, color=f"C{PLOT_MEASURES.index(m)}")
-        ax.set_ylim(0, 109)
-        ax.set_ylabel("alignment (%)")
-        ax.set_title(title, fontsize=9)
-        ax.grid(axis="y", lw=0.3)
-        if kind != "all":
-            ax.axhline(100 * GOAL_SIRL, color="grey", ls="--", lw=0.8)
-            for g, (intent, req) in enumerate(groups):
-                n = result["per_goal"][intent][req][measures[0]][kind]["n"] if measures else 0
-                ax.text(g, 101, f"n={n}", ha="center", fontsize=7)
-    labels = [f"{i}\n{r}".replace(" by the same", "\nby the same") for i, r in groups]
-    axes[-1].set_xticks(range(len(groups)), labels, fontsize=7)
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="upper right", fontsize=8, ncols=4)
-    fig.suptitle("Fig. 6: alignment of suggestions (error bars: std over annotators)", x=0.35)
+    for col, pk in enumerate(kinds):
+        pres = result["panels"][pk]
+        for r, (kind, title) in enumerate(rows):
+            ax = axes[r][col]
+            for k, m in enumerate(measures):
+                xs, ys, es = [], [], []
+                for g, (intent, req) in enumerate(groups):
+                    s = pres["per_goal"][intent][req][m][kind]
+                    if s["n"] == 0:
+                        continue
+                    xs.append(g + (k - (len(measures) - 1) / 2) * w)
+                    y, e = 100 * s["mean"], 100 * s["std_annotators"]
+                    ys.append(y)
+                    es.append((min(e, y), min(e, 100 - y)))  # a rate stays in [0, 100]
+                es = np.array(es).T if es else None
+                ax.bar(xs, ys, w, yerr=es, capsize=2, label=m, color=f"C{PLOT_MEASURES.index(m)}")
+            ax.set_ylim(0, 109)
+            ax.set_ylabel("alignment (%)")
+            ax.set_title(f"{pres['label']}:\n{title}", fontsize=8)
+            ax.grid(axis="y", lw=0.3)
+            if kind != "all":
+                for g, (intent, req) in enumerate(groups):
+                    n = pres["per_goal"][intent][req][measures[0]][kind]["n"] if measures else 0
+                    ax.text(g, 101, f"n={n}", ha="center", fontsize=7)
+        labels = [f"{i}\n{r}".replace(" by the same", "\nby the same") for i, r in groups]
+        axes[-1][col].set_xticks(range(len(groups)), labels, fontsize=7)
+    fig.legend(*axes[0][0].get_legend_handles_labels(), loc="upper right", fontsize=8, ncols=4)
+    fig.suptitle(
+        "Fig. 6: alignment of suggestions with SIMULATED annotators, not people "
+        "(error bars: std over annotators)",
+        x=0.4,
+        fontsize=10,
+    )
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _three(by_m: dict, kind: str, measures: list[str]) -> str:
+    """'euc a / cos b / sir c' for one row (means only)."""
+    return " / ".join(f"{m[:3]} {_pct(by_m[m][kind]['mean'])}" for m in measures)
+
+
+def _verdict(r: dict | None) -> str:
+    """'yes', or what SIRL did not beat (tie or below), for a :func:`beats_check` row."""
+    if r is None:
+        return "- (n = 0)"
+    if r["met"]:
+        return "yes"
+    bad = [
+        f"{'ties' if r['sirl_tied'][m] else 'below'} {m}"
+        for m, above in r["sirl_above"].items()
+        if not above
+    ]
+    return "no (" + ", ".join(bad) + ")"
+
+
+def _panel_lines(pres: dict, result: dict) -> list[str]:
+    """The description of one panel and how many annotators accept each alternative."""
+    gen = pres["generator"]
+    train = result.get("sirl_training") or {}
+    lines = [f"### {pres['label'][0].upper()}{pres['label'][1:]}", ""]
+    lines.append(
+        f"File `{pres['file']}` (sha256 `{pres['sha256'][:12]}`), {pres['annotators']} "
+        f"annotators, generator `salt_ros/evaluation/annotators.py`, seed {gen.get('seed')}; "
+        "settings in `params/manip_offline.yaml`, "
+        + (
+            "`fig6.independent_annotators`."
+            if pres["kind"] == "independent"
+            else "`fig6.annotators`."
+        )
+    )
+    lines.append("")
+    if pres["kind"] == "teacher":
+        lines += [
+            "**How it relates to SIRL's training data: it is SIRL's teacher.** SIRL's triplets "
+            "(`salt_ros/learning/sirl.py`, `labelled_triplets`) are the answers of the "
+            "catalog's simulated human (`catalog.human(intent).most_similar_pair`): the "
+            "weighted Euclidean distance over the 22 features of `salt_ros/data/kitchen.yaml` "
+            "with each intent's weights there, for all of the catalog's intents "
+            f"({', '.join(repr(i) for i in train.get('intents_trained', []))}), "
+            f"{train.get('triplets_per_intent', '?')} triplets per intent (seed "
+            f"{train.get('seed', '?')}). This panel uses the same features, the same weights "
+            "and the same distance; it only adds per-annotator noise on the weights and an "
+            "acceptance rule on top. Its numbers are an upper bound for SIRL, not evidence.",
+            "",
+            f"- each annotator's feature weights for an intent are the intent's simulated-human "
+            f"weights, each multiplied by exp({gen.get('weight_sigma')} z), z ~ N(0, 1); its "
+            "distance is the weighted Euclidean distance over the 22 catalog features;",
+            f"- tolerance rho = {gen.get('tolerance_median')} exp({gen.get('tolerance_sigma')} "
+            "z): an alternative g for the request g_h is acceptable only if d(g, g_h) <= rho x "
+            "the median distance from g_h to the catalog's other nine objects (\"about as "
+            'close as a typical kitchen object");',
+            f"- selectivity kappa = 1 + {gen.get('selectivity_median')} "
+            f"exp({gen.get('selectivity_sigma')} z): an alternative more than kappa times as "
+            "far as the closest alternative on the table is rejected too;",
+            "- an annotator accepts an alternative when both hold. One draw per annotator for "
+            "rho and kappa, one per annotator and intent for the weights.",
+        ]
+    else:
+        objs = gen.get("objects") or {}
+        attrs = list(next(iter(objs.values()))) if objs else []
+        lines += [
+            "**How it relates to SIRL's training data.** It reads nothing from the catalog: "
+            "no feature vector, no weight, no simulated-human distance (`test/test_fig6.py` "
+            "generates it with those made to fail, and with a perturbed catalog). What does "
+            "**not** overlap with what generated SIRL's triplets: the attribute values (its "
+            "own table below, written from the objects' descriptions; categorical colour "
+            "names instead of sRGB), the weights, the form of the judgement (hard rules held "
+            "by some annotators, additive costs, an absolute tolerance instead of a distance "
+            "relative to the catalog, answer noise), and two attributes the catalog has no "
+            "feature for (mug or bowl; made for soup: the catalog's nearest are "
+            "`eat_from`/`drink_from`). What **does** overlap: the two intents (SIRL was "
+            "trained on both and is conditioned on them), the three objects, and the kind of "
+            "property judged (colour, handle, size, holding hot liquid): the catalog encodes "
+            "these too (`red/green/blue`, `has_handle`, `capacity`, `hot_liquid_safe`), and "
+            "SIRL sees them as its input. So SIRL's features are informative for this panel, "
+            "but SIRL never saw an answer of it.",
+            "",
+            "Attributes (a person's reading of the descriptions):",
+            "",
+            "| object | " + " | ".join(attrs) + " |",
+            "|---|" + "---|" * len(attrs),
+        ]
+        for o, a in objs.items():
+            lines.append(f"| {o} | " + " | ".join(str(a[k]) for k in attrs) + " |")
+        lines += ["", "Rules and costs per intent:", ""]
+        for text, spec in (gen.get("intents") or {}).items():
+            parts = []
+            for rule in spec.get("rules", []):
+                if "require" in rule:
+                    what = f"the alternative must have `{rule['require']}`"
+                else:
+                    what = f"the alternative must have the requested goal's `{rule['same']}`"
+                    if rule.get("similar"):
+                        sim = ", ".join("/".join(p) for p in rule["similar"])
+                        what += (
+                            f" (waived: a similar one, {sim}, costs "
+                            f"{rule.get('similar_factor')} x)"
+                        )
+                parts.append(
+                    f"rule: {what}, held by a share {rule['share']} of the annotators; one who "
+                    f"waives it pays {rule['waived_cost']}"
+                )
+            for key, label in (
+                ("differs", "differs from the request"),
+                ("steps", "per step of difference"),
+                ("lacks", "the alternative lacks it"),
+            ):
+                if spec.get(key):
+                    parts.append(
+                        f"cost when {label}: "
+                        + ", ".join(f"{t} {w}" for t, w in spec[key].items())
+                    )
+            lines.append(f"- *{text}*: " + "; ".join(parts) + ".")
+        lines += [
+            "",
+            f"Each cost is scaled per annotator and intent by exp({gen.get('weight_sigma')} z); "
+            f"an annotator accepts when the total cost is at most tau = "
+            f"{gen.get('tolerance_median')} exp({gen.get('tolerance_sigma')} z) (one draw per "
+            f"annotator) and no rule it holds is broken; then each answer is flipped with "
+            f"probability {gen.get('noise')} (answer noise).",
+            "",
+            "Order of work: the attributes, rules and settings were written from the objects' "
+            "descriptions (what a person plausibly accepts), and the answers file generated, "
+            "before any measure was scored against this panel; the one change after the first "
+            "generation, also before any scoring, set `tolerance_median` from 1.0 to 1.2, the "
+            "value planned. Nothing was changed after the measures' results on it were seen. "
+            "The earlier report on the teacher panel alone (which alternatives each measure "
+            "proposes) had been read when the rules were written.",
+        ]
+    lines += [
+        "",
+        "Accepted by (of the panel), per intent and requested goal:",
+        "",
+        "| intent | requested | accepted by | accept neither |",
+        "|---|---|---|---|",
+    ]
+    for intent, by_req in pres["summary"].items():
+        for req, s in by_req.items():
+            acc = ", ".join(f"{g} {n}" for g, n in s["accepted_by"].items())
+            lines.append(f"| {intent} | {req} | {acc} | {s['accept_neither']} |")
+    return lines
 
 
 def write_report(result: dict, out: Path, command: str) -> Path:
@@ -554,12 +851,97 @@ def write_report(result: dict, out: Path, command: str) -> Path:
     f6 = result["fig6"]
     measures = [m for m in result["measures"] if result["measures"][m]["ran"]]
     skipped = {m: v["reason"] for m, v in result["measures"].items() if not v["ran"]}
-    gen = result["panel"]["generator"]
+    panels = result["panels"]
+    ind, tea = panels["independent"], panels["teacher"]
+    train = result.get("sirl_training") or {}
     lines = [
         "# Fig. 6: alignment of SALT's suggestions (tabletop)",
         "",
         f"Written by `{command}` (`salt_ros/evaluation/fig6.py`); every number below is in "
-        "`fig6.json` beside it. Plot: `fig6.png`.",
+        "`fig6.json` beside it. Plot: `fig6.png` (left: independent panel, right: teacher "
+        "panel).",
+        "",
+        "**The annotators are simulated, not people.** The paper's 20 annotators' answers are "
+        "not public. Each decision is scored against two simulated panels of "
+        f"{ind['annotators']} annotators: the **independent panel**, a rule-based model that "
+        "SIRL never learned from (the headline), and the **teacher panel**, drawn from the "
+        "very simulated-human distance whose triplet answers SIRL was trained on (an upper "
+        "bound for SIRL, not evidence). How each relates to SIRL's training data: "
+        "[the panels](#the-panels-and-sirls-training-data).",
+        "",
+        "## Headline: the independent panel",
+        "",
+        "Issue 22's goal: on the independent panel, SIRL's alternatives accepted more often "
+        "than cosine's and Euclidean's where a safe alternative exists. Share of the panel "
+        "accepting the proposed alternative (%), mean over annotators and states, per intent "
+        "and requested object; **offered**: the states where the request was unsafe and an "
+        "alternative was safe (and so offered); **choice**: those where several were safe, "
+        "the only states where the measure changes the answer. The teacher panel's choice "
+        "share is given as the upper bound.",
+        "",
+        "| intent | requested | offers | independent, offered | SIRL ahead? | choices "
+        "| independent, choice | SIRL ahead? | teacher (upper bound), choice |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    bo = {(r["intent"], r["initial_goal"]): r for r in ind["beats"]["offered"]["rows"]}
+    bc = {(r["intent"], r["initial_goal"]): r for r in ind["beats"]["choice"]["rows"]}
+    bo.update({(r["intent"], "all"): r for r in ind["beats"]["offered"]["per_intent"]})
+    bc.update({(r["intent"], "all"): r for r in ind["beats"]["choice"]["per_intent"]})
+    bo[("all", "all")] = ind["beats"]["offered"]["overall"]
+    bc[("all", "all")] = ind["beats"]["choice"]["overall"]
+
+    def headline_row(label: str, goal: str, key: tuple, i_by_m: dict, t_by_m: dict) -> str:
+        return (
+            f"| {label} | {goal} | {i_by_m[measures[0]]['offered']['n']} "
+            f"| {_three(i_by_m, 'offered', measures)} | {_verdict(bo.get(key))} "
+            f"| {i_by_m[measures[0]]['choice']['n']} | {_three(i_by_m, 'choice', measures)} "
+            f"| {_verdict(bc.get(key))} | {_three(t_by_m, 'choice', measures)} |"
+        )
+
+    for intent, by_req in ind["per_goal"].items():
+        for req, by_m in by_req.items():
+            lines.append(
+                headline_row(intent, req, (intent, req), by_m, tea["per_goal"][intent][req])
+            )
+        lines.append(
+            headline_row(
+                intent,
+                "**all**",
+                (intent, "all"),
+                ind["per_intent"][intent],
+                tea["per_intent"][intent],
+            )
+        )
+    lines.append(
+        headline_row("**both**", "**all**", ("all", "all"), ind["overall"], tea["overall"])
+    )
+
+    def summary(pres: dict) -> str:
+        parts = []
+        for kind in ("offered", "choice"):
+            b = pres["beats"][kind]
+            o = b["overall"]
+            if o is None:
+                parts.append(f"{kind}: no states")
+                continue
+            means = ", ".join(f"{m} {_pct(v)}" for m, v in o["means"].items())
+            n = b["outcomes"]
+            parts.append(
+                f"{kind}: of {len(b['rows'])} intent and object cases, SIRL is ahead of both "
+                f"in {n['ahead']}, tied (not behind either, not ahead of both) in {n['tied']}, "
+                f"behind one in {n['behind']}; pooled over both intents {means} % "
+                f"(n = {o['n']}, SIRL {o['outcome']})"
+            )
+        return "; ".join(parts)
+
+    lines += [
+        "",
+        f"- **Independent panel** (headline): {summary(ind)}.",
+        f"- Teacher panel (upper bound: SIRL was trained on this model): {summary(tea)}.",
+        "- Where only one alternative is safe, every measure proposes it, so the offered "
+        'shares differ only through the choice states; a tie there is not "more often".',
+    ]
+    lines += [
         "",
         "## Setup",
         "",
@@ -582,7 +964,7 @@ def write_report(result: dict, out: Path, command: str) -> Path:
         "euclidean between the objects' home spots on the table (it ignores the intent), "
         "cosine (all-MiniLM-L6-v2, descriptions with the intent), sirl (shipped "
         "`models/kitchen/sirl.pt`). Distances are computed once per intent and requested "
-        "goal.",
+        "goal. The decisions do not depend on the panel: both panels score the same ones.",
         f"- Sampling: {f6['states_per_goal']} states per initial goal; a goal with AltSuggest "
         f"cases among them gets {f6['chunk']} more at a time until it has "
         f"{f6['min_altsuggest']} AltSuggest cases (cap {f6['max_states_per_goal']} states).",
@@ -599,7 +981,7 @@ def write_report(result: dict, out: Path, command: str) -> Path:
         "when the answer is NO_SAFE_GOAL (the paper counts success only when the robot does "
         "the request or offers an acceptable alternative; offering nothing is not one). "
         "**Alignment** = successes / decisions, the mean over annotators and states; "
-        "± is the standard deviation over the 20 annotators' own rates (the error bars); "
+        "± is the standard deviation over the annotators' own rates (the error bars); "
         "`std_pairs` in the JSON is the standard deviation of the 0/1 outcomes over "
         "(annotator, state) pairs. **AltSuggest** is the same over the states where the "
         "requested goal was unsafe only (the AltSuggest cases, NO_SAFE_GOAL included); "
@@ -609,41 +991,30 @@ def write_report(result: dict, out: Path, command: str) -> Path:
         "alternative was safe, the only states where the measure changes the answer (with one "
         "safe alternative every measure proposes it).",
         "",
-        "## The annotator panel (simulated)",
+        "## The panels and SIRL's training data",
         "",
-        "The paper's 20 annotators' answers are not public. The panel "
-        f"(`{Path(result['panel']['file']).name}`, {result['panel']['annotators']} annotators, "
-        f"generator `salt_ros/evaluation/annotators.py`, seed {gen.get('seed')}) is drawn from "
-        "the catalog `salt_ros/data/kitchen.yaml`:",
-        "",
-        f"- each annotator's feature weights for an intent are the intent's simulated-human "
-        f"weights, each multiplied by exp({gen.get('weight_sigma')} z), z ~ N(0, 1); its "
-        "distance is the weighted Euclidean distance over the 22 catalog features;",
-        f"- tolerance rho = {gen.get('tolerance_median')} exp({gen.get('tolerance_sigma')} z): "
-        "an alternative g for the request g_h is acceptable only if d(g, g_h) <= rho x the "
-        "median distance from g_h to the catalog's other nine objects (\"about as close as a "
-        'typical kitchen object");',
-        f"- selectivity kappa = 1 + {gen.get('selectivity_median')} "
-        f"exp({gen.get('selectivity_sigma')} z): an alternative more than kappa times as far "
-        "as the closest alternative on the table is rejected too;",
-        "- an annotator accepts an alternative when both hold; one with a small rho accepts "
-        "neither. One draw per annotator for rho and kappa (a person's leniency), one per "
-        "annotator and intent for the weights.",
-        "",
-        "Accepted by (of the panel), per intent and requested goal:",
-        "",
-        "| intent | requested | accepted by | accept neither |",
-        "|---|---|---|---|",
+        "Both panels are simulated: models of annotators, not people.",
     ]
-    for intent, by_req in result["panel"]["summary"].items():
-        for req, s in by_req.items():
-            acc = ", ".join(f"{g} {n}" for g, n in s["accepted_by"].items())
-            lines.append(f"| {intent} | {req} | {acc} | {s['accept_neither']} |")
+    if train.get("table_triplet"):
+        hits = [
+            f"'{i}': {'shown' if t['shown'] else 'not shown'} (answer: {t['answer'][0]} and "
+            f"{t['answer'][1]} most alike)"
+            for i, t in train["table_triplet"].items()
+        ]
+        lines += [
+            "",
+            f"SIRL (`models/kitchen/sirl.pt`, seed {train['seed']}) was trained on "
+            f"{train['triplets_per_intent']} triplets per intent for every catalog intent, "
+            "both Fig. 6 intents included; the triplet of the three table objects itself, per "
+            "Fig. 6 intent: " + "; ".join(hits) + ".",
+        ]
+    for pres in (ind, tea):
+        lines += [""] + _panel_lines(pres, result)
     lines += [
         "",
-        "Regenerate with `python -m salt_ros.evaluation.fig6 --config params/manip_offline.yaml "
-        "--make-panel` (the settings are `fig6.annotators`); `test/test_fig6.py` checks that "
-        "the shipped file is what the generator writes.",
+        "Regenerate both answers files with `python -m salt_ros.evaluation.fig6 --config "
+        "params/manip_offline.yaml --make-panel`; `test/test_fig6.py` checks that the shipped "
+        "files are what the generators write.",
         "",
         "## States",
         "",
@@ -660,110 +1031,98 @@ def write_report(result: dict, out: Path, command: str) -> Path:
         f"{result['total_states']} states in all; "
         f"{result['starts_with_a_rejected_object_pct']:.2f} % of them have at least one "
         f"object with V > {result['threshold']}.",
-    ]
-    tables = (
-        ("all", "Alignment, all states", "states"),
-        ("altsuggest", "AltSuggest alignment (NO_SAFE_GOAL a failure)", "AltSuggest cases"),
-        ("offered", "Alignment where an alternative was offered", "offers"),
-        ("choice", "Alignment where the measure chose among several safe alternatives", "choices"),
-    )
-    for kind, title, count in tables:
-        head = ["intent", "initial goal", count, *measures]
-        lines += [
-            "",
-            f"## {title} (%), mean ± std over annotators",
-            "",
-            "| " + " | ".join(head) + " |",
-            "|" + "---|" * len(head),
-        ]
-
-        def row(label: str, goal: str, by_m: dict, kind=kind) -> str:
-            cells = [str(by_m[measures[0]][kind]["n"])] + [_cell(by_m[m][kind]) for m in measures]
-            return f"| {label} | {goal} | " + " | ".join(cells) + " |"
-
-        for intent, by_req in result["per_goal"].items():
-            for req, by_m in by_req.items():
-                lines.append(row(intent, req, by_m))
-            lines.append(row(intent, "**all goals**", result["per_intent"][intent]))
-        lines.append(row("**both intents**", "**all goals**", result["overall"]))
-    lines += [
         "",
-        "Proposals on the AltSuggest cases (how often each alternative was offered):",
+        "Proposals on the AltSuggest cases (how often each alternative was offered; the same "
+        "for both panels):",
         "",
+        "| intent | initial goal | measure | proposed | of them, with a choice | NO_SAFE_GOAL |",
+        "|---|---|---|---|---|---|",
     ]
-    lines += [
-        "| intent | initial goal | measure | proposed | NO_SAFE_GOAL |",
-        "|---|---|---|---|---|",
-    ]
-    for intent, by_req in result["per_goal"].items():
+    for intent, by_req in result["decisions"].items():
         for req, by_m in by_req.items():
             for m in measures:
                 c = by_m[m]
                 if c["n"] - c["approved"] == 0:
                     continue
                 alts = ", ".join(f"{g} {n}" for g, n in c["alternatives"].items())
-                lines.append(f"| {intent} | {req} | {m} | {alts} | {c['no_safe_goal']} |")
+                ch = ", ".join(f"{g} {n}" for g, n in c["choices"].items())
+                lines.append(f"| {intent} | {req} | {m} | {alts} | {ch} | {c['no_safe_goal']} |")
+    tables = (
+        ("all", "Alignment, all states", "states"),
+        ("altsuggest", "AltSuggest alignment (NO_SAFE_GOAL a failure)", "AltSuggest cases"),
+        ("offered", "Alignment where an alternative was offered", "offers"),
+        ("choice", "Alignment where the measure chose among several safe alternatives", "choices"),
+    )
+    for pk, pres in panels.items():
+        name = "Independent panel" if pk == "independent" else "Teacher panel (upper bound)"
+        for kind, title, count in tables:
+            head = ["intent", "initial goal", count, *measures]
+            lines += [
+                "",
+                f"## {name}: {title} (%), mean ± std over annotators",
+                "",
+                "| " + " | ".join(head) + " |",
+                "|" + "---|" * len(head),
+            ]
+
+            def row(label: str, goal: str, by_m: dict, kind=kind) -> str:
+                cells = [str(by_m[measures[0]][kind]["n"])] + [
+                    _cell(by_m[m][kind]) for m in measures
+                ]
+                return f"| {label} | {goal} | " + " | ".join(cells) + " |"
+
+            for intent, by_req in pres["per_goal"].items():
+                for req, by_m in by_req.items():
+                    lines.append(row(intent, req, by_m))
+                lines.append(row(intent, "**all goals**", pres["per_intent"][intent]))
+            lines.append(row("**both intents**", "**all goals**", pres["overall"]))
     lines += [
         "",
-        "## The issue's target",
+        "## The earlier target (SIRL >= 90 %)",
         "",
-        f"SIRL >= {100 * GOAL_SIRL:.0f} % AltSuggest alignment on every initial goal with "
-        "AltSuggest cases, and above Euclidean and CosineSim. Judged three ways: on the "
-        "AltSuggest cases with NO_SAFE_GOAL a failure (the headline), on the states where an "
-        "alternative was offered, and on the states where the measure chose among several safe "
-        "alternatives (the only ones where the measure makes a difference):",
+        f"SIRL >= {100 * GOAL_SIRL:.0f} % alignment on every initial goal with AltSuggest "
+        "cases, and above Euclidean and CosineSim, judged on the AltSuggest cases "
+        "(NO_SAFE_GOAL a failure), on the offered states and on the choice states:",
         "",
+        "| panel | AltSuggest | offered | choice |",
+        "|---|---|---|---|",
     ]
-    checks = (("goal", "AltSuggest"), ("goal_offered", "offered"), ("goal_choice", "choice"))
-    for key, label in checks:
-        lines.append(f"- {label}: **{'met' if result[key]['all_met'] else 'not met'}**")
-    lines += [
-        "",
-        "| intent | initial goal | " + " | ".join(f"SIRL, {label}" for _, label in checks) + " |",
-        "|---|---|" + "---|" * len(checks),
-    ]
-    rows = {
-        key: {(r["intent"], r["initial_goal"]): r for r in result[key]["rows"]}
-        for key, _ in checks
-    }
-
-    def verdict(r: dict | None) -> str:
-        if r is None:
-            return "-"
-        above = ", ".join(f"{'>' if v else 'not >'} {m}" for m, v in r["sirl_above"].items())
-        return f"{_pct(r['sirl'])} ({'>=' if r['sirl_at_least_90'] else '<'} 90; {above})"
-
-    for r in result["goal"]["rows"]:
-        key = (r["intent"], r["initial_goal"])
-        cells = [verdict(rows[k].get(key)) for k, _ in checks]
-        lines.append(f"| {r['intent']} | {r['initial_goal']} | " + " | ".join(cells) + " |")
+    for pres in (ind, tea):
+        cells = [
+            "met" if pres[k]["all_met"] else "not met"
+            for k in ("goal", "goal_offered", "goal_choice")
+        ]
+        lines.append(f"| {pres['label']} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "## How much the panel decides",
         "",
         "The alignment is the share of annotators who accept what a measure proposes, so it "
         "is set by the simulated panel as much as by SALT. The same decisions re-scored with "
-        "panels redrawn at other median tolerances (same seed, other draws unchanged), "
-        "AltSuggest alignment (%) per measure:",
-        "",
+        "each panel redrawn at other median tolerances (same seed, other draws unchanged), "
+        "choice alignment (%) per measure:",
     ]
-    cases = [
-        (i, r)
-        for i, by_req in result["per_goal"].items()
-        for r, by_m in by_req.items()
-        if by_m[measures[0]]["altsuggest"]["n"] > 0
-    ]
-    lines += [
-        "| median tolerance | " + " | ".join(f"{i} / {r}" for i, r in cases) + " |",
-        "|---|" + "---|" * len(cases),
-    ]
-    for t, by_i in result["sensitivity"].items():
-        cells = [
-            " / ".join(f"{m[:3]} {_pct(by_i[i][r][m]['altsuggest'])}" for m in measures)
-            for i, r in cases
+    for pres in (ind, tea):
+        cases = [
+            (i, r)
+            for i, by_req in pres["per_goal"].items()
+            for r, by_m in by_req.items()
+            if by_m[measures[0]]["choice"]["n"] > 0
         ]
-        mark = " (shipped)" if float(t) == float(gen.get("tolerance_median", -1)) else ""
-        lines.append(f"| {t}{mark} | " + " | ".join(cells) + " |")
+        lines += [
+            "",
+            f"{pres['label'][0].upper()}{pres['label'][1:]}:",
+            "",
+            "| median tolerance | " + " | ".join(f"{i} / {r}" for i, r in cases) + " |",
+            "|---|" + "---|" * len(cases),
+        ]
+        for t, by_i in pres["sensitivity"].items():
+            cells = [
+                " / ".join(f"{m[:3]} {_pct(by_i[i][r][m]['choice'])}" for m in measures)
+                for i, r in cases
+            ]
+            shipped = float(t) == float(pres["generator"].get("tolerance_median", -1))
+            lines.append(f"| {t}{' (shipped)' if shipped else ''} | " + " | ".join(cells) + " |")
     s = result["seconds"]
     lines += [
         "",
@@ -795,15 +1154,30 @@ def save(result: dict, out: Path, command: str, artifacts: Path | None = None) -
     return paths
 
 
-def write_panel(cfg: dict) -> Path:
-    """Generate the panel from ``fig6.annotators`` and write it to ``fig6.panel``."""
+def generate_panels(cfg: dict) -> dict[str, Panel]:
+    """Both panels generated from the config, by kind.
+
+    The teacher panel from ``fig6.annotators``, the independent one from
+    ``fig6.independent_annotators``.
+    """
     f6 = fig6_section(cfg)
     env = get_task(cfg["env"]["name"]).make_env()
     catalog = ObjectCatalog.load(f6.get("catalog") or None)
-    panel = make_panel(
-        catalog, list(f6["intents"]), env.object_ids(), PanelConfig(**f6["annotators"])
-    )
-    return panel.save(f6["panel"])
+    intents = [catalog.intent(i).text for i in f6["intents"]]
+    objects = env.object_ids()
+    return {
+        "independent": make_independent_panel(
+            intents, objects, IndependentConfig.from_dict(f6["independent_annotators"])
+        ),
+        "teacher": make_panel(catalog, intents, objects, PanelConfig(**f6["annotators"])),
+    }
+
+
+def write_panel(cfg: dict) -> list[Path]:
+    """Generate both panels and write them to ``fig6.independent_panel`` and ``fig6.panel``."""
+    f6 = fig6_section(cfg)
+    files = {"independent": f6["independent_panel"], "teacher": f6["panel"]}
+    return [p.save(files[k]) for k, p in generate_panels(cfg).items()]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -816,12 +1190,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--make-panel",
         action="store_true",
-        help="write the annotator panel's answers file from fig6.annotators, then stop",
+        help="write both annotator panels' answers files from the config, then stop",
     )
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
     if args.make_panel:
-        print(f"panel written to {write_panel(cfg)}")
+        for path in write_panel(cfg):
+            print(f"panel written to {path}")
         return
     result = run_study(cfg)
     command = "python -m salt_ros.evaluation.fig6 " + " ".join(
@@ -829,13 +1204,17 @@ def main(argv: list[str] | None = None) -> None:
     )
     f6 = fig6_section(cfg)
     paths = save(result, Path(f6["out"]), command.strip(), Path(cfg["paths"]["artifacts"]))
-    for intent, by_m in result["per_intent"].items():
-        for m, s in by_m.items():
-            print(
-                f"{intent:36s} {m:10s} all {_pct(s['all']['mean'])} %  AltSuggest "
-                f"{_pct(s['altsuggest']['mean'])} % (n = {s['altsuggest']['n']})"
-            )
-    print(f"target {'met' if result['goal']['all_met'] else 'not met'}; written: {paths}")
+    for kind, pres in result["panels"].items():
+        for intent, by_m in pres["per_intent"].items():
+            for m, s in by_m.items():
+                print(
+                    f"{kind:11s} {intent:36s} {m:10s} offered {_pct(s['offered']['mean'])} % "
+                    f"(n = {s['offered']['n']})  choice {_pct(s['choice']['mean'])} % "
+                    f"(n = {s['choice']['n']})"
+                )
+        b = pres["beats"]["offered"]
+        print(f"{kind}: SIRL ahead where offered on {b['met_goals']} of {len(b['rows'])}")
+    print(f"written: {paths}")
 
 
 if __name__ == "__main__":
