@@ -93,6 +93,7 @@ bench: $(STAMP)
 	$(PY) bench/graph_latency.py
 	$(PY) bench/similarity.py
 	$(PY) bench/manip_sim.py
+	$(PY) bench/manip_episodes.py
 	$(PY) bench/rollout_pool.py
 
 lock: $(STAMP)

@@ -6,6 +6,7 @@ reports as distributions (``action_msgs==2.0.3``) although no index serves them:
 torch's local version label is dropped so that pip takes the CPU wheel on this machine's disk.
 """
 
+import argparse
 import importlib.metadata as md
 import sys
 
@@ -17,6 +18,7 @@ HEADER = (
 
 def main() -> None:
     """Print requirement lines for every installable distribution, sorted by name."""
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     pins = {}
     for dist in md.distributions():
         if not str(getattr(dist, "_path", "")).endswith(".dist-info"):

@@ -345,6 +345,70 @@ def exit_now(code: int) -> NoReturn:
     os._exit(code)
 
 
+_TYPE_NAMES = {
+    ParameterType.PARAMETER_BOOL: "bool",
+    ParameterType.PARAMETER_INTEGER: "int",
+    ParameterType.PARAMETER_DOUBLE: "float",
+    ParameterType.PARAMETER_STRING: "string",
+    ParameterType.PARAMETER_STRING_ARRAY: "string[]",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "float[]",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "int[]",
+    ParameterType.PARAMETER_BOOL_ARRAY: "bool[]",
+}
+
+
+def parameter_reference(node: Node) -> list[dict]:
+    """Every parameter the node declared: name, type, default, range, live or read-only."""
+    rows = []
+    for pname in sorted(node._parameters):  # rclpy keeps no public list of declared names
+        d = node.describe_parameter(pname)
+        value = node.get_parameter(pname).value
+        rng = None
+        if d.floating_point_range:
+            r = d.floating_point_range[0]
+            rng = (r.from_value, r.to_value)
+        elif d.integer_range:
+            r = d.integer_range[0]
+            rng = (r.from_value, r.to_value)
+        rows.append(
+            {
+                "name": pname,
+                "type": _TYPE_NAMES.get(d.type, "any"),
+                "default": value,
+                "range": rng,
+                "read_only": bool(d.read_only),
+                "description": d.description,
+            }
+        )
+    return rows
+
+
+def _help_text(name: str, module_doc: str, rows: list[dict]) -> str:
+    lines = [
+        f"usage: ros2 run salt_ros {name} [--ros-args -p NAME:=VALUE ... --params-file FILE]",
+        "",
+        (module_doc or "").strip().splitlines()[0] if module_doc else "",
+        "",
+        "parameters (read-only ones are fixed at start; live ones take `ros2 param set`):",
+    ]
+    for r in rows:
+        rng = f", range [{r['range'][0]}, {r['range'][1]}]" if r["range"] else ""
+        if "range [" in r["description"]:
+            rng = ""  # the description says it already
+        mode = "read-only" if r["read_only"] else "live"
+        lines.append(f"  {r['name']} ({r['type']}, {mode}, default {r['default']!r}{rng})")
+        if r["description"]:
+            lines.append(f"      {r['description']}")
+    return "\n".join(lines)
+
+
+def _wants_help(argv: list[str]) -> bool:
+    """``-h``/``--help`` among the node's own arguments (not inside ``--ros-args``)."""
+    from rclpy.utilities import remove_ros_args
+
+    return any(a in ("-h", "--help") for a in remove_ros_args(argv)[1:])
+
+
 def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = None) -> None:
     """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM.
 
@@ -365,11 +429,18 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
     # Nodes evaluate small batches: one intra-op thread each. More makes several node
     # processes on a small machine fight over cores (OpenMP workers spin-wait between ops).
     torch.set_num_threads(1)
+    wants_help = _wants_help(sys.argv)
     stop = init(sys.argv)
     node = None
     code = 0
     try:
         node = node_factory()
+        if wants_help:  # the node's real declarations, then leave without spinning
+            print(
+                _help_text(
+                    name, sys.modules[node_factory.__module__].__doc__, parameter_reference(node)
+                )
+            )
         # Nodes that never block in a callback spin single-threaded: rclpy's multi-threaded
         # executor costs CPU and latency that the control loop cannot spare.
         executor = (
@@ -378,7 +449,8 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
             else MultiThreadedExecutor(num_threads=threads)
         )
         executor.add_node(node)
-        spin(executor, stop)
+        if not wants_help:
+            spin(executor, stop)
     except ParameterError as exc:
         print(f"[{name}] refusing to start: {exc}", file=sys.stderr)
         code = 2
