@@ -111,6 +111,9 @@ def load_stage_config(args: argparse.Namespace) -> dict:
     if getattr(args, "ray_address", None):
         os.environ["RAY_ADDRESS"] = args.ray_address
     cfg = load_config(args.config, args.set)
+    from salt_ros.core.seeds import check_config
+
+    check_config(cfg)  # no stage may draw another stage's seeds
     if "threads" in cfg:
         torch.set_num_threads(int(cfg["threads"]))
     return cfg

@@ -44,6 +44,7 @@ from salt_ros.core.calibration import (
 )
 from salt_ros.core.config import load_stage_config, stage_parser
 from salt_ros.core.model_store import load_model, set_calibration, sha256_of
+from salt_ros.core.seeds import CALIBRATION_DRAWS, block
 from salt_ros.safety.goal_filter import (
     DISCRETE,
     Evaluation,
@@ -58,14 +59,11 @@ from salt_ros.tasks import get_task
 
 #: Generator seeds of the batched task's calibration and test draws (apart from Table II's
 #: 20,000 + k and every training seed).
-NAV_SEEDS = {"approve": 30_001, "suggest": 30_002, "test": 30_003, "test_suggest": 30_004}
+NAV_SEEDS = {name: block("calibration_draws").at(0, k) for k, name in enumerate(CALIBRATION_DRAWS)}
 #: Episode seeds of the simulated task: calibration and test starts (apart from Table II's
 #: 200,000,000 + 1,000,000 k and every other stage's).
 POOL_SEEDS = {
-    "approve": 300_000_000,
-    "suggest": 301_000_000,
-    "test": 302_000_000,
-    "test_suggest": 303_000_000,
+    name: block("calibration_episodes").at(k, 0) for k, name in enumerate(CALIBRATION_DRAWS)
 }
 
 

@@ -47,6 +47,7 @@ import torch
 from tqdm import tqdm
 
 from salt_ros.core.model_store import sha256_of
+from salt_ros.core.seeds import block
 from salt_ros.evaluation.annotators import (
     DEFAULT_INDEPENDENT_PANEL,
     DEFAULT_PANEL,
@@ -64,7 +65,7 @@ from salt_ros.similarity.catalog import ObjectCatalog
 from salt_ros.tasks import get_task
 
 #: Seeds of initial goal k are seed_base + GOAL_STRIDE * k + i.
-GOAL_STRIDE = 100_000
+GOAL_STRIDE = block("fig6").stride
 #: The issue's target: SIRL's AltSuggest alignment on every initial goal with AltSuggest cases.
 GOAL_SIRL = 0.9
 PLOT_MEASURES = ("euclidean", "cosine", "sirl", "llm")
@@ -286,7 +287,7 @@ def fig6_section(cfg: dict) -> dict:
         "min_altsuggest": 100,
         "max_states_per_goal": 20000,
         "chunk": 1000,
-        "seed_base": 9_000_000,
+        "seed_base": block("fig6").start,
         "threshold": 0.0,
         "panel": str(DEFAULT_PANEL),
         "independent_panel": str(DEFAULT_INDEPENDENT_PANEL),

@@ -36,6 +36,7 @@ from salt_ros.core.batching import batched_forward
 from salt_ros.core.metrics import calibrate_threshold, value_confusion
 from salt_ros.core.model_store import load_model, read_manifest, sha256_of, update_metrics
 from salt_ros.core.outcome import Outcome
+from salt_ros.core.seeds import block
 from salt_ros.envs import env_of_model
 from salt_ros.envs.base import Environment
 from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
@@ -178,8 +179,7 @@ def near_boundary_starts(sim, value, n_candidates: int, n_pairs: int, seed: int,
     env = env or TabletopTask()
     joints = env.state_space.dim > 30
     gen = torch.Generator().manual_seed(seed)
-    base = 10_000_000 * (seed + 1)
-    seeds = [base + i for i in range(n_candidates)]
+    seeds = [block("table1").at(seed, i) for i in range(n_candidates)]
     goals = torch.randint(0, len(OBJECT_IDS), (n_candidates,), generator=gen)
     scenes = []
     for s in tqdm(seeds, desc=f"candidate starts (seed {seed})", leave=False):

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from salt_ros.core.metrics import flag_rates
 from salt_ros.core.model_store import load_model, read_manifest
+from salt_ros.core.seeds import block
 from salt_ros.learning.ensemble import MEMBERS
 from salt_ros.rollouts.batched import rollout_outcomes
 from salt_ros.safety.monitor import EnsembleMonitor, LearnedValueMonitor, RewardSumMonitor
@@ -39,7 +40,7 @@ PAPER_F1 = {
 }
 RATES = ("tnr", "tpr", "fpr", "fnr", "f1", "recall", "precision")
 #: Seeds of Table II pairs start here, apart from every training and Table I seed.
-SEED_OFFSET = 20_000
+SEED_OFFSET = block("table2_draws").start
 
 
 def seed_pairs(env, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -162,7 +163,7 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
 #: Episode seeds of the tabletop's Table II: seed k uses POOL_SEED_BASE + 1,000,000 k + i,
 #: apart from the demonstrations (1e6), BC (2e6, 3e6), value (4e6, 4.5e6), Fig. 6 (9e6) and
 #: Table I's candidates (1e7 (k + 1)).
-POOL_SEED_BASE = 200_000_000
+POOL_SEED_BASE = block("table2").start
 
 
 def pool_seed_tasks(n: int, seed: int, horizon: int) -> list:
@@ -172,8 +173,8 @@ def pool_seed_tasks(n: int, seed: int, horizon: int) -> list:
 
     gen = torch.Generator().manual_seed(SEED_OFFSET + seed)
     goals = torch.randint(0, len(OBJECT_IDS), (n,), generator=gen).tolist()
-    base = POOL_SEED_BASE + 1_000_000 * seed
-    return [EpisodeTask(base + i, g, horizon, record=True) for i, g in enumerate(goals)]
+    t2 = block("table2")
+    return [EpisodeTask(t2.at(seed, i), g, horizon, record=True) for i, g in enumerate(goals)]
 
 
 def cached_seed(cfg: dict, spec, seed: int):

@@ -24,6 +24,7 @@ import torch
 from tqdm import tqdm
 
 from salt_ros.core.outcome import Outcome
+from salt_ros.core.seeds import block
 from salt_ros.envs.base import Environment
 from salt_ros.learning.networks import build_value
 from salt_ros.learning.trajectories import TrajectoryBatch
@@ -105,7 +106,7 @@ def fit_rewardsum(env: Environment, x, y, cfg: RewardSumConfig, gen, progress: b
 def train_rewardsum(env: Environment, policy, cfg: RewardSumConfig, progress: bool = True):
     """Train the RewardSum network on uniform rollouts of ``policy``; returns (net, record)."""
     t0 = time.perf_counter()
-    gen = torch.Generator().manual_seed(30_000 + cfg.seed)
+    gen = torch.Generator().manual_seed(block("rewardsum_draws").at(0, cfg.seed))
     sample = getattr(env, "sample_free_states", env.sample_states)
     s, g = sample(cfg.trajectories, gen), env.sample_goals(cfg.trajectories, gen)
     out = rollout_outcomes(env, policy, s, g, progress=progress)
@@ -131,7 +132,7 @@ def train_rewardsum(env: Environment, policy, cfg: RewardSumConfig, progress: bo
 def train_rewardsum_on_batch(env: Environment, batch, cfg: RewardSumConfig, progress=True):
     """Train the RewardSum network on recorded episodes (the value stage's); (net, record)."""
     t0 = time.perf_counter()
-    gen = torch.Generator().manual_seed(30_000 + cfg.seed)
+    gen = torch.Generator().manual_seed(block("rewardsum_draws").at(0, cfg.seed))
     y = batch_returns(batch, cfg.gamma)
     net, final_loss = fit_rewardsum(env, batch.x, y, cfg, gen, progress)
     ends = y[batch.final]

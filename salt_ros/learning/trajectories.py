@@ -24,6 +24,7 @@ import torch
 from salt_ros.core.backup import trajectory_values
 from salt_ros.core.batching import Policy, batched_forward
 from salt_ros.core.metrics import value_confusion
+from salt_ros.core.seeds import block
 from salt_ros.envs.base import Environment
 from salt_ros.rollouts.batched import Trajectories, rollout_outcomes
 from salt_ros.rollouts.pool import EpisodeResult
@@ -145,7 +146,7 @@ class ValidationSet:
     @classmethod
     def make(cls, env: Environment, policy: Policy, n: int, seed: int) -> ValidationSet:
         """Sample ``n`` uniform points (seeded apart from training) and roll each out."""
-        gen = torch.Generator().manual_seed(10_000 + seed)
+        gen = torch.Generator().manual_seed(block("validation_sets").at(0, seed))
         s, g = env.sample_states(n, gen), env.sample_goals(n, gen)
         out = rollout_outcomes(env, policy, s, g)
         return cls(aug=torch.cat([s, g], dim=1), success=out.success)
