@@ -641,7 +641,10 @@ def test_an_assigned_request_id_never_collides_with_a_client_id():
     # Was: the empty id became salt-1, which the client had used, and the request was refused
     # as a duplicate under the empty request_id "".
     filt = make_filter()
-    assert filt.decide(Request("salt-1", CONTINUOUS, (3.0, 1.0, 0.0)), safe_band).status == 0
+    assert (
+        filt.decide(Request("salt-1", CONTINUOUS, (3.0, 1.0, 0.0)), safe_band).status
+        == Status.APPROVED
+    )
     d = filt.decide(Request("", CONTINUOUS, (3.0, 1.0, 0.0)), safe_band)
     assert d.request_id and d.request_id != "salt-1"
     assert d.status == Status.APPROVED
@@ -652,7 +655,10 @@ def test_respond_never_raises_when_the_recheck_fails():
     # turns it into UNAVAILABLE), after the suggestion had been marked answered.
     filt = make_filter()
     unsafe_then_safe = Scripted([("const", 1.0, 0.0), ("const", -1.0, 0.0)])
-    assert filt.decide(Request("r", CONTINUOUS, (3.0, 2.5, 0.0)), unsafe_then_safe).status == 1
+    assert (
+        filt.decide(Request("r", CONTINUOUS, (3.0, 2.5, 0.0)), unsafe_then_safe).status
+        == Status.ALTERNATIVE
+    )
 
     def broken(goals):
         raise RuntimeError("monitor bug")

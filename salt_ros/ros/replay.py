@@ -147,11 +147,12 @@ def replay(session: dict, client, timing: str = "fast") -> dict:
             "recorded": status_name(old.status) if old else None,
             "replayed": status_name(new.status) if new else None,
         }
-        if new is not None and new.status == 1:
+        alt, ok = Status.ALTERNATIVE, Status.APPROVED
+        if new is not None and new.status == alt:
             client.respond(rid, accept=old_out is not None)
-        if new is not None and old is not None and new.status == old.status == 1:
+        if new is not None and old is not None and new.status == old.status == alt:
             row["proposal_shift_m"] = abs(new.proposed.position.y - old.proposed.position.y)
-        if new is not None and (new.status == 0 or (new.status == 1 and old_out is not None)):
+        if new is not None and (new.status == ok or (new.status == alt and old_out is not None)):
             out = client.outcome(rid, timeout=60)
             row["outcome"] = outcome_name(out.outcome) if out else None
             row["recorded_outcome"] = outcome_name(old_out.outcome) if old_out else None

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from salt_ros.core.outcome import Outcome, outcome_name
-from salt_ros.safety.goal_filter import status_name
+from salt_ros.safety.goal_filter import Status, status_name
 from salt_ros.tasks import TASKS, get_task
 
 #: (label, start state, requested goal position). The unsafe request starts where the calibrated
@@ -96,15 +96,19 @@ def run_manip(client, ok: bool) -> bool:
         print(
             f"{rid}: episode {seed}, request {obj} -> {status_name(s.status)}, "
             f"V(g_h) = {s.requested_value:+.4f}"
-            + (proposed if s.status == 1 else "")
+            + (proposed if s.status == Status.ALTERNATIVE else "")
             + f"  [{s.reason}]",
             flush=True,
         )
-        expected = {"safe": 0, "rejected": 1, "malformed": 3}[label]
+        expected = {
+            "safe": Status.APPROVED,
+            "rejected": Status.ALTERNATIVE,
+            "malformed": Status.INVALID,
+        }[label]
         ok &= s.status == expected
         if label == "rejected":  # the alternative must name another object on the table
-            ok &= s.status == 1 and s.proposed.object_id not in ("", obj)
-        if s.status in (0, 1):
+            ok &= s.status == Status.ALTERNATIVE and s.proposed.object_id not in ("", obj)
+        if s.status in (Status.APPROVED, Status.ALTERNATIVE):
             out = client.outcome(rid, timeout=120)
             name = outcome_name(out.outcome) if out else "no outcome"
             print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
@@ -172,19 +176,19 @@ def main(argv: list[str] | None = None) -> int:
                 + (
                     f", proposed ({s.proposed.position.x:.2f}, {s.proposed.position.y:.2f}) "
                     f"V = {s.proposed_value:+.4f}"
-                    if s.status == 1
+                    if s.status == Status.ALTERNATIVE
                     else ""
                 )
                 + f"  [{s.reason}]",
                 flush=True,
             )
-            if s.status in (0, 1):
+            if s.status in (Status.APPROVED, Status.ALTERNATIVE):
                 out = client.outcome(rid, timeout=60)
                 name = outcome_name(out.outcome) if out else "no outcome"
                 print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
                 ok &= out is not None and out.outcome == Outcome.REACHED
             else:
-                ok &= label == "malformed" and s.status == 3
+                ok &= label == "malformed" and s.status == Status.INVALID
     finally:
         client.close()
         rclpy.shutdown()
