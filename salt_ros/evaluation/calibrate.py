@@ -560,10 +560,9 @@ def main(argv: list[str] | None = None) -> None:
         draws = BatchedTask(cfg, progress=True)
         result = calibrate_task(draws, cfg)
     else:
-        from salt_ros.envs.robosuite_tabletop import SimConfig
         from salt_ros.rollouts.pool import RolloutPool
 
-        with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
+        with RolloutPool.of_config(cfg) as pool:
             draws = PoolTask(cfg, True, pool)
             result = calibrate_task(draws, cfg)
     set_calibration(models, result["value_file"], manifest_record(result, models))

@@ -362,7 +362,7 @@ def probe(cfg: dict, progress: bool = True) -> dict:
     if run_tasks and workers > 0:
         sim.close()
         spec = PolicySpec.of_module(policy, info["sha256"])
-        with RolloutPool(workers, SimConfig(**cfg["sim"])) as pool:
+        with RolloutPool.of_config(cfg, workers) as pool:
             pool.run(
                 [tasks[j] for _, j in run_tasks],
                 spec,

@@ -209,7 +209,7 @@ def near_boundary_table(cfg: dict, progress: bool = True) -> dict:
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     sim = TabletopSim(SimConfig(**cfg["sim"]))
     rows = []
-    with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
+    with RolloutPool.of_config(cfg) as pool:
         spec = PolicySpec.of_module(policy, "table1")
         first = int(t.get("first_seed", 0))
         for seed in range(first, first + int(t["seeds"])):

@@ -387,7 +387,6 @@ def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
     every cached seed of the same settings is reported beside them.
     """
     from salt_ros.core.config import deployment_config
-    from salt_ros.envs.robosuite_tabletop import SimConfig
     from salt_ros.rollouts.pool import PolicySpec, RolloutPool
 
     cfg = deployment_config(cfg)
@@ -419,7 +418,7 @@ def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
     wanted = set(range(first, first + count))
     cached = {int(p.stem.removeprefix("table2_seed")) for p in art.glob("table2_seed*.pt")}
     per_seed, sweeps, failed, seeds_done = [], [], [], []
-    with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
+    with RolloutPool.of_config(cfg) as pool:
         for seed in sorted(wanted | cached):
             if seed in wanted:
                 data = pool_seed_episodes(cfg, pool, spec, seed, progress)

@@ -17,7 +17,6 @@ from dataclasses import asdict
 from pathlib import Path
 
 from salt_ros.core.outcome import Outcome
-from salt_ros.envs.robosuite_tabletop import SimConfig
 from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
 from salt_ros.learning.bc import BCConfig, export_policy, load_demonstrations, train_bc
 from salt_ros.rollouts.pool import EpisodeResult, EpisodeTask, PolicySpec, RolloutPool
@@ -53,7 +52,7 @@ def main(argv: list[str] | None = None) -> None:
     bc_cfg = BCConfig.from_dict(cfg["bc"])
     ev = cfg["bc_eval"]
     selection = eval_tasks(int(ev["rollouts"]), int(ev["seed_base"]), int(ev["max_steps"]))
-    with RolloutPool(int(cfg.get("workers", 2)), SimConfig(**cfg["sim"])) as pool:
+    with RolloutPool.of_config(cfg) as pool:
         count = [0]
 
         def evaluate(policy) -> float:

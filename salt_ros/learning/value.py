@@ -379,13 +379,12 @@ def final_scene(r) -> object:
 
 def recorded_batches(env, policy, cfg: ValueConfig, offline: dict, progress: bool = True):
     """Tabletop: record training and validation episodes in the simulator pool."""
-    from salt_ros.envs.robosuite_tabletop import SimConfig
     from salt_ros.rollouts.pool import PolicySpec, RolloutPool
 
     if cfg.trajectories < 1 or cfg.validation < 1:
         raise ValueError("value.trajectories and value.validation must both be >= 1")
     horizon = int(cfg.length or offline["sim"]["horizon"])
-    with RolloutPool(int(offline.get("workers", 2)), SimConfig(**offline["sim"])) as pool:
+    with RolloutPool.of_config(offline) as pool:
         spec = PolicySpec.of_module(policy, "shipped")
         results = record_policy_episodes(
             pool, spec, cfg.trajectories + cfg.validation, cfg.seed_base, horizon, progress

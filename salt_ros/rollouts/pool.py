@@ -226,6 +226,14 @@ class RolloutPool:
     # means the workers are stuck (or wait for CPUs that Ray does not have free).
     timeout_s = 600.0
 
+    @classmethod
+    def of_config(cls, cfg: dict, workers: int | None = None) -> RolloutPool:
+        """The pool a stage's config asks for: ``workers`` (default 2) on its ``sim``."""
+        from salt_ros.envs.robosuite_tabletop import SimConfig
+
+        n = int(cfg.get("workers", 2)) if workers is None else int(workers)
+        return cls(n, SimConfig(**cfg["sim"]))
+
     def __init__(
         self, workers: int = 2, sim_config=None, max_attempts: int = 3, address: str | None = None
     ):
