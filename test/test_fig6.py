@@ -34,7 +34,7 @@ import torch
 import yaml
 
 from salt_ros.core.config import load_config
-from salt_ros.evaluation import annotators, fig6
+from salt_ros.evaluation import annotators, fig6, fig6_report
 from salt_ros.evaluation.annotators import (
     Annotator,
     IndependentConfig,
@@ -561,7 +561,7 @@ def test_report_has_both_panels_with_the_independent_one_as_headline(tmp_path, c
             i_m, t_m = ind["per_goal"][intent][req], tea["per_goal"][intent][req]
             cells = [
                 " / ".join(
-                    f"{m[:3]} {fig6._pct(by[m][k]['mean'])}"
+                    f"{m[:3]} {fig6_report._pct(by[m][k]['mean'])}"
                     for m in ("euclidean", "cosine", "sirl")
                 )
                 for by, k in ((i_m, "offered"), (i_m, "choice"), (t_m, "choice"))
