@@ -39,6 +39,7 @@ import math
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from salt_ros.core.metrics import value_confusion
@@ -391,8 +392,17 @@ def probe(cfg: dict, progress: bool = True) -> dict:
     success_changed = [
         s for s in with_alt if len({o == Outcome.REACHED for o in s["outcomes"]}) > 1
     ]
+    ok = [[o == Outcome.REACHED for o in s["outcomes"]] for s in with_alt]
+    others = [x for row in ok for x in row[1:]]
+    agree = [x == row[0] for row in ok for x in row[1:]]
     return {
         "starts": len(starts),
+        "nominal_success": sum(row[0] for row in ok),
+        "other_postures": len(others),
+        "other_postures_success": sum(others),
+        "other_postures_agreeing": sum(agree),  # same success as the nominal posture's
+        "failing_starts_rescued": sum(1 for row in ok if not row[0] and any(row[1:])),
+        "succeeding_starts_broken": sum(1 for row in ok if row[0] and not all(row[1:])),
         "with_other_postures": len(with_alt),
         "outcome_changed": len(changed),
         "success_changed": len(success_changed),
@@ -475,24 +485,126 @@ def plot(rows: list[dict], never_f1: float, path: Path) -> None:
     plt.close(fig)
 
 
-def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, out: Path):
-    """The JSON, the PNG and the Markdown report."""
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a proportion k / n (95 % by default)."""
+    if n == 0:
+        return float("nan"), float("nan")
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return c - h, c + h
+
+
+def _share(k: int, n: int) -> str:
+    lo, hi = wilson(k, n)
+    return f"{k} of {n} ({100 * k / n:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
+
+
+def plot_probe(p: dict, path: Path) -> None:
+    """One row per start, one column per posture (the start's own first): the outcome."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    rows = sorted(
+        (s for s in p["per_start"] if len(s["outcomes"]) > 1),
+        key=lambda s: (len(set(s["outcomes"])) > 1, s["outcomes"][0]),
+    )
+    cols = ["own"] + [f"{a:+.1f} rad" for a in p["amplitudes"]]
+    grid = np.full((len(rows), len(cols)), np.nan)
+    for i, s in enumerate(rows):
+        for a, o in zip(s["postures"], s["outcomes"], strict=True):
+            grid[i, 0 if a == 0.0 else 1 + p["amplitudes"].index(a)] = o
+    fig, ax = plt.subplots(figsize=(4.5, 7))
+    cmap = ListedColormap(["tab:green", "tab:red", "tab:orange"])
+    ax.imshow(grid, aspect="auto", cmap=cmap, vmin=-0.5, vmax=2.5, interpolation="nearest")
+    ax.set_xticks(range(len(cols)), cols, rotation=45, fontsize=8)
+    ax.set_ylabel("start (sorted; changed outcomes at the bottom)")
+    ax.set_title(
+        "outcome by elbow posture, same 20D state\ngreen lifted, red failed, orange timed out",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def probe_lines(cfg: dict, p: dict) -> list[str]:
+    """The probe's section of the report."""
+    n = p["with_other_postures"]
+    fails = n - p["nominal_success"]
+    return [
+        "## The joint hypothesis, directly: other elbow postures, the same 20D state",
+        "",
+        f"{p['starts']} fresh deployment starts (seeds {cfg['study']['probe_seed_base']:,} + k, "
+        f"goal k % 3); for {n} of them other postures were found by moving the arm along the "
+        f"null space of its end-effector Jacobian by {p['amplitudes']} rad and restoring the "
+        f"end-effector pose (20D states equal within {p['max_state_gap']:.1e}), each run with "
+        f"the policy to the horizon ({p['episodes']} episodes). The deployment's joint noise "
+        "moves the end effector too, which the 20D state shows; what the state hides is the "
+        "null-space (elbow) posture and the joints' velocities (zero at a start), so this is "
+        "the variation the joint hypothesis is about.",
+        "",
+        f"- Success (lifted, against failed or timed out) changed with the posture alone from "
+        f"{_share(p['success_changed'], n)} starts; any outcome from "
+        f"{_share(p['outcome_changed'], n)}.",
+        f"- Of the {p['other_postures']} other postures, "
+        f"{_share(p['other_postures'] - p['other_postures_agreeing'], p['other_postures'])} "
+        "end otherwise than the start's own posture (success or not).",
+        f"- The own posture lifts from {p['nominal_success']} of the {n} starts; another "
+        f"posture lifts from {_share(p['failing_starts_rescued'], fails)} of the failing ones "
+        f"and fails from {_share(p['succeeding_starts_broken'], p['nominal_success'])} of the "
+        "succeeding ones.",
+        "",
+        "![probe](value_study_probe.png)",
+        "",
+    ]
+
+
+def write_report(
+    cfg: dict,
+    data: StudyData | None,
+    results: list[dict],
+    probe_result,
+    out: Path,
+    status: str = "",
+):
+    """The JSON, the PNGs and the Markdown report (the runs' part only when they ran)."""
     out.mkdir(parents=True, exist_ok=True)
     rows = summarise(results)
-    test = data.starts("none", "test")
-    never = rates(torch.ones_like(test.success), test.success)
-    failed = 100.0 * float((~test.success).float().mean())
-    payload = {
-        "episodes": len(data.episodes),
-        "split": {k: len(v) for k, v in data.split.items()},
-        "test_failed_pct": failed,
-        "never_flag": never,
-        "rows": rows,
-        "probe": probe_result,
-        "runs": results,
-    }
+    md = [
+        "# What the manipulation value needs (generated by `python -m "
+        "salt_ros.evaluation.manip_study`)",
+        "",
+    ]
+    if status:
+        md += [f"**Status**: {status}", ""]
+    payload = {"status": status, "rows": rows, "probe": probe_result, "runs": results}
+    if data is not None and results:
+        test = data.starts("none", "test")
+        never = rates(torch.ones_like(test.success), test.success)
+        failed = 100.0 * float((~test.success).float().mean())
+        payload.update(
+            episodes=len(data.episodes),
+            split={k: len(v) for k, v in data.split.items()},
+            test_failed_pct=failed,
+            never_flag=never,
+        )
+        plot(rows, never["f1"], out / "value_study.png")
+        md += run_lines(data, results, rows, never, failed)
+    if probe_result:
+        plot_probe(probe_result, out / "value_study_probe.png")
+        md += probe_lines(cfg, probe_result)
     (out / "value_study.json").write_text(json.dumps(payload, indent=1, default=float))
-    plot(rows, never["f1"], out / "value_study.png")
+    (out / "value_study.md").write_text("\n".join(md) + "\n")
+    return payload
+
+
+def run_lines(data: StudyData, results: list[dict], rows, never: dict, failed: float):
+    """The runs' sections of the report."""
     n_max = comparison_n(rows)
 
     def table(sel) -> list[str]:
@@ -511,9 +623,6 @@ def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, 
 
     se = f1_stderr(never["f1"], len(data.split["test"]))
     md = [
-        "# What the manipulation value needs (generated by `python -m "
-        "salt_ros.evaluation.manip_study`)",
-        "",
         f"Data: {len(data.episodes)} recorded deployment episodes (seeds 5,000,000 + i, goal "
         f"i % 3; objects +-4 cm, the arm's joints with 0.25 rad of noise, the shipped BC policy, "
         f"horizon 500). Test: episodes 0-{len(data.split['test']) - 1}, "
@@ -550,22 +659,7 @@ def write_report(cfg: dict, data: StudyData, results: list[dict], probe_result, 
         f"{best['test_fixed']['flag_precision']:.2f}. `--export FILE` ships it.",
         "",
     ]
-    if probe_result:
-        p = probe_result
-        md += [
-            "## The joint hypothesis, directly: other elbow postures, the same 20D state",
-            "",
-            f"{p['starts']} fresh deployment starts (seeds {cfg['study']['probe_seed_base']:,} + "
-            f"k); for {p['with_other_postures']} of them other postures were found by moving "
-            f"the arm along its null space by {p['amplitudes']} rad and restoring the "
-            f"end-effector pose (20D states equal within {p['max_state_gap']:.1e}). "
-            f"{p['episodes']} episodes. The outcome changed with the posture alone from "
-            f"{p['outcome_changed']} of {p['with_other_postures']} starts; success against "
-            f"failure or time-out changed from {p['success_changed']}.",
-            "",
-        ]
-    (out / "value_study.md").write_text("\n".join(md) + "\n")
-    return payload
+    return md
 
 
 def chosen_run(results: list[dict]) -> dict:
@@ -650,12 +744,28 @@ def main(argv: list[str] | None = None) -> None:
     episodes = [r for c in range(prefix) for r in have[c]]
     test, validation = int(cfg["study"]["test"]), int(cfg["study"]["validation"])
     least = test + validation + min(int(n) for n in cfg["study"]["train_sizes"])
+    out = Path(cfg["paths"]["report"])
     if len(episodes) < least:
-        raise SystemExit(f"only {len(episodes)} episodes recorded; the study needs {least}")
+        status = (
+            f"partial: the runs need {least:,} recorded episodes (test {test:,}, validation "
+            f"{validation:,}, the smallest training size); {len(episodes):,} are recorded "
+            "(`make manip-episodes` resumes the recording). Only the null-space probe has run."
+        )
+        if args.export:
+            raise SystemExit(f"nothing to export: {status}")
+        write_report(cfg, None, [], probe_result, out, status)
+        print(status)
+        return
     data = StudyData(episodes, test, validation)
     results = run_all(cfg, data, store.key.digest())
-    out = Path(cfg["paths"]["report"])
-    payload = write_report(cfg, data, results, probe_result, out)
+    count = int(cfg["episodes"]["count"])
+    status = (
+        f"partial: {len(episodes):,} of the {count:,} episodes are recorded, so the data curve "
+        f"stops at {len(data.split['train']):,} training episodes"
+        if len(episodes) < count
+        else ""
+    )
+    payload = write_report(cfg, data, results, probe_result, out, status)
     if args.export:
         path = export(cfg, data, results, store.key.digest(), args.export)
         print(f"shipped {path} (study run {chosen_run(results)['key']})")
