@@ -99,8 +99,14 @@ def _params_for(node: str) -> set[str]:
 
 @pytest.mark.graph
 @pytest.mark.parametrize("name", sorted(NODES))
-def test_every_node_lists_its_declared_parameters_on_help(name):
+def test_every_node_lists_its_declared_parameters_on_help(name, tmp_path, monkeypatch):
+    home = tmp_path / "ros_home"
+    monkeypatch.setenv("ROS_HOME", str(home))
+    before = sorted((ROOT / "bags").iterdir())
     r = _help([str(BIN / name)])
+    # Listing parameters changes nothing: no bag file, no default secret made.
+    assert sorted((ROOT / "bags").iterdir()) == before
+    assert not (home / "salt_ros").exists()
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.startswith(f"usage: ros2 run salt_ros {name}")
     listed = set(re.findall(r"^  (\S+) \(", r.stdout, re.M))

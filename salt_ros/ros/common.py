@@ -165,6 +165,8 @@ def declare_handover_secret(node: Node) -> bytes:
         "file of the secret that signs the filter's hand-over to the executor (mode 0600, "
         "shared); empty: the user's default, $ROS_HOME/salt_ros/handover.secret",
     )
+    if describing():
+        return b""  # only listing the parameters: no default secret is made
     try:
         secret, where, default = resolve_secret(path)
     except HandoverSecretError as exc:
@@ -402,6 +404,18 @@ def _help_text(name: str, module_doc: str, rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+_DESCRIBING = False
+
+
+def describing() -> bool:
+    """True while a node is built only to list its parameters (``--help``).
+
+    A node then declares everything as usual but leaves out what would change the world at
+    start: a bag file, a served port, a hand-over secret made on first use.
+    """
+    return _DESCRIBING
+
+
 def _wants_help(argv: list[str]) -> bool:
     """``-h``/``--help`` among the node's own arguments (not inside ``--ros-args``)."""
     from rclpy.utilities import remove_ros_args
@@ -429,7 +443,8 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
     # Nodes evaluate small batches: one intra-op thread each. More makes several node
     # processes on a small machine fight over cores (OpenMP workers spin-wait between ops).
     torch.set_num_threads(1)
-    wants_help = _wants_help(sys.argv)
+    global _DESCRIBING
+    wants_help = _DESCRIBING = _wants_help(sys.argv)
     stop = init(sys.argv)
     node = None
     code = 0

@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.bags import BagError, BagWriter, qos_profile, type_hash
-from salt_ros.ros.common import ParameterError, declare, positive, run
+from salt_ros.ros.common import ParameterError, declare, describing, positive, run
 
 
 def message_class(type_name: str):
@@ -79,12 +79,14 @@ class BagRecorder(Node):
         #: Topics the graph latches: a warning if their publishers do not offer that.
         self.latched = {ns + t for t in names.LATCHED_TOPICS}
         period = declare(self, "discovery_period", 0.2, "s between topic scans", positive)
+        self.lock = threading.Lock()
+        self.subs = {}
+        if describing():  # --help: the parameters only, no bag file
+            return
         try:
             self.writer = BagWriter(self.path)
         except (BagError, OSError) as exc:
             raise ParameterError(f"parameter 'output' = {self.path!r}: {exc}") from exc
-        self.lock = threading.Lock()
-        self.subs = {}
         self.create_timer(period, self.discover)
         self.discover()
         self.get_logger().info(f"recording to {self.path}")
@@ -130,10 +132,12 @@ class BagRecorder(Node):
 
     def destroy_node(self) -> None:
         """Finish the bag (metadata record, summary, statistics) before the node goes."""
-        with self.lock:
-            self.writer.close()
-        # The ROS context may already be shut down here (Ctrl-C): report on stderr, not rosout.
-        print(f"[bag_recorder] wrote {self.writer.count} messages to {self.path}", file=sys.stderr)
+        writer = getattr(self, "writer", None)  # none when built for --help
+        if writer is not None:
+            with self.lock:
+                writer.close()
+            # The ROS context may already be shut down here (Ctrl-C): stderr, not rosout.
+            print(f"[bag_recorder] wrote {writer.count} messages to {self.path}", file=sys.stderr)
         super().destroy_node()
 
 

@@ -55,6 +55,7 @@ from salt_ros.ros.common import (
     declare_env,
     declare_state_timeout,
     declare_threshold,
+    describing,
     diagnostics,
     publisher_of,
     run,
@@ -783,6 +784,8 @@ def make_app(node: WebInterface):
 def _started() -> WebInterface:
     """The node with its web server running (``run``'s factory); nothing left over if not."""
     node = WebInterface()
+    if describing():  # --help: the parameters only, no port bound
+        return node
     try:
         node.start_server()
     except BaseException:
