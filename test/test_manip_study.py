@@ -220,3 +220,12 @@ def test_joint_features_script_to_the_same_function(extra):
     f = TabletopJointFeatures(extra)
     x = torch.randn(5, 20 + extra)
     assert torch.equal(torch.jit.script(f)(x), f(x))
+
+
+def test_shares_and_their_intervals():
+    from salt_ros.evaluation.manip_study import _share, wilson
+
+    lo, hi = wilson(14, 232)
+    assert lo == pytest.approx(0.0362, abs=5e-4) and hi == pytest.approx(0.0988, abs=5e-4)
+    assert _share(0, 0) == "0 of 0"  # a probe whose starts all succeed, or none do
+    assert _share(1, 4).startswith("1 of 4 (25.0 %")

@@ -118,7 +118,14 @@ def hex_rgb(h: str) -> list[int]:
 @pytest.fixture(scope="module")
 def web_graph():
     port = free_port()
-    with running_graph(65, {"sim_bridge": LOCKSTEP, "web_interface": [f"port:={port}"]}) as gc:
+    # The page is under test, not the monitor's speed: a loaded machine may take over 1 s (the
+    # default) to evaluate a search's candidates, which would answer UNAVAILABLE.
+    overrides = {
+        "sim_bridge": LOCKSTEP,
+        "web_interface": [f"port:={port}"],
+        "goal_filter": ["service_timeout:=10.0"],
+    }
+    with running_graph(65, overrides) as gc:
         g, c = gc
         g.start("web_interface")  # stopped (SIGINT) with the graph: its exit code is checked
         wait_http(f"http://127.0.0.1:{port}/healthz", lambda: g.alive()["web_interface"])

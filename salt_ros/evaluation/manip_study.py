@@ -497,6 +497,8 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def _share(k: int, n: int) -> str:
+    if n == 0:
+        return "0 of 0"
     lo, hi = wilson(k, n)
     return f"{k} of {n} ({100 * k / n:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
 

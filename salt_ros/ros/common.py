@@ -444,8 +444,8 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
     # processes on a small machine fight over cores (OpenMP workers spin-wait between ops).
     torch.set_num_threads(1)
     global _DESCRIBING
+    stop = init(sys.argv)  # the stop request first: a Ctrl-C from here on is handled
     wants_help = _DESCRIBING = _wants_help(sys.argv)
-    stop = init(sys.argv)
     node = None
     code = 0
     try:
