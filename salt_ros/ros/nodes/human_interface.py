@@ -36,6 +36,7 @@ from salt_ros.ros.common import (
     ParameterError,
     declare,
     declare_env,
+    describing,
     publisher_of,
     run,
     server_of,
@@ -114,7 +115,7 @@ class HumanInterface(Node):
             "no request can be decided and no suggestion answered",
             group=io,
         )
-        if self.mode == "interactive":
+        if self.mode == "interactive" and not describing():  # --help reads no terminal
             threading.Thread(target=self.read_terminal, daemon=True).start()
 
     def filter_listening(self) -> bool:
