@@ -99,6 +99,14 @@ def aggregate(per_seed: list[dict]) -> dict:
     return {name: {r: _mean_std([s[name][r] for s in per_seed]) for r in RATES} for name in names}
 
 
+def sweep_summary(sweeps: list[dict], sweep: list[float]) -> tuple[dict, float | None]:
+    """The Ensemble's epsilon sweep over seeds, and the epsilon of the best mean F1."""
+    if not sweep:
+        return {}, None
+    table = aggregate(sweeps)
+    return table, max(table, key=lambda e: table[e]["f1"]["mean"])
+
+
 def evaluate(cfg: dict, progress: bool = True) -> dict:
     """Table II for the config's task, by its rollouts (batched tensors or the simulator pool)."""
     task = get_task(cfg["env"]["name"])
@@ -137,8 +145,7 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
         per_seed.append(rows)
         sweeps.append(swept)
         failed.append(fail_pct)
-    sweep_table = aggregate(sweeps) if sweep else {}
-    best = max(sweep_table, key=lambda e: sweep_table[e]["f1"]["mean"]) if sweep else None
+    sweep_table, best = sweep_summary(sweeps, sweep)
     return {
         "task": task.name,
         "env": env.name,
@@ -342,8 +349,7 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
         per_seed.append(rows)
         sweeps.append(swept)
         failed.append(fail_pct)
-    sweep_table = aggregate(sweeps) if sweep else {}
-    best = max(sweep_table, key=lambda e: sweep_table[e]["f1"]["mean"]) if sweep else None
+    sweep_table, best = sweep_summary(sweeps, sweep)
     return {
         "task": task.name,
         "env": env.name,
@@ -433,8 +439,7 @@ def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
             sweeps.append(swept)
             failed.append(fail_pct)
             seeds_done.append(seed)
-    sweep_table = aggregate(sweeps) if sweep else {}
-    best = max(sweep_table, key=lambda e: sweep_table[e]["f1"]["mean"]) if sweep else None
+    sweep_table, best = sweep_summary(sweeps, sweep)
     return {
         "task": task.name,
         "env": env.name,
