@@ -184,6 +184,10 @@ def test_the_study_runs_end_to_end_resumes_and_ships_its_chosen_value(tmp_path):
     ]
     episode_store.main(["--config", "params/manip_offline.yaml", "--set", *sets])
     argv = ["--config", "params/manip_offline.yaml", "--set", *sets, "--export", "v.pt"]
+    manip_study.main([*argv[:-2], "--max-new-runs", "2"])  # a session that runs part of it
+    part = json.loads((tmp_path / "report" / "value_study.json").read_text())
+    assert len(part["runs"]) == 2 and "have not run yet" in part["status"]
+    argv += ["--export-rewardsum", "rewardsum.pt"]
     manip_study.main(argv)
     study = tmp_path / "art" / "study"
     runs = sorted(p.name for p in study.glob("*.json") if p.name != "probe.json")
@@ -210,6 +214,17 @@ def test_the_study_runs_end_to_end_resumes_and_ships_its_chosen_value(tmp_path):
     )
     net, _ = load_model(models, "v.pt", kind="value")  # loads against its own environment
     assert net is not None
+    # RewardSum ships on the same state and episodes as the chosen value (Table II's input)
+    from salt_ros.envs import env_of_model
+    from salt_ros.safety.monitor import RewardSumMonitor
+
+    manifest = read_manifest(models)
+    rs = manifest["models"]["rewardsum.pt"]
+    assert rs["input_dim"] == entry["input_dim"]
+    assert rs["config"]["run"]["n"] == best["run"]["n"]
+    assert rs["config"]["run"]["state"] == best["run"]["state"]
+    monitor = RewardSumMonitor.from_folder(env_of_model(rs, manifest["env"]), models)
+    assert monitor.threshold == pytest.approx(rs["config"]["threshold"])
 
 
 @pytest.mark.parametrize("extra", [7, 14])

@@ -225,41 +225,74 @@ def plan(cfg: dict, n_train: int) -> list[dict]:
     return runs
 
 
-def run_all(cfg: dict, data: StudyData, store: str, progress: bool = True) -> list[dict]:
+def run_all(
+    cfg: dict, data: StudyData, store: str, progress: bool = True, budget: int | None = None
+) -> list[dict]:
     """Every planned run, from the cache where it was run before with the same data.
+
+    ``budget``: train at most this many runs that are not cached (None: all); the others are
+    left out of the result, for a later session.
 
     ``store`` names the recorded episodes (the episode store's digest: simulator, policy,
     horizon, seeds). Each run leaves ``<key>.json`` (its scores) and ``<key>.pt`` (its network,
     TorchScript) in ``artifacts/manip/study/``; ``result["key"]`` names them.
     """
-    folder = Path(cfg["paths"]["artifacts"]) / "study"
-    folder.mkdir(parents=True, exist_ok=True)
-    vbase = {**cfg["value"], **cfg["study"]["value"]}
-    ids = {  # a run's n names its training episodes; these name the rest of its data
+    ids = data_ids(data, store)
+    runs = plan(cfg, len(data.split["train"]))
+    out = []
+    for k, run in enumerate(runs):
+        done = cached_run(cfg, ids, run)
+        if done is None and budget is not None and budget <= 0:
+            continue  # left for a later session (the report lists it)
+        if done is None and budget is not None:
+            budget -= 1
+        out.append(done or run_one(cfg, data, ids, run, f"{k + 1} of {len(runs)}", progress))
+    return out
+
+
+def data_ids(data: StudyData, store: str) -> dict:
+    """What names a run's data besides its ``n`` (its training episodes)."""
+    return {
         "store": store,
         "first_seed": data.episodes[0].seed,
         "test": len(data.split["test"]),
         "validation": len(data.split["validation"]),
     }
-    out = []
-    runs = plan(cfg, len(data.split["train"]))
-    for k, run in enumerate(runs):
-        base = vbase if run["kind"] == "salt" else cfg["rewardsum"]
-        key = run_key({**run, "base": base}, ids)
-        path, net_path = folder / f"{key}.json", folder / f"{key}.pt"
-        if path.is_file() and net_path.is_file():
-            result = json.loads(path.read_text())
-        else:
-            print(f"study run {k + 1} of {len(runs)}: {run}", flush=True)
-            t0 = time.perf_counter()
-            fn = salt_run if run["kind"] == "salt" else rewardsum_run
-            scores, net = fn(data, base, run, progress)
-            result = {"run": run, "key": key, "base": base, **scores}
-            result["seconds"] = round(time.perf_counter() - t0, 1)
-            torch.jit.script(net.eval()).save(str(net_path))  # before the json: it marks done
-            path.write_text(json.dumps(result, default=float))
-        out.append(result)
-    return out
+
+
+def _run_files(cfg: dict, ids: dict, run: dict) -> tuple[dict, str, Path, Path]:
+    base = {**cfg["value"], **cfg["study"]["value"]} if run["kind"] == "salt" else cfg["rewardsum"]
+    key = run_key({**run, "base": base}, ids)
+    folder = Path(cfg["paths"]["artifacts"]) / "study"
+    return base, key, folder / f"{key}.json", folder / f"{key}.pt"
+
+
+def cached_run(cfg: dict, ids: dict, run: dict) -> dict | None:
+    """A run's result where it ran before with the same settings and data, else None."""
+    _, _, path, net_path = _run_files(cfg, ids, run)
+    if path.is_file() and net_path.is_file():
+        return json.loads(path.read_text())
+    return None
+
+
+def run_one(
+    cfg: dict, data: StudyData, ids: dict, run: dict, label: str = "", progress: bool = True
+) -> dict:
+    """One run, from ``artifacts/<task>/study/<key>`` where it ran before with the same data."""
+    done = cached_run(cfg, ids, run)
+    if done is not None:
+        return done
+    base, key, path, net_path = _run_files(cfg, ids, run)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    print(f"study run {label}: {run}", flush=True)
+    t0 = time.perf_counter()
+    fn = salt_run if run["kind"] == "salt" else rewardsum_run
+    scores, net = fn(data, base, run, progress)
+    result = {"run": run, "key": key, "base": base, **scores}
+    result["seconds"] = round(time.perf_counter() - t0, 1)
+    torch.jit.script(net.eval()).save(str(net_path))  # before the json: it marks done
+    path.write_text(json.dumps(result, default=float))
+    return result
 
 
 # ------------------------------------------------------------------ the null-space probe
@@ -709,6 +742,46 @@ def export(cfg: dict, data: StudyData, results: list[dict], store: str, filename
     )
 
 
+def export_rewardsum(
+    cfg: dict, data: StudyData, results: list[dict], store: str, filename: str
+) -> Path:
+    """Ship RewardSum trained on the chosen SALT run's state and training episodes.
+
+    Table II then compares the two learned values on the same input and the same episodes
+    (trained here if the study did not run that pair). Its threshold is RewardSum's fixed one.
+    """
+    from salt_ros.core.model_store import save_model
+
+    chosen = chosen_run(results)["run"]
+    run = {"kind": "rewardsum", "state": chosen["state"], "loss": "mse (return)", "n": chosen["n"]}
+    result = run_one(cfg, data, data_ids(data, store), run, "for the export")
+    env = data.env(STATES[run["state"]])
+    net = torch.jit.load(str(Path(cfg["paths"]["artifacts"]) / "study" / f"{result['key']}.pt"))
+    split = data.split
+    metrics = {
+        "selection": "the state and training episodes of the shipped value's study run",
+        "study_run": result["key"],
+        "episode_store": store,
+        "training_episodes": run["n"],
+        "test_episodes": [split["test"][0], split["test"][-1]],
+        "test": result["test_fixed"],
+        "test_threshold_from_validation": result["test_chosen"],
+        "validation": result["validation_fixed"],
+        **{k: v for k, v in result["info"].items() if k != "seconds"},
+    }
+    return save_model(
+        net,
+        Path(cfg["paths"]["models"]),
+        filename,
+        kind="rewardsum",
+        env_description=env.describe(),
+        config={**result["base"], "run": run},
+        seed=int(result["base"].get("seed", 0)),
+        metrics=metrics,
+        input_dim=env.aug_dim,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line: the study on the recorded episodes, and the probe."""
     from salt_ros.core.config import deployment_config, load_stage_config, stage_parser
@@ -723,6 +796,19 @@ def main(argv: list[str] | None = None) -> None:
         metavar="FILE",
         default=None,
         help="ship the SALT run chosen on validation as FILE in the task's model folder",
+    )
+    ap.add_argument(
+        "--export-rewardsum",
+        metavar="FILE",
+        default=None,
+        help="with --export: ship RewardSum trained on the chosen run's state and episodes",
+    )
+    ap.add_argument(
+        "--max-new-runs",
+        type=int,
+        default=None,
+        metavar="K",
+        help="train at most K runs that are not cached; the report lists the rest as not run",
     )
     args = ap.parse_args(argv)
     cfg = deployment_config(load_stage_config(args))
@@ -758,19 +844,28 @@ def main(argv: list[str] | None = None) -> None:
         write_report(cfg, None, [], probe_result, out, status)
         print(status)
         return
+    if args.export_rewardsum and not args.export:
+        raise SystemExit("--export-rewardsum ships RewardSum beside --export's value: name both")
     data = StudyData(episodes, test, validation)
-    results = run_all(cfg, data, store.key.digest())
+    results = run_all(cfg, data, store.key.digest(), budget=args.max_new_runs)
     count = int(cfg["episodes"]["count"])
-    status = (
-        f"partial: {len(episodes):,} of the {count:,} episodes are recorded, so the data curve "
-        f"stops at {len(data.split['train']):,} training episodes"
-        if len(episodes) < count
-        else ""
-    )
+    parts = []
+    if len(episodes) < count:
+        parts.append(
+            f"{len(episodes):,} of the {count:,} episodes are recorded, so the data curve "
+            f"stops at {len(data.split['train']):,} training episodes"
+        )
+    left = len(plan(cfg, len(data.split["train"]))) - len(results)
+    if left:
+        parts.append(f"{left} planned runs have not run yet (`--max-new-runs`); not shown")
+    status = "partial: " + "; ".join(parts) if parts else ""
     payload = write_report(cfg, data, results, probe_result, out, status)
     if args.export:
         path = export(cfg, data, results, store.key.digest(), args.export)
         print(f"shipped {path} (study run {chosen_run(results)['key']})")
+    if args.export_rewardsum:
+        path = export_rewardsum(cfg, data, results, store.key.digest(), args.export_rewardsum)
+        print(f"shipped {path}")
     for r in payload["rows"]:
         print(r)
 
