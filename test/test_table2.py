@@ -326,3 +326,83 @@ def _spec(policy):
     from salt_ros.rollouts.pool import PolicySpec
 
     return PolicySpec.of_module(policy, "test")
+
+
+@pytest.mark.sim
+def test_tabletop_table2_on_the_episode_store_scores_test_episodes_at_validation_points(
+    tmp_path,
+):
+    """The store protocol: seed k is test episodes k*n..; thresholds come from validation."""
+    from salt_ros.core.config import deployment_config, load_config
+    from salt_ros.core.model_store import save_model
+    from salt_ros.evaluation import table2
+    from salt_ros.core.outcome import Outcome
+    from salt_ros.evaluation.manip_study import best_threshold
+    from salt_ros.rollouts import episode_store
+    from salt_ros.safety.monitor import RewardSumMonitor
+
+    env = make_env("robosuite")
+    shipped = get_task("manip").model_dir
+    policy, _ = load_model(shipped, "policy.pt", kind="policy")
+    other = torch.jit.load(str(shipped / "policy.pt"))
+    with torch.no_grad():
+        list(other.parameters())[-1].add_(0.05)
+    members = tmp_path / "ensemble"
+    for k, net in enumerate((policy, other), start=1):
+        save_model(
+            net,
+            members,
+            f"ensemble_{k}.pt",
+            kind="ensemble_member",
+            env_description=env.describe(),
+            config={},
+            seed=k,
+            metrics={},
+            input_dim=env.aug_dim,
+        )
+    sets = [
+        f"episodes.folder={tmp_path / 'episodes'}",
+        "episodes.chunk=6",
+        "episodes.count=24",
+        "sim.horizon=15",
+        "workers=1",
+    ]
+    episode_store.main(["--config", "params/manip_offline.yaml", "--set", *sets])
+    cfg = load_config("params/manip_offline.yaml", sets)
+    cfg["ensemble"]["folder"] = str(members)
+    cfg["study"].update(test=12, validation=6)
+    cfg["table2"].update(pairs=4, seeds=3, episodes="store")
+    cfg["table2"]["ensemble"].update(members=2, sweep=[0.001, 1.0])
+    result = table2.evaluate(cfg, progress=False)
+    assert result["seeds"] == 3 and "test episodes 0-11" in result["source"]
+
+    # The same numbers by hand, from the store's episodes.
+    dep = deployment_config(cfg)
+    store = episode_store.store_of(dep, read_manifest(shipped)["models"]["policy.pt"]["sha256"])
+    eps = [r for c in range(4) for r in store.load_chunk(c)]
+    value = LearnedValueMonitor.from_folder(env, shipped, dep["value_file"])
+    rs = RewardSumMonitor.from_folder(env, shipped)
+
+    def starts(rs_):
+        s = torch.stack([table2.episode_states(r, False)[0] for r in rs_])
+        g = torch.tensor([[float(r.goal)] for r in rs_])
+        ok = torch.tensor([r.outcome == Outcome.REACHED for r in rs_])
+        return s, g, ok
+
+    s, g, ok = starts(eps[12:18])  # validation
+    tau = best_threshold(value.values(s, g), ok, True)
+    tau_rs = best_threshold(rs.values(s, g), ok, True)
+    assert result["salt_validation_threshold"] == pytest.approx(tau)
+    assert result["rewardsum_validation_offset"] == pytest.approx(tau_rs)
+    for k in range(3):
+        s, g, ok = starts(eps[4 * k : 4 * k + 4])
+        row = result["per_seed"][k]
+        for name, flags in (
+            ("salt", value.values(s, g) > 0.0),
+            ("salt (validation threshold)", value.values(s, g) > tau),
+            ("rewardsum", rs.flags(s, g)),
+            ("rewardsum (validation threshold)", rs.values(s, g) > tau_rs),
+        ):
+            assert row[name]["n"] == 4
+            assert row[name]["tpr"] == pytest.approx(100.0 * float((flags & ~ok).float().mean()))
+            assert row[name]["tnr"] == pytest.approx(100.0 * float((~flags & ok).float().mean()))

@@ -277,7 +277,7 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
     """
     from salt_ros.core.config import deployment_config
     from salt_ros.envs import env_of_model
-    from salt_ros.evaluation.manip_study import splits
+    from salt_ros.evaluation.manip_study import best_threshold, splits
     from salt_ros.rollouts.episode_store import store_of
 
     cfg = deployment_config(cfg)
@@ -327,12 +327,23 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
         }
         return plain, rich
 
-    # The Ensemble's epsilon, chosen on the validation episodes (never on scored ones).
+    # Operating points chosen on the validation episodes (never on scored ones): the Ensemble's
+    # epsilon, and SALT's and RewardSum's thresholds beside their fixed rules.
     val_ids = splits(len(episodes), test, int(cfg["study"]["validation"]))["validation"]
     val_eps = [episodes[i] for i in val_ids]
-    plain_val, _ = seed_of(val_eps)
+    plain_val, rich_val = seed_of(val_eps)
     peak_val = _peaks(env, plain_val, ensemble)
     chosen = max(sweep, key=lambda e: flag_rates(peak_val > e, plain_val["success"])["f1"])
+    tau_salt = best_threshold(
+        value.values(rich_val["value"]["start"], plain_val["goal"]), plain_val["success"], True
+    )
+    tau_rs = None
+    if rewardsum is not None:
+        tau_rs = best_threshold(
+            rewardsum.values(rich_val["rewardsum"]["start"], plain_val["goal"]),
+            plain_val["success"],
+            True,
+        )
     per_seed, sweeps, failed = [], [], []
     for k in tqdm(range(seeds), desc="Table II seeds", disable=not progress):
         plain, rich = seed_of(episodes[k * n : (k + 1) * n])
@@ -342,10 +353,15 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
             s_v, g, plain["success"], peak, value, threshold, ensemble, sweep, None
         )
         rows["ensemble (validation epsilon)"] = flag_rates(peak > chosen, plain["success"])
+        rows["salt (validation threshold)"] = flag_rates(
+            value.values(s_v, g) > tau_salt, plain["success"]
+        )
         if rewardsum is not None:
+            v_rs = rewardsum.values(rich["rewardsum"]["start"], g)
             rows["rewardsum"] = flag_rates(
                 rewardsum.flags(rich["rewardsum"]["start"], g), plain["success"]
             )
+            rows["rewardsum (validation threshold)"] = flag_rates(v_rs > tau_rs, plain["success"])
         per_seed.append(rows)
         sweeps.append(swept)
         failed.append(fail_pct)
@@ -362,6 +378,9 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
         "value_state": vent.get("env", manifest["env"]).get("joints", "none"),
         "ensemble_epsilon": ensemble.epsilon,
         "ensemble_validation_epsilon": chosen,
+        # flag when V > this (SALT) / when threshold - R > this (RewardSum): from validation
+        "salt_validation_threshold": tau_salt,
+        "rewardsum_validation_offset": tau_rs,
         "ensemble_members": len(ensemble.members),
         "ensemble_bootstrap": bool(cfg.get("ensemble", {}).get("bootstrap", False)),
         "rewardsum_threshold": rewardsum.threshold if rewardsum is not None else None,
