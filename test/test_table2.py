@@ -335,8 +335,8 @@ def test_tabletop_table2_on_the_episode_store_scores_test_episodes_at_validation
     """The store protocol: seed k is test episodes k*n..; thresholds come from validation."""
     from salt_ros.core.config import deployment_config, load_config
     from salt_ros.core.model_store import save_model
-    from salt_ros.evaluation import table2
     from salt_ros.core.outcome import Outcome
+    from salt_ros.evaluation import table2
     from salt_ros.evaluation.manip_study import best_threshold
     from salt_ros.rollouts import episode_store
     from salt_ros.safety.monitor import RewardSumMonitor
