@@ -60,6 +60,7 @@ study:                      # salt_ros.evaluation.manip_study: docs/manip/value_
   validation: 400           # episodes 1000 .. 1399: early stopping and chosen thresholds
   train_sizes: [250, 500, 1000, 2000]   # the data curve (and all training episodes)
   target_scale: 0.01        # m: the scaled-target variant divides labels of a few mm by this
+  ship_states: ["20D"]      # --export chooses among these: what the graph's bridge publishes
   value:                    # over the value section, for every study run
     eval_every: 250
     early_stopping: true

@@ -147,6 +147,11 @@ def test_the_shipped_run_is_chosen_on_validation_never_on_test():
         result("salt", 0.80, 0.70, n=250),  # a tie on validation: the one with less data
     ]
     assert chosen_run(runs) is runs[3]
+    for r, state in zip(runs, ["20D", "joints", "20D", "20D"], strict=True):
+        r["run"]["state"] = state
+    runs[1]["validation_fixed"]["f1"] = 0.99  # best, but on a state the graph cannot feed
+    assert chosen_run(runs) is runs[1]
+    assert chosen_run(runs, ["20D"]) is runs[3]
 
 
 @pytest.mark.sim
@@ -201,7 +206,9 @@ def test_the_study_runs_end_to_end_resumes_and_ships_its_chosen_value(tmp_path):
     manip_study.main(argv)  # everything from the cache: no run is trained again
     assert {p: p.stat().st_mtime_ns for p in study.glob("*.pt")} == stamps
     entry = read_manifest(models)["models"]["v.pt"]
-    best = manip_study.chosen_run(first["runs"])
+    best = manip_study.chosen_run(first["runs"], manip_study.ship_states(cfg))
+    assert best["run"]["state"] in cfg["study"]["ship_states"]  # what the graph can feed
+    assert len(first["paired_gaps"]) >= 1
     assert entry["metrics"]["study_run"] == best["key"]
     same = json.dumps(entry["metrics"]["test"], sort_keys=True)
     assert same == json.dumps(best["test_fixed"], sort_keys=True)  # NaN (no success) too

@@ -494,10 +494,23 @@ def plot(rows: list[dict], never_f1: float, path: Path) -> None:
         )
         if pts:
             a.plot(*zip(*pts, strict=True), style, label=f"{kind}, {state}, {loss}")
+        chosen = sorted(
+            (r["n"], r["f1_chosen"])
+            for r in rows
+            if (r["kind"], r["state"], r["loss"]) == (kind, state, loss)
+        )
+        if chosen and kind == "salt":
+            a.plot(
+                *zip(*chosen, strict=True),
+                "o:",
+                color="tab:blue",
+                alpha=0.6,
+                label=f"{kind}, {state}, {loss}, threshold from validation",
+            )
     a.axhline(never_f1, color="grey", ls=":", label="never flag")
     a.set_xscale("log")
     a.set_xlabel("training episodes")
-    a.set_ylabel("F1 on the 1,000 test starts (V <= 0)")
+    a.set_ylabel("F1 on the 1,000 test starts")
     a.set_title("data")
     a.legend(fontsize=8)
     n_max = comparison_n(rows)
@@ -629,7 +642,12 @@ def write_report(
             never_flag=never,
         )
         plot(rows, never["f1"], out / "value_study.png")
-        md += run_lines(data, results, rows, never, failed)
+        shipped = chosen_run(results, ship_states(cfg))
+        n_cmp = comparison_n(rows)
+        others = [r for r in results if r["run"]["n"] == n_cmp and r is not shipped]
+        gaps = paired_gaps(cfg, data, shipped, others)
+        payload["paired_gaps"] = gaps
+        md += run_lines(cfg, data, results, rows, never, failed, gaps)
     if probe_result:
         plot_probe(probe_result, out / "value_study_probe.png")
         md += probe_lines(cfg, probe_result)
@@ -638,8 +656,10 @@ def write_report(
     return payload
 
 
-def run_lines(data: StudyData, results: list[dict], rows, never: dict, failed: float):
-    """The runs' sections of the report."""
+def run_lines(
+    cfg: dict, data: StudyData, results: list[dict], rows, never: dict, failed: float, gaps
+):
+    """The runs' sections of the report (``gaps``: :func:`paired_gaps` against the shipped)."""
     n_max = comparison_n(rows)
 
     def table(sel) -> list[str]:
@@ -674,7 +694,14 @@ def run_lines(data: StudyData, results: list[dict], rows, never: dict, failed: f
         "## Data: today's value against the number of training episodes",
         "",
         *table(
-            [r for r in rows if r["state"] == "20D" and r["loss"] in ("huber (m)", "mse (return)")]
+            sorted(
+                (
+                    r
+                    for r in rows
+                    if r["state"] == "20D" and r["loss"] in ("huber (m)", "mse (return)")
+                ),
+                key=lambda r: (r["kind"] != "salt", r["n"]),
+            )
         ),
         "",
         f"## State and loss at {n_max} training episodes",
@@ -683,24 +710,101 @@ def run_lines(data: StudyData, results: list[dict], rows, never: dict, failed: f
         "",
     ]
     best = chosen_run(results)
-    b = best["run"]
-    md += [
-        "## The value chosen on validation",
-        "",
-        f"Among the SALT runs, the best validation F1 at V <= 0 ("
-        f"{best['validation_fixed']['f1']:.3f}) is {b['state']}, {b['loss']}, {b['n']} training "
-        f"episodes (run `{best['key']}`); on the test starts F1 {best['test_fixed']['f1']:.3f}, "
-        f"failure recall {best['test_fixed']['failure_recall']:.2f}, flag precision "
-        f"{best['test_fixed']['flag_precision']:.2f}. `--export FILE` ships it.",
-        "",
-    ]
+    shipped = chosen_run(results, ship_states(cfg))
+
+    def said(r: dict) -> str:
+        b = r["run"]
+        return (
+            f"{b['state']}, {b['loss']}, {b['n']} training episodes (run `{r['key']}`, "
+            f"validation F1 {r['validation_fixed']['f1']:.3f}); on the test starts F1 "
+            f"{r['test_fixed']['f1']:.3f}, failure recall "
+            f"{r['test_fixed']['failure_recall']:.2f}, flag precision "
+            f"{r['test_fixed']['flag_precision']:.2f}"
+        )
+
+    md += ["## The value chosen on validation", ""]
+    md.append(f"Among all SALT runs, the best validation F1 at V <= 0 is {said(best)}.")
+    if shipped is not best:
+        md.append(
+            f"Among the runs on the states the graph's bridge publishes today "
+            f"({', '.join(ship_states(cfg))}; `study.ship_states`), it is {said(shipped)}: "
+            "`--export FILE` ships this one."
+        )
+    else:
+        md.append("`--export FILE` ships it.")
+    md.append("")
+    if gaps:
+        sb = shipped["run"]
+        md += [
+            f"Paired comparison on the same {len(data.split['test'])} test starts against "
+            f"the shipped run ({sb['state']}, {sb['loss']}, {sb['n']}): test-F1 gap and its "
+            "95 % paired-bootstrap interval (2,000 resamples of the starts; one training seed "
+            "per run, so seed-to-seed spread is not in the interval).",
+            "",
+            "| run | state | loss | training episodes | F1 gap | 95 % CI |",
+            "|---|---|---|---|---|---|",
+        ]
+        for g in gaps:
+            r = g["run"]
+            md.append(
+                f"| {r['kind']} | {r['state']} | {r['loss']} | {r['n']} | {g['gap']:+.3f} | "
+                f"{g['ci'][0]:+.3f} to {g['ci'][1]:+.3f} |"
+            )
+        md.append("")
     return md
 
 
-def chosen_run(results: list[dict]) -> dict:
-    """The SALT value run with the best validation F1 at V <= 0 (never chosen on test)."""
-    salt = [r for r in results if r["run"]["kind"] == "salt"]
+def chosen_run(results: list[dict], states=None) -> dict:
+    """The SALT value run with the best validation F1 at V <= 0 (never chosen on test).
+
+    ``states``: only runs on these states (those the graph can feed); None: any.
+    """
+    salt = [
+        r
+        for r in results
+        if r["run"]["kind"] == "salt" and (states is None or r["run"]["state"] in states)
+    ]
+    if not salt:
+        raise ValueError(f"no SALT run on the states {states}")
     return max(salt, key=lambda r: (r["validation_fixed"]["f1"], -r["run"]["n"]))
+
+
+def ship_states(cfg: dict) -> list[str]:
+    """The states a shipped value may take: what the graph's bridge publishes today."""
+    return list(cfg["study"].get("ship_states", list(STATES)))
+
+
+def _f1(pred: torch.Tensor, ok: torch.Tensor) -> float:
+    tp = int((pred & ok).sum())
+    wrong = int((pred & ~ok).sum()) + int((~pred & ok).sum())
+    return 2 * tp / (2 * tp + wrong) if tp or wrong else float("nan")
+
+
+def predictions_on_test(cfg: dict, data: StudyData, result: dict) -> tuple:
+    """A run's predicted success on the test starts at its fixed rule, and the truth."""
+    starts = data.starts(STATES[result["run"]["state"]], "test")
+    net = torch.jit.load(str(Path(cfg["paths"]["artifacts"]) / "study" / f"{result['key']}.pt"))
+    v = scores_at_starts(net, starts).reshape(-1)
+    t = float(result["fixed_threshold"])
+    return (v <= t if result["run"]["kind"] == "salt" else v >= t), starts.success
+
+
+def paired_gaps(cfg: dict, data: StudyData, base: dict, others: list[dict], draws: int = 2000):
+    """Test-F1 gaps of other runs over ``base`` on the same starts, with paired bootstrap CIs.
+
+    Each draw resamples the test starts once for both runs, so what the two share (the starts'
+    difficulty) cancels; what remains is the runs' difference (one training seed each).
+    """
+    pb, ok = predictions_on_test(cfg, data, base)
+    gen = torch.Generator().manual_seed(0)
+    idx = torch.randint(0, ok.shape[0], (draws, ok.shape[0]), generator=gen)
+    out = []
+    for other in others:
+        po, _ = predictions_on_test(cfg, data, other)
+        gaps = torch.tensor([_f1(po[i], ok[i]) - _f1(pb[i], ok[i]) for i in idx])
+        lo, hi = torch.quantile(gaps, torch.tensor([0.025, 0.975], dtype=gaps.dtype)).tolist()
+        out.append({"run": other["run"], "gap": _f1(po, ok) - _f1(pb, ok), "ci": [lo, hi]})
+    return out
 
 
 def export(cfg: dict, data: StudyData, results: list[dict], store: str, filename: str) -> Path:
@@ -711,13 +815,14 @@ def export(cfg: dict, data: StudyData, results: list[dict], store: str, filename
     """
     from salt_ros.core.model_store import save_model
 
-    best = chosen_run(results)
+    best = chosen_run(results, ship_states(cfg))
     run = best["run"]
     env = data.env(STATES[run["state"]])
     net = torch.jit.load(str(Path(cfg["paths"]["artifacts"]) / "study" / f"{best['key']}.pt"))
     split = data.split
     metrics = {
-        "selection": "best validation F1 at V <= 0 among the value study's SALT runs",
+        "selection": "best validation F1 at V <= 0 among the value study's SALT runs on "
+        f"the states {ship_states(cfg)}",
         "study_run": best["key"],
         "episode_store": store,
         "training_episodes": run["n"],
@@ -752,7 +857,7 @@ def export_rewardsum(
     """
     from salt_ros.core.model_store import save_model
 
-    chosen = chosen_run(results)["run"]
+    chosen = chosen_run(results, ship_states(cfg))["run"]
     run = {"kind": "rewardsum", "state": chosen["state"], "loss": "mse (return)", "n": chosen["n"]}
     result = run_one(cfg, data, data_ids(data, store), run, "for the export")
     env = data.env(STATES[run["state"]])
@@ -862,7 +967,7 @@ def main(argv: list[str] | None = None) -> None:
     payload = write_report(cfg, data, results, probe_result, out, status)
     if args.export:
         path = export(cfg, data, results, store.key.digest(), args.export)
-        print(f"shipped {path} (study run {chosen_run(results)['key']})")
+        print(f"shipped {path} (study run {chosen_run(results, ship_states(cfg))['key']})")
     if args.export_rewardsum:
         path = export_rewardsum(cfg, data, results, store.key.digest(), args.export_rewardsum)
         print(f"shipped {path}")
