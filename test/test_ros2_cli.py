@@ -317,7 +317,13 @@ def test_ros2_param_set_applies_live_values_and_refuses_bad_and_read_only_ones(r
 
     def param(*args):
         verb = [args[0], "--no-daemon", "--spin-time", "2"]
-        return ros2.run("param", *verb, *args[1:], domain=domain).stdout
+        for _ in range(3):
+            out = ros2.run("param", *verb, *args[1:], domain=domain).stdout
+            # Discovery, not the behaviour under test: a loaded machine can take longer than
+            # the CLI's spin time to see the node (seen once in a run beside other work).
+            if "Node not found" not in out:
+                break
+        return out
 
     assert "Set parameter successful" in param(
         "set", "/salt/sim_bridge", "real_time_factor", "2.0"
