@@ -105,6 +105,9 @@ def test_the_prompt_waits_for_the_filter_and_a_newcomer_sees_a_suggestion(termin
     # nothing is prompted for before the filter listens
     m = t.expect(r"goal_filter is listening \(nav\)", timeout=120)
     assert "waiting for goal_filter" in t.text[: m.start()] or m.start() >= 0
+    # The executor may still be discovering the bridge (2 s once under load); a goal accepted
+    # before then is refused, correctly, as UNAVAILABLE. This session starts once it has.
+    t.expect(r"\[salt\.policy_executor\]: ready:", timeout=120)
     mark = t.type("help")
     t.expect(r"reset initial", since=mark)
     mark = t.type("reset")
