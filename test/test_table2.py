@@ -263,7 +263,6 @@ def test_rewardsum_returns_of_recorded_episodes_sit_on_their_final_rows():
 def test_tabletop_table2_counts_match_episodes_run_here_and_the_cache_is_reused(tmp_path):
     """A 6-episode Table II in the pool against the same episodes run in this process."""
     from salt_ros.core.config import deployment_config, load_config
-    from salt_ros.core.model_store import save_model
     from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
     from salt_ros.evaluation import table2
     from salt_ros.rollouts.pool import make_actor, run_episode
@@ -271,24 +270,7 @@ def test_tabletop_table2_counts_match_episodes_run_here_and_the_cache_is_reused(
     env = make_env("robosuite")
     shipped = get_task("manip").model_dir
     policy, _ = load_model(shipped, "policy.pt", kind="policy")
-    # Two members that disagree: the policy and a copy with its output layer perturbed.
-    other = torch.jit.load(str(shipped / "policy.pt"))
-    with torch.no_grad():
-        params = list(other.parameters())
-        params[-1].add_(0.05)
-    members = tmp_path / "ensemble"
-    for k, net in enumerate((policy, other), start=1):
-        save_model(
-            net,
-            members,
-            f"ensemble_{k}.pt",
-            kind="ensemble_member",
-            env_description=env.describe(),
-            config={},
-            seed=k,
-            metrics={},
-            input_dim=env.aug_dim,
-        )
+    members = _two_members(tmp_path, env, policy)
     cfg = load_config("params/manip_offline.yaml")
     cfg["paths"]["artifacts"] = str(tmp_path / "art")
     cfg["ensemble"]["folder"] = str(members)
@@ -322,29 +304,11 @@ def test_tabletop_table2_counts_match_episodes_run_here_and_the_cache_is_reused(
     assert json.dumps(again["per_seed"]) == json.dumps(result["per_seed"])  # NaN == NaN here
 
 
-def _spec(policy):
-    from salt_ros.rollouts.pool import PolicySpec
-
-    return PolicySpec.of_module(policy, "test")
-
-
-@pytest.mark.sim
-def test_tabletop_table2_on_the_episode_store_scores_test_episodes_at_validation_points(
-    tmp_path,
-):
-    """The store protocol: seed k is test episodes k*n..; thresholds come from validation."""
-    from salt_ros.core.config import deployment_config, load_config
+def _two_members(tmp_path, env, policy):
+    """Two Ensemble members that disagree: the policy and a copy with its output layer moved."""
     from salt_ros.core.model_store import save_model
-    from salt_ros.core.outcome import Outcome
-    from salt_ros.evaluation import table2
-    from salt_ros.evaluation.manip_study import best_threshold
-    from salt_ros.rollouts import episode_store
-    from salt_ros.safety.monitor import RewardSumMonitor
 
-    env = make_env("robosuite")
-    shipped = get_task("manip").model_dir
-    policy, _ = load_model(shipped, "policy.pt", kind="policy")
-    other = torch.jit.load(str(shipped / "policy.pt"))
+    other = torch.jit.load(str(get_task("manip").model_dir / "policy.pt"))
     with torch.no_grad():
         list(other.parameters())[-1].add_(0.05)
     members = tmp_path / "ensemble"
@@ -360,6 +324,31 @@ def test_tabletop_table2_on_the_episode_store_scores_test_episodes_at_validation
             metrics={},
             input_dim=env.aug_dim,
         )
+    return members
+
+
+def _spec(policy):
+    from salt_ros.rollouts.pool import PolicySpec
+
+    return PolicySpec.of_module(policy, "test")
+
+
+@pytest.mark.sim
+def test_tabletop_table2_on_the_episode_store_scores_test_episodes_at_validation_points(
+    tmp_path,
+):
+    """The store protocol: seed k is test episodes k*n..; thresholds come from validation."""
+    from salt_ros.core.config import deployment_config, load_config
+    from salt_ros.core.outcome import Outcome
+    from salt_ros.evaluation import table2
+    from salt_ros.evaluation.manip_study import best_threshold
+    from salt_ros.rollouts import episode_store
+    from salt_ros.safety.monitor import RewardSumMonitor
+
+    env = make_env("robosuite")
+    shipped = get_task("manip").model_dir
+    policy, _ = load_model(shipped, "policy.pt", kind="policy")
+    members = _two_members(tmp_path, env, policy)
     sets = [
         f"episodes.folder={tmp_path / 'episodes'}",
         "episodes.chunk=6",
