@@ -121,6 +121,16 @@ def test_missing_chunks_without_a_pool_are_an_error_not_a_shorter_list(tmp_path)
         store.episodes(3)
 
 
+def test_the_recorded_prefix_stops_at_the_first_missing_chunk(tmp_path):
+    store = EpisodeStore(tmp_path, key(), chunk=2)
+    assert store.recorded_prefix(6) == []
+    store.save_chunk(0, chunk_of(store, 0))
+    store.save_chunk(2, chunk_of(store, 2))  # chunk 1 missing: episodes 4, 5 are not a prefix
+    assert [r.seed for r in store.recorded_prefix(6)] == [5_000_000, 5_000_001]
+    store.save_chunk(1, chunk_of(store, 1))
+    assert len(store.recorded_prefix(6)) == 6 and len(store.recorded_prefix(4)) == 4
+
+
 @pytest.mark.sim
 def test_a_stopped_recording_resumes_with_the_same_episodes(tmp_path):
     """Real episodes through a real pool: a damaged chunk is simulated again, and only it."""

@@ -32,12 +32,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = deployment_config(load_config(args.config))
     sha = read_manifest(cfg["paths"]["models"])["models"]["policy.pt"]["sha256"]
-    store = store_of(cfg, sha)
-    have = store.cached(args.episodes)
-    chunks = 0
-    while chunks in have:
-        chunks += 1
-    episodes = [r for c in range(chunks) for r in have[c]][: args.episodes]
+    episodes = store_of(cfg, sha).recorded_prefix(args.episodes)[: args.episodes]
     st = cfg["study"]
     data = ms.StudyData(episodes, int(st["test"]), int(st["validation"]))
     base = {**cfg["value"], **st["value"]}

@@ -930,11 +930,7 @@ def main(argv: list[str] | None = None) -> None:
         print({k: v for k, v in probe_result.items() if k != "per_start"})
         return
     want = args.episodes or int(cfg["episodes"]["count"])
-    have = store.cached(want)
-    prefix = 0
-    while prefix in have:
-        prefix += 1
-    episodes = [r for c in range(prefix) for r in have[c]]
+    episodes = store.recorded_prefix(want)
     test, validation = int(cfg["study"]["test"]), int(cfg["study"]["validation"])
     least = test + validation + min(int(n) for n in cfg["study"]["train_sizes"])
     out = Path(cfg["paths"]["report"])

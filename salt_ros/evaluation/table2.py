@@ -307,11 +307,7 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
     test = int(cfg["study"]["test"])
     if n * seeds > test:
         raise ValueError(f"{seeds} seeds x {n} pairs need {n * seeds} test episodes; {test}")
-    have = store.cached(int(cfg["episodes"]["count"]))
-    prefix = 0
-    while prefix in have:
-        prefix += 1
-    episodes = [r for c in range(prefix) for r in have[c]]
+    episodes = store.recorded_prefix(int(cfg["episodes"]["count"]))
     if len(episodes) < test:
         raise ValueError(f"the store holds {len(episodes)} episodes; Table II needs {test}")
     joints = {

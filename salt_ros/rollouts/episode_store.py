@@ -178,6 +178,14 @@ class EpisodeStore:
         chunks = -(-n // self.chunk)
         return {c: r for c in range(chunks) if (r := self.load_chunk(c)) is not None}
 
+    def recorded_prefix(self, n: int) -> list[EpisodeResult]:
+        """Episodes 0 .. k-1 of the first ``n``'s chunks, up to the first chunk not recorded."""
+        have = self.cached(n)
+        chunks = 0
+        while chunks in have:
+            chunks += 1
+        return [r for c in range(chunks) for r in have[c]]
+
     def episodes(self, n: int, open_pool=None, policy_spec=None, progress: bool = True):
         """Episodes ``0 .. n-1`` (``n`` rounded up to whole chunks are kept on disk).
 
