@@ -135,3 +135,13 @@ def test_flag_rates_ratios_are_defined_for_rates_below_one_percent():
     success[0] = False
     r = flag_rates(~success, success)
     assert r["tpr"] == pytest.approx(0.1) and r["recall"] == 1.0 and r["precision"] == 1.0
+
+
+def test_wilson_interval_against_a_closed_form_and_its_edges():
+    from salt_ros.core.metrics import wilson
+
+    lo, hi = wilson(14, 232)  # 14 / 232: 0.0362 .. 0.0988 (Wilson 1927, z = 1.96)
+    assert lo == pytest.approx(0.0362, abs=5e-4) and hi == pytest.approx(0.0988, abs=5e-4)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0  # clipped, never past the unit
+    assert wilson(0, 10)[1] == pytest.approx(0.2775, abs=5e-4)
+    assert all(math.isnan(v) for v in wilson(0, 0))

@@ -7,6 +7,7 @@ failure, and it fails), FSR (predicted success, but it fails: the dangerous erro
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import torch
@@ -108,3 +109,17 @@ def calibrate_threshold(
     if tau == bound:
         tau = float(torch.nextafter(torch.tensor(bound), torch.tensor(-float("inf"))))
     return tau
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a proportion k / n (95 % by default), clipped to [0, 1].
+
+    (nan, nan) for n = 0. Clipping only removes rounding: the interval lies in [0, 1].
+    """
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)

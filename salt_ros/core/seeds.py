@@ -105,6 +105,14 @@ _BLOCKS = [
         config="study.probe_seed_base",
     ),
     SeedBlock(
+        "sensitivity",
+        "episode",
+        5_700_000,
+        100_000,
+        "the start-sensitivity probe",
+        config="sensitivity.seed_base",
+    ),
+    SeedBlock(
         "fig6",
         "episode",
         9_000_000,
