@@ -101,6 +101,39 @@ def analytic_monitor(env):
     return make
 
 
+@pytest.fixture
+def tiny_store(tmp_path):
+    """``--set`` items for a tiny tabletop episode store under tmp_path, with extra items.
+
+    30 episodes of 15 steps in chunks of 10 (test 0 .. 9, validation the next 8), written and
+    read beside a copy of the shipped manipulation models, so no test touches the package's.
+    """
+    import shutil
+
+    from salt_ros.tasks import get_task
+
+    models = tmp_path / "models"
+    shutil.copytree(get_task("manip").model_dir, models)
+
+    def sets(*extra: str) -> list[str]:
+        return [
+            f"paths.artifacts={tmp_path / 'art'}",
+            f"paths.report={tmp_path / 'report'}",
+            f"paths.models={models}",
+            f"episodes.folder={tmp_path / 'episodes'}",
+            "episodes.chunk=10",
+            "episodes.count=30",
+            "sim.horizon=15",
+            "workers=1",
+            "study.test=10",
+            "study.validation=8",
+            *extra,
+        ]
+
+    sets.models = models
+    return sets
+
+
 def pytest_configure(config):
     # TorchScript is what the package ships; its deprecation notice is noise here.
     config.addinivalue_line("filterwarnings", "ignore:`torch.jit.*deprecated:DeprecationWarning")

@@ -10,6 +10,7 @@ their rates, and a calibration recorded for another file is refused.
 import json
 import shutil
 
+import numpy as np
 import pytest
 import torch
 
@@ -143,3 +144,52 @@ def test_alternatives_at_many_thresholds_are_what_the_filter_proposes_at_each():
                 assert d.distance == pytest.approx(alt[1])
                 assert d.proposed_value == pytest.approx(alt[2])
     assert compared >= 10
+
+
+@pytest.mark.sim
+def test_the_deployment_store_protocol_calibrates_on_recorded_episodes(tmp_path, tiny_store):
+    """Approvals come from the store's calibration block, the test from its test block.
+
+    A tiny store (30 short episodes): V and outcomes of the approval draws are the monitor's
+    value at each recorded start and the recorded outcome; the report is written, and a
+    calibration that certifies nothing leaves the manifest as it was.
+    """
+    from salt_ros.core.config import deployment_config
+    from salt_ros.rollouts import episode_store
+    from salt_ros.rollouts.pool import RolloutPool
+    from salt_ros.safety.monitor import LearnedValueMonitor
+
+    sets = tiny_store(
+        "study.calibration=8",
+        "calibration.deployment.approve_requests=8",
+        "calibration.deployment.test_requests=10",
+        "calibration.deployment.suggest_requests=3",
+        "calibration.deployment.suggest_max_rejected=2",
+        "calibration.deployment.test_suggest_requests=2",
+        "calibration.deployment.test_suggest_max_rejected=1",
+        "calibration.suggest_grid.start=-0.05",
+        "calibration.suggest_grid.stop=0.05",
+        "calibration.suggest_grid.step=0.05",
+    )
+    models = tiny_store.models
+    episode_store.main(["--config", "params/manip_offline.yaml", "--set", *sets])
+    cfg = load_config("params/manip_offline.yaml", sets)
+    dcfg, episodes, split = stage.deployment_draws(cfg)
+    assert split["calibration"] == list(range(22, 30)) and split["test"] == list(range(10))
+    with RolloutPool.of_config(dcfg) as pool:
+        draws = stage.StoreTask(dcfg, False, pool, episodes, split)
+        s, g, v, failed = draws.requests(8, "approve")
+    monitor = LearnedValueMonitor.from_folder(draws.env, models, "value_deploy.pt")
+    cal = [episodes[i] for i in range(22, 30)]
+    assert failed.tolist() == [not e.success for e in cal]
+    assert g[:, 0].tolist() == [e.goal for e in cal]
+    starts = torch.tensor(np.stack([e.scenes[0] for e in cal]), dtype=torch.float32)
+    assert torch.equal(v, monitor.values(starts, g))
+    assert dcfg["sim"] == deployment_config(cfg)["sim"]  # the deployment distribution
+    before = (models / "manifest.json").read_text()
+    stage.main(["--config", "params/manip_offline.yaml", "--deployment", "--set", *sets])
+    report = json.loads((tmp_path / "report" / "calibration_deploy.json").read_text())
+    assert report["value_file"] == "value_deploy.pt"
+    assert report["approve"]["n"] == 8 and report["test"]["approve"]["requests"] == 10
+    assert report["approve"]["tau"] is None  # 8 draws certify nothing at 1 %
+    assert (models / "manifest.json").read_text() == before

@@ -192,6 +192,7 @@ class PoolTask:
     """Calibration draws of a simulated task (manipulation): every rollout is an episode."""
 
     SEEDS = POOL_SEEDS
+    CACHE = "calibration_episodes.pt"
 
     def __init__(self, cfg: dict, progress: bool, pool):
         from salt_ros.rollouts.pool import PolicySpec
@@ -213,8 +214,8 @@ class PoolTask:
         self.search = ContinuousSearchConfig()
         self.horizon = int(cfg["sim"]["horizon"])
         self.used: set[tuple[int, int]] = set()
-        self.cache_path = Path(cfg["paths"]["artifacts"]) / "calibration_episodes.pt"
         key = {"sim": cfg["sim"], "policy": pentry["sha256"]}
+        self.cache_path = Path(cfg["paths"]["artifacts"]) / self.CACHE
         self.cache: dict = {}
         if self.cache_path.is_file():
             saved = torch.load(self.cache_path, weights_only=False)
@@ -304,6 +305,45 @@ class PoolTask:
         n_obj = len(self.env.object_ids())
         out = self._run([(seed, o) for seed in ids for o in range(n_obj)], None, "feasibility")
         return torch.tensor([any(not out[(seed, o)] for o in range(n_obj)) for seed in ids])
+
+
+class StoreTask(PoolTask):
+    """The deployment distribution, approvals from recorded episodes (the store protocol).
+
+    The approval threshold is calibrated on the episode store's calibration block (its last
+    ``study.calibration`` episodes, which no value study run trains or chooses on) and tested on
+    its test block (episodes ``0 .. study.test - 1``: the shipped value was chosen on
+    validation, never on them). Each is a start with its requested object (episode ``i``: goal
+    ``i % 3``) and the recorded outcome of the policy's episode: what a fresh rollout of that
+    (seed, object) gives, since an episode is a pure function of its task. Suggestions need
+    episodes of other objects from the same start, which the store does not hold: they run on
+    fresh deployment seeds through the pool, as in :class:`PoolTask`.
+    """
+
+    BLOCKS = {"approve": "calibration", "test": "test"}
+    CACHE = "calibration_episodes_deploy.pt"  # another distribution: its own cache
+
+    def __init__(self, cfg: dict, progress: bool, pool, episodes: list, split: dict):
+        super().__init__(cfg, progress, pool)
+        self.episodes, self.split = episodes, split
+        need = int(cfg["study"].get("calibration", 0))
+        if len(split["calibration"]) < need or not need:
+            raise SystemExit(
+                f"the store's calibration block needs {need:,} episodes (study.calibration) "
+                f"and holds {len(split['calibration']):,}: record the store first "
+                "(python -m salt_ros.rollouts.episode_store)"
+            )
+
+    def requests(self, n: int, which: str):
+        """The first ``n`` recorded episodes of a block: starts, goals, V and outcomes."""
+        if which not in self.BLOCKS:
+            return super().requests(n, which)
+        eps = [self.episodes[i] for i in self.split[self.BLOCKS[which]][:n]]
+        s = torch.stack([torch.as_tensor(e.scenes[0], dtype=torch.float32) for e in eps])
+        g = torch.tensor([[float(e.goal)] for e in eps])
+        failed = torch.tensor([not e.success for e in eps])
+        self.used.update((e.seed, e.goal) for e in eps)
+        return s, g, self.monitor.values(s, g), failed
 
 
 # -------------------------------------------------------------------------------- protocol
@@ -452,30 +492,68 @@ def main(argv: list[str] | None = None) -> None:
     """Entry point: calibrate a task's value and record the operating point in its manifest."""
     ap = stage_parser(__doc__)
     ap.add_argument("--task", choices=["nav", "manip"], help="the task (its offline config)")
+    ap.add_argument(
+        "--deployment",
+        action="store_true",
+        help="manipulation: the deployment value on the deployment distribution, approvals "
+        "from the episode store (StoreTask; calibration.deployment overrides the section)",
+    )
     args = ap.parse_args(argv)
     if args.task:
         args.config = get_task(args.task).offline_config
     cfg = load_stage_config(args)
     task = get_task(cfg["env"]["name"])
     models = Path(cfg["paths"]["models"])
+    name = "calibration"
+    if args.deployment and task.rollouts == "batched":
+        raise SystemExit("--deployment is the simulated task's (manip) store protocol")
     if task.rollouts == "batched":
         draws = BatchedTask(cfg, progress=True)
         result = calibrate_task(draws, cfg)
     else:
         from salt_ros.rollouts.pool import RolloutPool
 
+        if args.deployment:
+            cfg, episodes, split = deployment_draws(cfg)
+            name = "calibration_deploy"
         with RolloutPool.of_config(cfg) as pool:
-            draws = PoolTask(cfg, True, pool)
+            if args.deployment:
+                draws = StoreTask(cfg, True, pool, episodes, split)
+            else:
+                draws = PoolTask(cfg, True, pool)
             result = calibrate_task(draws, cfg)
-    set_calibration(models, result["value_file"], manifest_record(result, models))
-    out = save(result, cfg)
+    out = save(result, cfg, name)
     from salt_ros.evaluation.calibration_report import format_report
 
     print(format_report(result))
+    if result["approve"]["tau"] is None:
+        # An uncertified record would make the monitor approve nothing; the manifest keeps
+        # what it had, and the graph says it runs uncalibrated.
+        print(
+            f"wrote {out}/{name}.md, .json, .png; nothing certified, so {models}/manifest.json "
+            f"is left as it was ({result['value_file']})"
+        )
+        return
+    set_calibration(models, result["value_file"], manifest_record(result, models))
     print(
-        f"wrote {out}/calibration.md, .json, .png; the operating point is in "
+        f"wrote {out}/{name}.md, .json, .png; the operating point is in "
         f"{models}/manifest.json ({result['value_file']})"
     )
+
+
+def deployment_draws(cfg: dict) -> tuple[dict, list, dict]:
+    """The deployment config (with ``calibration.deployment``), the store's episodes, splits."""
+    from salt_ros.core.config import deployment_config
+    from salt_ros.core.model_store import read_manifest
+    from salt_ros.evaluation.manip_study import study_data
+    from salt_ros.rollouts.episode_store import store_of
+
+    cfg = deployment_config(cfg)
+    cfg["calibration"] = {**cfg["calibration"], **cfg["calibration"].get("deployment", {})}
+    cfg["calibration"].pop("deployment", None)
+    sha = read_manifest(cfg["paths"]["models"])["models"]["policy.pt"]["sha256"]
+    episodes = store_of(cfg, sha).recorded_prefix(int(cfg["episodes"]["count"]))
+    return cfg, episodes, study_data(cfg, episodes).split
 
 
 if __name__ == "__main__":
