@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 manip-episodes manip-study report similarity bench lock clean
+.PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 manip-episodes manip-study manip-sensitivity manip-calibrate report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to bags/nav_session.mcap.
@@ -80,6 +80,16 @@ manip-episodes: $(STAMP)
 
 manip-study: $(STAMP)
 	$(PY) -m salt_ros.evaluation.manip_study --config params/manip_offline.yaml
+
+# How far any value can predict the outcome: the arm moved by millimetres, the policy run again
+# (docs/manip/sensitivity.md; 420 episodes, about 10 minutes).
+manip-sensitivity: $(STAMP)
+	$(PY) -m salt_ros.evaluation.manip_sensitivity --config params/manip_offline.yaml
+
+# Calibration of the deployment value on the deployment distribution: approvals from the
+# store's calibration block, tested on its test block (docs/manip/calibration_deploy.md).
+manip-calibrate: $(STAMP)
+	$(PY) -m salt_ros.evaluation.calibrate --task manip --deployment
 
 # Similarity: the SIRL settings study, the shipped seeds, the Fig. 5 report.
 similarity: $(STAMP)

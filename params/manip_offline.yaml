@@ -58,7 +58,10 @@ episodes:                   # salt_ros.rollouts.episode_store: recorded deployme
 study:                      # salt_ros.evaluation.manip_study: docs/manip/value_study.md
   test: 1000                # episodes 0 .. 999 of the store: never trained on, never chosen on
   validation: 400           # episodes 1000 .. 1399: early stopping and chosen thresholds
-  train_sizes: [250, 500, 1000, 2000]   # the data curve (and all training episodes)
+  calibration: 1000         # the store's last episodes (4000 .. 4999): calibration's store
+                            # protocol only, never trained or chosen on
+  train_sizes: [250, 500, 1000, 2000]   # the data curve (and all training episodes: 2,600)
+  comparison_size: 1000     # the state and loss comparisons (cached across sessions)
   target_scale: 0.01        # m: the scaled-target variant divides labels of a few mm by this
   ship_states: ["20D"]      # --export chooses among these: what the graph's bridge publishes
   value:                    # over the value section, for every study run
@@ -68,6 +71,15 @@ study:                      # salt_ros.evaluation.manip_study: docs/manip/value_
   probe_seed_base: 5600000
   probe_amplitudes: [-0.4, -0.2, 0.2, 0.4]   # rad along the arm's null space
   probe_workers: 2          # simulator workers (0: in this process)
+
+sensitivity:                # salt_ros.evaluation.manip_sensitivity: docs/manip/sensitivity.md
+  starts: 60                # fresh deployment starts (seeds seed_base + k, goal k % 3)
+  seed_base: 5700000
+  scales: [0.003, 0.01, 0.03]   # rad: norm of the random joint-angle change
+  draws: 2                  # directions per scale
+  ceiling_scale: 0.01       # the replicas up to this scale estimate each start's success rate
+  chunk: 10                 # starts per cached file
+  workers: 0                # 0: in this process (beside a recording that holds Ray)
 
 bc:
   epochs: 100
@@ -197,3 +209,15 @@ calibration:                  # salt_ros.evaluation.calibrate (issue 13): see do
   test_suggest_requests: 600
   test_suggest_max_rejected: 300  # three episodes each (is some object feasible?)
   seed: 0
+  deployment:                 # --deployment: value_deploy.pt on the deployment distribution
+    value_file: value_deploy.pt
+    approve_requests: 1000    # the episode store's calibration block (episodes 4000 .. 4999)
+    test_requests: 1000       # its test block (episodes 0 .. 999)
+    suggest_requests: 1000    # fresh deployment starts; those tau_a rejects get suggestions
+    suggest_max_rejected: 300
+    test_suggest_requests: 600
+    test_suggest_max_rejected: 150
+    # The sign fit's V is a logit (validation starts: 5 % below -9.1, median -1.4, 90 % below
+    # 3.5); the grid was set from those, before any calibration outcome was read.
+    approve_grid: {start: -15.0, stop: 2.0, step: 0.25}
+    suggest_grid: {start: -15.0, stop: 2.0, step: 0.25}

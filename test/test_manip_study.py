@@ -2,6 +2,8 @@
 and the null-space probe changes the elbow and nothing the 20D state shows.
 """
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -24,6 +26,38 @@ def test_the_splits_are_disjoint_and_more_data_only_extends_training():
     assert len(a["train"]) == 1600
     short = splits(1200, 1000, 400)  # too few for all three: test first, no training
     assert len(short["test"]) == 1000 and len(short["validation"]) == 200 and not short["train"]
+
+
+def test_the_calibration_block_is_the_stores_end_and_training_stops_before_it():
+    full = splits(5000, 1000, 400, calibration=1000, count=5000)
+    assert full["calibration"] == list(range(4000, 5000))
+    assert full["train"] == list(range(1400, 4000))
+    part = splits(3000, 1000, 400, calibration=1000, count=5000)  # still recording
+    assert part["train"] == list(range(1400, 3000)) and part["calibration"] == []
+    more = splits(4500, 1000, 400, calibration=1000, count=5000)
+    assert more["train"] == full["train"] and more["calibration"] == list(range(4000, 4500))
+    assert splits(5000, 1000, 400)["train"] == list(range(1400, 5000))  # none kept: as before
+
+
+def test_the_plan_keeps_its_comparisons_at_the_comparison_size():
+    from salt_ros.core.config import load_config
+    from salt_ros.evaluation.manip_study import SIGN_FITS, plan
+
+    cfg = load_config("params/manip_offline.yaml")
+    cfg["study"].update(train_sizes=[250, 500, 1000, 2000], comparison_size=1000)
+    runs = plan(cfg, 2600)
+    keys = [json.dumps(r, sort_keys=True) for r in runs]
+    assert len(set(keys)) == len(keys)  # each run once
+    assert {r["n"] for r in runs if r["state"] != "20D"} == {1000}
+    for loss in ("huber (m)", *SIGN_FITS):  # the data curves reach all training episodes
+        got = {r["n"] for r in runs if r["state"] == "20D" and r["loss"] == loss}
+        assert got == {250, 500, 1000, 2000, 2600}, loss
+    unbounded = [r for r in runs if r["loss"] == "logistic (sign), unbounded"]
+    assert all(r["network"] == {"structured": False} for r in unbounded)
+    # runs at 1,000 are the same runs when more episodes are recorded (their cache keys)
+    at_1000 = [k for k, r in zip(keys, runs, strict=True) if r["n"] == 1000]
+    later = [json.dumps(r, sort_keys=True) for r in plan(cfg, 4000) if r["n"] == 1000]
+    assert at_1000 == later
 
 
 def test_the_validation_threshold_maximises_f1_and_respects_the_direction():
@@ -152,41 +186,49 @@ def test_the_shipped_run_is_chosen_on_validation_never_on_test():
     runs[1]["validation_fixed"]["f1"] = 0.99  # best, but on a state the graph cannot feed
     assert chosen_run(runs) is runs[1]
     assert chosen_run(runs, ["20D"]) is runs[3]
+    # a tie on validation F1 at the same n goes to the better validation ranking
+    tied = [result("salt", 0.85, 0.83, n=2600), result("salt", 0.85, 0.83, n=2600)]
+    tied[0]["validation_auc"], tied[1]["validation_auc"] = 0.70, 0.88
+    assert chosen_run(tied) is tied[1]
+
+
+def test_auc_counts_pairs_ranked_right_and_ties_as_half():
+    from salt_ros.evaluation.manip_study import auc
+
+    pos = torch.tensor([True, False, True, False])
+    assert auc(torch.tensor([4.0, 1.0, 3.0, 2.0]), pos) == pytest.approx(1.0)
+    assert auc(torch.tensor([1.0, 4.0, 2.0, 3.0]), pos) == pytest.approx(0.0)
+    assert auc(torch.tensor([1.0, 1.0, 1.0, 1.0]), pos) == pytest.approx(0.5)
+    # 4 pairs: (4 > 2) (4 > 2) (2 = 2, half) (2 > 1)... scores pos 4, 2; neg 2, 1
+    assert auc(torch.tensor([4.0, 2.0, 2.0, 1.0]), pos) == pytest.approx(3.5 / 4)
+    from sklearn.metrics import roc_auc_score
+
+    g = torch.Generator().manual_seed(0)
+    s = torch.randint(0, 5, (200,), generator=g).double()
+    y = torch.rand(200, generator=g) < 0.4
+    assert auc(s, y) == pytest.approx(roc_auc_score(y.numpy(), s.numpy()))
 
 
 @pytest.mark.sim
-def test_the_study_runs_end_to_end_resumes_and_ships_its_chosen_value(tmp_path):
+def test_the_study_runs_end_to_end_resumes_and_ships_its_chosen_value(tmp_path, tiny_store):
     """Record 30 short episodes, run a tiny study twice (the second from its cache), export."""
-    import json
-    import shutil
 
     from salt_ros.core.config import load_config
     from salt_ros.core.model_store import load_model, read_manifest
     from salt_ros.evaluation import manip_study
     from salt_ros.rollouts import episode_store
-    from salt_ros.tasks import get_task
 
-    models = tmp_path / "models"
-    shutil.copytree(get_task("manip").model_dir, models)
-    sets = [
-        f"paths.artifacts={tmp_path / 'art'}",
-        f"paths.report={tmp_path / 'report'}",
-        f"paths.models={models}",
-        f"episodes.folder={tmp_path / 'episodes'}",
-        "episodes.chunk=10",
-        "episodes.count=30",
-        "sim.horizon=15",
-        "workers=1",
-        "study.test=10",
-        "study.validation=8",
+    sets = tiny_store(
         "study.train_sizes=[6]",
+        "study.calibration=4",
         "study.value.eval_every=10",
         "study.probe_starts=1",
         "study.probe_amplitudes=[0.3]",
         "study.probe_workers=0",
         "value.steps=20",
         "rewardsum.steps=20",
-    ]
+    )
+    models = tiny_store.models
     episode_store.main(["--config", "params/manip_offline.yaml", "--set", *sets])
     argv = ["--config", "params/manip_offline.yaml", "--set", *sets, "--export", "v.pt"]
     manip_study.main([*argv[:-2], "--max-new-runs", "2"])  # a session that runs part of it
@@ -198,9 +240,9 @@ def test_the_study_runs_end_to_end_resumes_and_ships_its_chosen_value(tmp_path):
     runs = sorted(p.name for p in study.glob("*.json") if p.name != "probe.json")
     cfg = load_config("params/manip_offline.yaml")
     cfg["study"]["train_sizes"] = [6]
-    assert len(runs) == len(manip_study.plan(cfg, 12))  # every planned run, once
+    assert len(runs) == len(manip_study.plan(cfg, 8))  # every planned run, once
     first = json.loads((tmp_path / "report" / "value_study.json").read_text())
-    assert first["split"] == {"test": 10, "validation": 8, "train": 12}
+    assert first["split"] == {"test": 10, "validation": 8, "train": 8, "calibration": 4}
     assert first["probe"]["starts"] == 1
     stamps = {p: p.stat().st_mtime_ns for p in study.glob("*.pt")}
     manip_study.main(argv)  # everything from the cache: no run is trained again
@@ -245,9 +287,7 @@ def test_joint_features_script_to_the_same_function(extra):
 
 
 def test_shares_and_their_intervals():
-    from salt_ros.evaluation.manip_study import _share, wilson
+    from salt_ros.evaluation.manip_study import _share
 
-    lo, hi = wilson(14, 232)
-    assert lo == pytest.approx(0.0362, abs=5e-4) and hi == pytest.approx(0.0988, abs=5e-4)
     assert _share(0, 0) == "0 of 0"  # a probe whose starts all succeed, or none do
     assert _share(1, 4).startswith("1 of 4 (25.0 %")

@@ -10,6 +10,8 @@ noise, the shipped BC policy):
   point of the best validation F1) and the thresholds chosen on data.
 - **training**: the episodes after them; a run with ``n`` training episodes takes the first
   ``n`` of them, so it is the same run however many more have been recorded since.
+- **calibration**: the store's last ``calibration`` episodes (4,000 .. 4,999), which no run
+  trains or chooses on: the approvals of ``calibrate --deployment`` (training stops before).
 
 Each run trains SALT's value with the rollout solver (exact labels along each recorded
 episode, ``salt_ros.learning.value``) or the RewardSum baseline on the same episodes and inputs,
@@ -19,9 +21,11 @@ and is cached by its settings in ``artifacts/manip/study/`` (a stopped study res
 2. **state**: the 20D state, plus the arm's 7 joint angles, plus their velocities (at the
    largest of ``train_sizes`` that is recorded, so that these runs are cached across sessions);
 3. **labels and loss**: Huber in metres (today), Huber on targets divided by ``target_scale``,
-   and the logistic loss on the label's sign alone;
+   and the logistic loss on the label's sign alone, with and without the structured network's
+   bounds (the sign fits also get their own data curves);
 4. **RewardSum** (exact discounted returns of the sparse reward) on the same inputs;
-5. **the joint hypothesis, directly**: from ``probe_starts`` fresh starts, the arm moved along
+5. **a non-value reference**: gradient-boosted trees on the start states alone, per data size;
+6. **the joint hypothesis, directly**: from ``probe_starts`` fresh starts, the arm moved along
    the null space of its end-effector Jacobian to other elbow postures with the same 20D state
    (within 1e-5), each run with the policy; how often the outcome changes with the posture.
 
@@ -42,7 +46,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from salt_ros.core.metrics import value_confusion
+from salt_ros.core.metrics import value_confusion, wilson
 from salt_ros.core.outcome import Outcome
 from salt_ros.envs.tabletop_spec import TabletopTask
 from salt_ros.learning.trajectories import TrajectoryBatch, ValidationSet
@@ -53,29 +57,54 @@ STATES = {
     "20D + angles + velocities": ("angles_velocities"),
 }
 
+#: The losses that fit only the label's sign; "unbounded": the same without the structured
+#: network's projection onto its bounds (``network.structured: false``).
+SIGN_FITS = {
+    "logistic (sign)": {"value": {"loss": "logistic", "sign_temperature": 1.0}},
+    "logistic (sign), unbounded": {
+        "value": {"loss": "logistic", "sign_temperature": 1.0},
+        "network": {"structured": False},
+    },
+}
+UNBOUNDED = ("logistic (sign), unbounded",)
+
 
 # ------------------------------------------------------------------ data
-def splits(n_episodes: int, test: int, validation: int) -> dict[str, list[int]]:
-    """Episode indices of the test, validation and training sets (see the module doc).
+def splits(
+    n_episodes: int, test: int, validation: int, calibration: int = 0, count: int | None = None
+) -> dict[str, list[int]]:
+    """Episode indices of the test, validation, training and calibration sets (module doc).
 
     Fixed blocks: more recorded episodes extend training at its end and move neither the test
     nor the validation set, so a run with ``n`` training episodes is the same run in a study
-    of 2,000 episodes and in one of 5,000 (and is read from the cache).
+    of 2,000 episodes and in one of 5,000 (and is read from the cache). ``calibration``: the
+    last episodes of the store's ``count`` are kept from every run and every choice, for
+    :mod:`salt_ros.evaluation.calibrate`'s store protocol; training stops before them.
     """
     end_val = min(test + validation, n_episodes)
+    count = n_episodes if count is None else int(count)
+    first_cal = max(end_val, count - int(calibration)) if calibration else count
     return {
         "test": list(range(min(test, n_episodes))),
         "validation": list(range(min(test, n_episodes), end_val)),
-        "train": list(range(end_val, n_episodes)),
+        "train": list(range(end_val, min(n_episodes, first_cal))),
+        "calibration": list(range(first_cal, min(n_episodes, count))) if calibration else [],
     }
 
 
 class StudyData:
     """The recorded episodes, and trajectory batches of them per state variant (cached)."""
 
-    def __init__(self, episodes: list, test: int, validation: int):
+    def __init__(
+        self,
+        episodes: list,
+        test: int,
+        validation: int,
+        calibration: int = 0,
+        count: int | None = None,
+    ):
         self.episodes = episodes
-        self.split = splits(len(episodes), test, validation)
+        self.split = splits(len(episodes), test, validation, calibration, count)
         self._batches: dict = {}
 
     def env(self, joints: str) -> TabletopTask:
@@ -132,6 +161,64 @@ def rates(pred_success: torch.Tensor, success: torch.Tensor) -> dict:
 def f1_stderr(f1: float, n: int) -> float:
     """A rough standard error of an F1 on n points (binomial, as for a proportion)."""
     return math.sqrt(max(f1 * (1 - f1), 1e-9) / max(n, 1))
+
+
+def study_data(cfg: dict, episodes: list) -> StudyData:
+    """The study's splits of the recorded episodes, as the config sets them."""
+    st = cfg["study"]
+    return StudyData(
+        episodes,
+        int(st["test"]),
+        int(st["validation"]),
+        int(st.get("calibration", 0)),
+        int(cfg["episodes"]["count"]),
+    )
+
+
+# ------------------------------------------------------------------ a non-value reference
+def reference_runs(data: StudyData, sizes: list[int], states=("20D", "20D + joint angles")):
+    """Gradient-boosted trees on the start states alone: how far the start predicts success.
+
+    Not a value (no margins, no Bellman structure, one row per episode): a learner of another
+    family on the same episodes, so that "the value stops at F1 x" can be told apart from "the
+    start state predicts the outcome to F1 x". Trained on the first ``n`` training episodes'
+    starts, early-stopped on a share of them; scored on the test starts at probability 1/2 and
+    at the threshold chosen on the validation starts. Seconds each; not cached.
+    """
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    rows = []
+    for state in states:
+        j = STATES[state]
+        val, test = data.starts(j, "validation"), data.starts(j, "test")
+        for n in sizes:
+            tr = ValidationSet.from_starts(data.batch(j, "train", n))
+            if tr.success.all() or not tr.success.any():
+                continue  # one class only: nothing to learn (tiny test stores)
+            m = HistGradientBoostingClassifier(
+                max_iter=300, learning_rate=0.05, early_stopping=n >= 100, random_state=0
+            )
+            m.fit(tr.aug.numpy(), tr.success.numpy())
+            pv = torch.as_tensor(m.predict_proba(val.aug.numpy())[:, 1])
+            pt = torch.as_tensor(m.predict_proba(test.aug.numpy())[:, 1])
+            t = best_threshold(pv, val.success, safe_below=False)
+            fixed, chosen = rates(pt >= 0.5, test.success), rates(pt >= t, test.success)
+            rows.append(
+                {
+                    "kind": "reference",
+                    "state": state,
+                    "loss": "gradient-boosted trees (starts)",
+                    "n": n,
+                    "f1": fixed["f1"],
+                    "f1_chosen": chosen["f1"],
+                    "fsr": fixed["fsr"],
+                    "ffr": fixed["ffr"],
+                    "recall": fixed["failure_recall"],
+                    "precision": fixed["flag_precision"],
+                    "best_step": None,
+                }
+            )
+    return rows
 
 
 # ------------------------------------------------------------------ runs
@@ -195,12 +282,22 @@ def plan(cfg: dict, n_train: int) -> list[dict]:
     """The study's runs: the data curve, the states, the losses, RewardSum."""
     st = cfg["study"]
     sizes = sorted({n for n in st["train_sizes"] if n < n_train} | {n_train})
-    # The comparisons run at the largest listed size that is recorded, not at "all": the same
-    # runs (read from the cache) until the next listed size has been recorded.
+    # The comparisons run at a listed size, not at "all": the same runs (read from the cache)
+    # as more episodes are recorded. ``comparison_size`` fixes it; else the largest recorded.
     listed = [n for n in st["train_sizes"] if n <= n_train]
     n_cmp = max(listed) if listed else n_train
+    if st.get("comparison_size") is not None:
+        n_cmp = min(int(st["comparison_size"]), n_train)
     today = {"state": "20D", "loss": "huber (m)"}
     runs = [{"kind": "salt", **today, "n": n} for n in sizes]
+    # The sign fits' own data curves (the shipped loss), with and without the structured
+    # network's bounds (its projection keeps the sign and loses the ranking: docs/calibration.md)
+    for loss, extra in SIGN_FITS.items():
+        runs += [
+            {"kind": "salt", "state": "20D", "loss": loss, "n": n, **extra}
+            for n in sizes
+            if n != n_cmp
+        ]
     for state in list(STATES)[1:]:
         runs.append({"kind": "salt", "state": state, "loss": "huber (m)", "n": n_cmp})
     for state in STATES:
@@ -214,8 +311,10 @@ def plan(cfg: dict, n_train: int) -> list[dict]:
                     },
                 },
             ),
-            ("logistic (sign)", {"value": {"loss": "logistic", "sign_temperature": 1.0}}),
+            *SIGN_FITS.items(),
         ):
+            if loss in UNBOUNDED and state != "20D":
+                continue
             runs.append({"kind": "salt", "state": state, "loss": loss, "n": n_cmp, **extra})
     for state in STATES:
         runs.append({"kind": "rewardsum", "state": state, "loss": "mse (return)", "n": n_cmp})
@@ -472,6 +571,7 @@ def summarise(results: list[dict]) -> list[dict]:
 
 def comparison_n(rows: list[dict]) -> int:
     """The training episodes of the state and loss comparisons (see :func:`plan`)."""
+    rows = [r for r in rows if r["kind"] != "reference"]
     return next((r["n"] for r in rows if r["state"] != "20D"), max(r["n"] for r in rows))
 
 
@@ -485,7 +585,10 @@ def plot(rows: list[dict], never_f1: float, path: Path) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5))
     for kind, state, loss, style in (
         ("salt", "20D", "huber (m)", "o-"),
+        ("salt", "20D", "logistic (sign)", "^-"),
+        ("salt", "20D", "logistic (sign), unbounded", "v-"),
         ("rewardsum", "20D", "mse (return)", "s--"),
+        ("reference", "20D", "gradient-boosted trees (starts)", "d-."),
     ):
         pts = sorted(
             (r["n"], r["f1"])
@@ -499,7 +602,7 @@ def plot(rows: list[dict], never_f1: float, path: Path) -> None:
             for r in rows
             if (r["kind"], r["state"], r["loss"]) == (kind, state, loss)
         )
-        if chosen and kind == "salt":
+        if chosen and (kind, loss) == ("salt", "huber (m)"):
             a.plot(
                 *zip(*chosen, strict=True),
                 "o:",
@@ -514,7 +617,7 @@ def plot(rows: list[dict], never_f1: float, path: Path) -> None:
     a.set_title("data")
     a.legend(fontsize=8)
     n_max = comparison_n(rows)
-    top = [r for r in rows if r["n"] == n_max]
+    top = [r for r in rows if r["n"] == n_max and r["kind"] != "reference"]
     labels = [f"{r['kind']}\n{r['state']}\n{r['loss']}" for r in top]
     b.barh(
         range(len(top)),
@@ -529,17 +632,6 @@ def plot(rows: list[dict], never_f1: float, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a proportion k / n (95 % by default)."""
-    if n == 0:
-        return float("nan"), float("nan")
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return c - h, c + h
 
 
 def _share(k: int, n: int) -> str:
@@ -641,13 +733,16 @@ def write_report(
             test_failed_pct=failed,
             never_flag=never,
         )
-        plot(rows, never["f1"], out / "value_study.png")
+        sizes = sorted({r["n"] for r in rows if r["state"] == "20D"})
+        ref = reference_runs(data, sizes)
+        payload["reference"] = ref
+        plot(rows + ref, never["f1"], out / "value_study.png")
         shipped = chosen_run(results, ship_states(cfg))
         n_cmp = comparison_n(rows)
         others = [r for r in results if r["run"]["n"] == n_cmp and r is not shipped]
         gaps = paired_gaps(cfg, data, shipped, others)
         payload["paired_gaps"] = gaps
-        md += run_lines(cfg, data, results, rows, never, failed, gaps)
+        md += run_lines(cfg, data, results, rows, never, failed, gaps, ref)
     if probe_result:
         plot_probe(probe_result, out / "value_study_probe.png")
         md += probe_lines(cfg, probe_result)
@@ -657,7 +752,14 @@ def write_report(
 
 
 def run_lines(
-    cfg: dict, data: StudyData, results: list[dict], rows, never: dict, failed: float, gaps
+    cfg: dict,
+    data: StudyData,
+    results: list[dict],
+    rows,
+    never: dict,
+    failed: float,
+    gaps,
+    ref=(),
 ):
     """The runs' sections of the report (``gaps``: :func:`paired_gaps` against the shipped)."""
     n_max = comparison_n(rows)
@@ -691,18 +793,30 @@ def run_lines(
         "",
         "![value study](value_study.png)",
         "",
-        "## Data: today's value against the number of training episodes",
+        "## Data: the values against the number of training episodes",
         "",
         *table(
             sorted(
                 (
                     r
                     for r in rows
-                    if r["state"] == "20D" and r["loss"] in ("huber (m)", "mse (return)")
+                    if r["state"] == "20D"
+                    and r["loss"] in ("huber (m)", "mse (return)", *SIGN_FITS)
                 ),
-                key=lambda r: (r["kind"] != "salt", r["n"]),
+                key=lambda r: (r["kind"] != "salt", r["loss"], r["n"]),
             )
         ),
+        "",
+        "### A non-value reference: how far the start state predicts the outcome",
+        "",
+        "Gradient-boosted trees (scikit-learn's `HistGradientBoostingClassifier`, 300 "
+        "rounds, early stopping on a tenth of its data) trained on the training episodes' "
+        "start states and outcomes alone, one row per episode; F1 at probability 1/2 (the "
+        "'V <= 0' column) and at the threshold chosen on validation. Another learner family on "
+        "the same episodes: where it stops too, the limit is the data or the state, not the "
+        "value's network or loss.",
+        "",
+        *table(list(ref)),
         "",
         f"## State and loss at {n_max} training episodes",
         "",
@@ -766,7 +880,49 @@ def chosen_run(results: list[dict], states=None) -> dict:
     ]
     if not salt:
         raise ValueError(f"no SALT run on the states {states}")
-    return max(salt, key=lambda r: (r["validation_fixed"]["f1"], -r["run"]["n"]))
+    # Ties on F1 go to the better ranking of the validation starts (what a calibrated
+    # threshold needs: docs/calibration.md), then to less data.
+    return max(
+        salt,
+        key=lambda r: (
+            round(r["validation_fixed"]["f1"], 6),
+            r.get("validation_auc", 0.0),
+            -r["run"]["n"],
+        ),
+    )
+
+
+def auc(score: torch.Tensor, positive: torch.Tensor) -> float:
+    """Area under the ROC curve of ``score`` ranking the positives first (ties count 1/2)."""
+    s, pos = score.double().reshape(-1), positive.reshape(-1).bool()
+    n_pos, n_neg = int(pos.sum()), int((~pos).sum())
+    if not n_pos or not n_neg:
+        return float("nan")
+    ranks = torch.empty_like(s)
+    order = torch.argsort(s)
+    ranks[order] = torch.arange(1, s.numel() + 1, dtype=s.dtype)
+    for v in torch.unique(s[order][1:][s[order][1:] == s[order][:-1]]):  # average tied ranks
+        tied = s == v
+        ranks[tied] = ranks[tied].mean()
+    return float((ranks[pos].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def add_validation_auc(cfg: dict, data: StudyData, results: list[dict]) -> None:
+    """Give each SALT run its validation AUC (failures ranked above successes by V), cached.
+
+    Computed from the run's saved network on the validation starts; written back into the
+    run's JSON so that a later session reads it.
+    """
+    folder = Path(cfg["paths"]["artifacts"]) / "study"
+    for r in results:
+        if r["run"]["kind"] != "salt" or "validation_auc" in r:
+            continue
+        starts = data.starts(STATES[r["run"]["state"]], "validation")
+        net = torch.jit.load(str(folder / f"{r['key']}.pt"))
+        r["validation_auc"] = auc(scores_at_starts(net, starts).reshape(-1), ~starts.success)
+        path = folder / f"{r['key']}.json"
+        if path.is_file():
+            path.write_text(json.dumps(r, default=float))
 
 
 def ship_states(cfg: dict) -> list[str]:
@@ -947,8 +1103,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.export_rewardsum and not args.export:
         raise SystemExit("--export-rewardsum ships RewardSum beside --export's value: name both")
-    data = StudyData(episodes, test, validation)
+    data = study_data(cfg, episodes)
     results = run_all(cfg, data, store.key.digest(), budget=args.max_new_runs)
+    add_validation_auc(cfg, data, results)
     count = int(cfg["episodes"]["count"])
     parts = []
     if len(episodes) < count:
