@@ -196,7 +196,15 @@ def test_ctrl_c_stops_every_node_cleanly(terminal):
     assert "stopped because" not in shown
 
 
-@pytest.mark.parametrize("after", [1.0, 4.0])
+def _session_processes(sid: int) -> list[str]:
+    """The processes still in a session (the launcher's and its nodes')."""
+    out = subprocess.run(["ps", "-e", "-o", "pid=,sid=,args="], capture_output=True, text=True)
+    return [line for line in out.stdout.splitlines() if line.split()[1] == str(sid)]
+
+
+# Ctrl-C across the whole start-up: while the launcher imports, while it starts its nodes one
+# by one (a node's interpreter still inside `site`), and while the nodes load their models.
+@pytest.mark.parametrize("after", [0.3, 1.0, 1.5, 1.8, 2.0, 2.3, 3.0, 4.0])
 def test_ctrl_c_while_the_nodes_start_is_quiet_too(tmp_path, after):
     # while torch and the models load, Python would raise KeyboardInterrupt inside an import
     env = {**os.environ, "ROS_DOMAIN_ID": str(140 + os.getpid() % 20)}
@@ -204,7 +212,12 @@ def test_ctrl_c_while_the_nodes_start_is_quiet_too(tmp_path, after):
     try:
         t.read(after)
         code = t.ctrl_c()
+        left = _session_processes(t.proc.pid)  # the launcher never leaves before its nodes
     finally:
         os.close(t.master)
+        if t.proc.poll() is None or _session_processes(t.proc.pid):
+            os.killpg(t.proc.pid, signal.SIGKILL)
     assert code in (0, 130), t.text[-3000:]  # 130: the launcher itself was still starting
-    assert "Traceback" not in t.text and "KeyboardInterrupt" not in t.text, t.text[-5000:]
+    assert not left, left
+    for word in ("Traceback", "KeyboardInterrupt", "Fatal Python error"):
+        assert word not in t.text, t.text[-5000:]

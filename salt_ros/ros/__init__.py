@@ -47,6 +47,9 @@ def quiet_start() -> None:
     """
     if _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
         _signal.signal(_signal.SIGINT, _exit_quietly)
+    # The graph launcher starts its nodes with both blocked (salt_ros.ros.graph): one sent
+    # meanwhile is delivered now, to the quiet handler.
+    _signal.pthread_sigmask(_signal.SIG_UNBLOCK, {_signal.SIGINT, _signal.SIGTERM})
 
 
 if _started_as_executable():

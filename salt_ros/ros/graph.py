@@ -23,6 +23,8 @@ import yaml
 from salt_ros.ros.interfaces import NAMESPACE, NODES, SIGNED
 from salt_ros.safety.handover import make_secret_file
 
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
 
 class Graph:
     """The running processes of one graph."""
@@ -68,14 +70,21 @@ class Graph:
         items = self._overrides.get(name, [])
         if items:
             args += ["--params-file", self._override_file(name, items)]
-        self.procs[name] = subprocess.Popen(
-            args,
-            env=self._env or os.environ.copy(),
-            stdout=self._stdout,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL if name != "human_interface" else None,
-            text=True,
-        )
+        # The node starts with SIGINT and SIGTERM blocked and unblocks them once its quiet
+        # handler is in place (salt_ros.ros.quiet_start): a Ctrl-C while its interpreter
+        # starts then waits for it, instead of a traceback from inside `site` or a lost signal.
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        try:
+            self.procs[name] = subprocess.Popen(
+                args,
+                env=self._env or os.environ.copy(),
+                stdout=self._stdout,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL if name != "human_interface" else None,
+                text=True,
+            )
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
     def _override_file(self, name: str, items: list[str]) -> str:
         """A params file of ``key:=value`` overrides for one node, read after the main one.
@@ -163,6 +172,15 @@ def _stacks(pid: int) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: run the graph until Ctrl-C; exit 1 if a node exited on its own."""
+    # From here on a Ctrl-C or SIGTERM is a request this loop reads: the launcher never leaves
+    # before its nodes do. (Until now quiet_start ends it at once; no node has started yet.)
+    stop = {"now": False, "interrupted": False}
+
+    def request(signum, frame):  # noqa: ARG001 - the handler's signature
+        stop.update(now=True, interrupted=stop["interrupted"] or signum == signal.SIGINT)
+
+    signal.signal(signal.SIGINT, request)
+    signal.signal(signal.SIGTERM, request)
     from salt_ros.tasks import TASKS, get_task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -179,25 +197,24 @@ def main(argv: list[str] | None = None) -> None:
         over["sim_bridge"] = [f"real_time_factor:={args.rtf}"]
     if args.human:
         over["human_interface"] = [f"mode:={args.human}"]
-    graph = Graph(params, overrides=over)
-    stop = {"now": False}
-    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # the nodes run: stop them
-    interrupted = False
-    try:
-        while not stop["now"] and all(graph.alive().values()):
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        interrupted = True
+    if stop["now"]:  # asked to stop while the arguments were read: nothing runs yet
+        sys.exit(130 if stop["interrupted"] else 143)
+    graph = Graph(params, nodes=(), overrides=over)
+    for name in NODES:  # one at a time, so that a Ctrl-C during start-up starts no more
+        if stop["now"]:
+            break
+        graph.start(name)
+    while not stop["now"] and all(graph.alive().values()):
+        time.sleep(0.2)
     # Ctrl-C again while the nodes stop must not leave them half-stopped with a traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # after a Ctrl-C the nodes end on their own SIGINT: that is not a crash
     dead = (
         {}
-        if interrupted
+        if stop["now"]
         else {n: p.returncode for n, p in graph.procs.items() if p.poll() is not None}
     )
-    codes = graph.stop(interrupted=interrupted)
+    codes = graph.stop(interrupted=stop["interrupted"])
     if dead:
         print(
             f"stopped because nodes exited on their own: {dead}; exit codes {codes}",
