@@ -143,3 +143,49 @@ def test_no_approval_without_an_executor(graph):
     c.spin_until(lambda: False, 1.0)
     s = c.request("fs-4", 0.0)
     assert s.status == GoalSuggestion.UNAVAILABLE and "policy_executor" in s.reason
+
+
+def test_a_silent_monitor_costs_one_timeout_per_decision_not_one_per_call():
+    """A hung monitor: every request answered UNAVAILABLE, each batch waiting one timeout.
+
+    Before, a batch's prefetch waited one service_timeout and then every request of the batch
+    waited its own (a batch of 4: five timeouts); a dead monitor is asked once per batch now.
+    """
+    import time
+
+    from salt_msgs.msg import GoalRequest
+
+    timeout = 3.0  # s: far above DDS's and a loaded machine's own delays
+    over = {"goal_filter": [f"service_timeout:={timeout}"], "sim_bridge": ["lockstep:=true"]}
+    with running_graph(90, over, check_exit=False) as (g, c):
+        c.reset(SAFE_START)
+        assert c.request("st-0", 0.0).status == GoalSuggestion.APPROVED  # all peers seen
+        g.pause("reach_avoid_monitor")  # alive to discovery, answering nothing
+        try:
+            t0 = time.monotonic()
+            s = c.request("st-1", 0.0, timeout=4 * timeout)
+            alone = time.monotonic() - t0
+            assert s.status == GoalSuggestion.UNAVAILABLE and "did not answer" in s.reason
+            assert alone < 2 * timeout, alone  # one timeout, not one per monitor call
+            ids = [f"st-{k}" for k in range(2, 7)]
+            t0 = time.monotonic()
+            for rid in ids:  # the first may be decided alone, the rest wait as one batch
+                msg = GoalRequest(request_id=rid, kind=GoalRequest.CONTINUOUS)
+                msg.header.frame_id = "world"
+                msg.position.x = 3.0  # (3, 0): the goal st-0 had
+                c.pub.publish(msg)
+            assert c.spin_until(lambda: all(c.suggestion(r) for r in ids), 8 * timeout)
+            five = time.monotonic() - t0
+            for rid in ids:
+                s = c.suggestion(rid)
+                assert s.status == GoalSuggestion.UNAVAILABLE, s.reason
+                assert "reach_avoid_monitor did not answer" in s.reason, s.reason
+            print(f"one request {alone:.2f} s, five {five:.2f} s (timeout {timeout} s)")
+            # at most two batches of one wait each (old: 1 + (1 + 4) = 6 timeouts)
+            assert five < 3 * timeout, five
+        finally:
+            g.resume("reach_avoid_monitor")
+        assert c.spin_until(lambda: c.values([[0.0]]) is not None, 30)
+        c.reset(SAFE_START)
+        s = c.request("st-7", 0.0, timeout=30)
+        assert s.status == GoalSuggestion.APPROVED, s.reason  # asked afresh once it answers

@@ -198,6 +198,11 @@ class GoalFilterNode(Node):
         self.waiting: collections.deque = collections.deque()
         self.wake = threading.Condition()
         self.seen_ready: set[str] = set()
+        # At most one service_timeout of silence per decision (a discovery wait and the wait
+        # for the monitor's next answer share it; each answer restarts it), and none more in
+        # a batch once the monitor stayed silent in it.
+        self.wait_until: float | None = None  # time.monotonic() past which nothing waits
+        self.silent: str | None = None  # why the monitor is taken as silent for this batch
         self.stages: collections.deque = collections.deque(maxlen=1000)  # per-decision ms
         self.intake: collections.deque = collections.deque(maxlen=1000)  # request stamp -> here
         self.service_timeout = declare(
@@ -264,13 +269,27 @@ class GoalFilterNode(Node):
         self.busy_wake = threading.Condition()
         threading.Thread(target=self.answer_busy, name="busy", daemon=True).start()
 
+    def begin_wait(self) -> None:
+        """Start a decision's budget for waiting on peers: one ``service_timeout`` in all."""
+        self.wait_until = time.monotonic() + self.service_timeout
+
+    def wait_left(self) -> float:
+        """Seconds the current decision may still wait for a peer (its budget's rest)."""
+        if self.wait_until is None:
+            return self.service_timeout
+        return max(0.0, self.wait_until - time.monotonic())
+
     def ready(self, peer: str) -> bool:
         """Whether a peer is up: a cheap check, with one wait for its first discovery only."""
         client = self.eval_client if peer == "reach_avoid_monitor" else self.exec_client
         up = client.service_is_ready()
-        if not up and peer not in self.seen_ready:
-            # Discovery of a peer can lag its start by a moment: wait that long, once.
-            up = bool(client.wait_for_service(timeout_sec=self.service_timeout))
+        if not up and peer not in self.seen_ready and self.wait_left() > 0:
+            # Discovery of a peer can lag its start by a moment: wait that long, once, out of
+            # the decision's budget (a peer never found leaves no budget for another wait;
+            # one found ended its silence, as an answer does).
+            up = bool(client.wait_for_service(timeout_sec=self.wait_left()))
+            if up and self.wait_until is not None:
+                self.begin_wait()
         if up:
             self.seen_ready.add(peer)
         return up
@@ -313,15 +332,18 @@ class GoalFilterNode(Node):
         if len(msgs) < 2 or not unique:
             return
         stack = torch.stack(list(unique.values()))
+        self.begin_wait()
         try:
             ev = self.call_monitor(stack)
         except EvaluatorUnavailableError:
-            return  # each request then asks on its own, and gets its own answer
+            return  # each request then asks on its own and gets its own answer
         values = dict(zip(unique, ev.values.tolist(), strict=True))
         self.prefetched = (values, ev, time.perf_counter())
 
     def call_monitor(self, goals: torch.Tensor) -> Evaluation:
         """Ask the monitor for the values of candidate goals at its latest state."""
+        if self.silent is not None:
+            raise EvaluatorUnavailableError(f"{self.silent} (asked once for this batch)")
         if not self.ready("reach_avoid_monitor"):
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
         t0 = time.perf_counter()
@@ -333,12 +355,15 @@ class GoalFilterNode(Node):
         done = threading.Event()
         future = self.eval_client.call_async(req)
         future.add_done_callback(lambda _: done.set())
-        if not done.wait(self.service_timeout):
+        if not done.wait(self.wait_left()):
             self.eval_client.remove_pending_request(future)
-            raise EvaluatorUnavailableError(
-                f"reach_avoid_monitor did not answer within {self.service_timeout} s"
-            )
+            # Silent for a whole timeout: not asked again in this batch (one wait, not one
+            # per request), asked afresh in the next.
+            self.silent = f"reach_avoid_monitor did not answer within {self.service_timeout} s"
+            raise EvaluatorUnavailableError(self.silent)
         resp = future.result()
+        if self.wait_until is not None:  # it answered: only silence is budgeted, not work
+            self.begin_wait()
         if resp is None or not resp.ok:
             raise EvaluatorUnavailableError(
                 f"reach_avoid_monitor: {resp.message if resp else 'no response'}"
@@ -414,6 +439,7 @@ class GoalFilterNode(Node):
                     opened.append(self.guarded(msg, lambda m=msg, q=queued: self.decide(m, q)))
             self.finish_all(opened)
             self.prefetched = None
+            self.silent = self.wait_until = None
 
     def guarded(self, msg: GoalRequest, step):
         """Run one step of a request's decision; a bug becomes its UNAVAILABLE answer."""
@@ -448,6 +474,7 @@ class GoalFilterNode(Node):
         t0 = time.perf_counter()
         request = request_from_msg(msg)
         self.monitor_ms = 0.0
+        self.begin_wait()
         with self.core_lock:
             if not self.ready("policy_executor"):
                 # Never approve what nobody can execute: the suggestion would promise motion.
@@ -498,6 +525,7 @@ class GoalFilterNode(Node):
     def respond(self, req, done: Future) -> None:
         """Re-check an accepted suggestion, then execute or stay idle; completes ``done``."""
         try:
+            self.begin_wait()
             with self.core_lock:
                 ok, message, run_ = self.core.respond(
                     req.request_id, bool(req.accept), self.evaluate
