@@ -60,6 +60,7 @@ from salt_ros.safety.goal_filter import (
 )
 from salt_ros.safety.goal_search import ContinuousSearchConfig
 from salt_ros.safety.handover import Ticket, sign
+from salt_ros.safety.scheduler import DecisionQueue, Opened
 from salt_ros.similarity import MEASURES, SimilarityConfigError, measure_for_env
 
 
@@ -192,11 +193,8 @@ class GoalFilterNode(Node):
             bounds=(1, 100000),
         )
         self.late_cancelled = 0
-        self.busy_answers = 0
         self.core_lock = threading.Lock()  # the core decides one thing at a time
         self.pub_lock = threading.Lock()
-        self.waiting: collections.deque = collections.deque()
-        self.wake = threading.Condition()
         self.seen_ready: set[str] = set()
         # At most one service_timeout of silence per decision (a discovery wait and the wait
         # for the monitor's next answer share it; each answer restarts it), and none more in
@@ -263,11 +261,9 @@ class GoalFilterNode(Node):
         self.monitor_ms = 0.0
         self.nudge = self.create_guard_condition(lambda: None)
         self.prefetched = None  # (values by goal, evaluation, time) of the batch's one call
-        self.worker = threading.Thread(target=self.work, name="decisions", daemon=True)
-        self.worker.start()
-        self.busy_out: collections.deque = collections.deque()
-        self.busy_wake = threading.Condition()
-        threading.Thread(target=self.answer_busy, name="busy", daemon=True).start()
+        # The queue, batches, busy answers and hand-over order (salt_ros.safety.scheduler):
+        # this node only converts messages and talks to its peers.
+        self.queue = DecisionQueue(self, self.queue_size).start()
 
     def begin_wait(self) -> None:
         """Start a decision's budget for waiting on peers: one ``service_timeout`` in all."""
@@ -321,6 +317,10 @@ class GoalFilterNode(Node):
 
     def prefetch(self, msgs: list[GoalRequest]) -> None:
         """One monitor call for the requested goals of a whole batch (decided at one state)."""
+        with self.core_lock:
+            self._prefetch(msgs)
+
+    def _prefetch(self, msgs: list[GoalRequest]) -> None:
         self.prefetched = None
         goals = []
         for msg in msgs:
@@ -386,87 +386,31 @@ class GoalFilterNode(Node):
         stamp = Time.from_msg(msg.header.stamp).nanoseconds
         if stamp > 0:  # the client's stamp: transport and intake delay, same-clock hosts only
             self.intake.append(1e-6 * (self.get_clock().now().nanoseconds - stamp))
-        with self.wake:
-            waiting = len(self.waiting)
-            if waiting < self.queue_size:
-                self.waiting.append((msg, time.perf_counter()))
-                self.wake.notify()
-                return
-        # Answered by the busy thread: this executor thread must stay free to take requests
-        # (and deliver the monitor's answers) however fast they come.
-        with self.busy_wake:
-            self.busy_out.append((msg, waiting))
-            self.busy_wake.notify()
+        self.queue.submit(msg)
 
-    def answer_busy(self) -> None:
-        """The busy thread: answers the requests that found the queue full, in order."""
-        while True:
-            with self.busy_wake:
-                while not self.busy_out:
-                    self.busy_wake.wait()
-                msg, waiting = self.busy_out.popleft()
-            try:
-                # Not under core_lock: only the core's id registry is touched (own lock).
-                self.publish(self.core.busy(request_from_msg(msg), waiting))
-                self.busy_answers += 1
-            except Exception as exc:  # noqa: BLE001 - a bug must not stop the busy answers
-                self.get_logger().error(f"busy answer failed: {type(exc).__name__}: {exc}")
+    # ------------------------------------------------ the scheduler's Handler (decision thread)
+    def failed(self, msg: GoalRequest, why: str) -> Decision:
+        """The answer to a request whose decision could not be made."""
+        return self.core.failed(request_from_msg(msg), why)
 
-    def work(self) -> None:
-        """The decision thread: queued requests in arrival order, in batches at one state.
+    def busy(self, msg: GoalRequest, waiting: int) -> Decision:
+        """The answer to a request with no room (the busy thread; only the id registry)."""
+        return self.core.busy(request_from_msg(msg), waiting)
 
-        A batch is every request waiting (up to BATCH): their requested goals are evaluated in
-        one monitor call, then each is decided in turn as if alone. The hand-overs of a
-        batch's approvals are sent one after the other without waiting (the executor takes
-        them in order, each preempting the one before), then confirmed and published in order.
-        """
-        while True:
-            with self.wake:
-                while not self.waiting:
-                    self.wake.wait()
-                batch = [self.waiting.popleft() for _ in range(min(BATCH, len(self.waiting)))]
-            try:
-                with self.core_lock:
-                    self.prefetch([m for m, q in batch if isinstance(q, float)])
-            except Exception as exc:  # noqa: BLE001 - each request then asks on its own
-                self.get_logger().error(f"prefetch failed: {type(exc).__name__}: {exc}")
-            opened: list = []
-            for msg, queued in batch:
-                if isinstance(queued, Future):  # an answer on /salt/respond: in turn
-                    self.finish_all(opened)
-                    self.respond(msg, queued)
-                else:
-                    opened.append(self.guarded(msg, lambda m=msg, q=queued: self.decide(m, q)))
-            self.finish_all(opened)
-            self.prefetched = None
-            self.silent = self.wait_until = None
+    def end_batch(self) -> None:
+        """Forget the batch's prefetched values and its budget for waiting on the monitor."""
+        self.prefetched = None
+        self.silent = self.wait_until = None
 
-    def guarded(self, msg: GoalRequest, step):
-        """Run one step of a request's decision; a bug becomes its UNAVAILABLE answer."""
-        try:
-            return step()
-        except Exception as exc:  # noqa: BLE001 - a bug must not lose the answer or stop
-            self.get_logger().error(f"decision failed: {type(exc).__name__}: {exc}")
-            why = (
-                f"the request could not be checked ({type(exc).__name__}: {exc}); nothing executed"
-            )
-            return (msg, self.core.failed(request_from_msg(msg), why), None, None)
+    def answered(self) -> None:
+        """Wake the executor to send the answer to /salt/respond."""
+        self.nudge.trigger()
 
-    def finish_all(self, opened: list) -> None:
-        """Confirm the hand-overs of decided requests and publish their answers, in order."""
-        for item in opened:
-            msg = item[0]
-            try:
-                self.finish(*item)
-            except Exception as exc:  # noqa: BLE001 - the answer must still go out
-                self.get_logger().error(f"answer failed: {type(exc).__name__}: {exc}")
-                if item[2] is not None:  # the executor may have taken it: stop it
-                    self.cancel(item[2].goal_id)
-                why = f"the request could not be answered ({type(exc).__name__}: {exc})"
-                self.publish(self.core.failed(request_from_msg(msg), f"{why}; nothing executed"))
-        opened.clear()
+    def log_error(self, text: str) -> None:
+        """A failure the scheduler turned into an answer."""
+        self.get_logger().error(text)
 
-    def decide(self, msg: GoalRequest, queued: float):
+    def decide(self, msg: GoalRequest, queued: float) -> Opened:
         """Decide on one request and send its hand-over if approved; never raises on content.
 
         Returns what ``finish`` needs to confirm and publish the answer.
@@ -489,18 +433,18 @@ class GoalFilterNode(Node):
         if decision.status == Status.APPROVED:
             # APPROVED promises execution: publish it only once the executor took the goal.
             handover = self.send_goal(decision)
-        stamps = (queued, t0, t1, self.monitor_ms)
-        return msg, decision, handover, stamps
+        return Opened(msg, decision, handover, (queued, t0, t1, self.monitor_ms))
 
-    def finish(self, msg, decision: Decision, handover, stamps) -> None:
+    def finish(self, opened: Opened) -> None:
         """Confirm a decision's hand-over (if any), publish it, and record its stage times."""
-        if handover is not None:
-            decision = self.confirm(decision, handover)
+        decision = opened.decision
+        if opened.handover is not None:
+            decision = self.confirm(decision, opened.handover)
         t2 = time.perf_counter()
         self.publish(decision)
-        if stamps is None:
+        if opened.stamps is None:
             return
-        queued, t0, t1, monitor_ms = stamps
+        queued, t0, t1, monitor_ms = opened.stamps
         t3 = time.perf_counter()
         self.last_ms = 1e3 * (t3 - t0)
         self.stages.append(
@@ -516,29 +460,21 @@ class GoalFilterNode(Node):
     async def on_respond(self, req, resp):
         """The person's answer, decided in turn by the decision thread (this awaits it)."""
         done = Future()
-        with self.wake:
-            self.waiting.append((req, done))
-            self.wake.notify()
+        self.queue.submit_answer(req, done)
         resp.ok, resp.message = await done
         return resp
 
-    def respond(self, req, done: Future) -> None:
-        """Re-check an accepted suggestion, then execute or stay idle; completes ``done``."""
-        try:
-            self.begin_wait()
-            with self.core_lock:
-                ok, message, run_ = self.core.respond(
-                    req.request_id, bool(req.accept), self.evaluate
-                )
-            if run_ is not None:
-                run_ = self.confirm(run_, self.send_goal(run_))
-                self.publish(run_)
-                if run_.status != Status.APPROVED:
-                    ok, message = False, run_.reason
-        finally:
-            if not done.done():
-                done.set_result((ok, message) if "message" in locals() else (False, "failed"))
-            self.nudge.trigger()  # wake the executor to send the answer
+    def respond(self, req) -> tuple[bool, str]:
+        """Re-check an accepted suggestion, then execute or stay idle: (ok, message)."""
+        self.begin_wait()
+        with self.core_lock:
+            ok, message, run_ = self.core.respond(req.request_id, bool(req.accept), self.evaluate)
+        if run_ is not None:
+            run_ = self.confirm(run_, self.send_goal(run_))
+            self.publish(run_)
+            if run_.status != Status.APPROVED:
+                ok, message = False, run_.reason
+        return ok, message
 
     def publish(self, d: Decision) -> None:
         """Publish a decision on /salt/suggestion."""
@@ -600,7 +536,11 @@ class GoalFilterNode(Node):
             return self.core.handover_failed(d, why)
         return d
 
-    def cancel(self, goal_id: UUID) -> None:
+    def cancel(self, handover: _Handover) -> None:
+        """Cancel a hand-over the executor may have taken (an answer that could not go out)."""
+        self.cancel_goal(handover.goal_id)
+
+    def cancel_goal(self, goal_id: UUID) -> None:
         """Ask the executor to cancel a handed-over goal (it stops with the zero command)."""
         self.cancel_client.call_async(CancelGoal.Request(goal_info=GoalInfo(goal_id=goal_id)))
 
@@ -609,7 +549,7 @@ class GoalFilterNode(Node):
         resp = future.result()
         if resp is not None and resp.accepted:
             self.late_cancelled += 1
-            self.cancel(goal_id)
+            self.cancel_goal(goal_id)
             self.get_logger().error(
                 "a hand-over was confirmed after the filter answered UNAVAILABLE: cancelled"
             )
@@ -645,8 +585,8 @@ class GoalFilterNode(Node):
                     "monitor_ready": monitor,
                     "executor_ready": executor,
                     "late_handovers_cancelled": self.late_cancelled,
-                    "waiting": len(self.waiting),
-                    "busy_answers": self.busy_answers,
+                    "waiting": self.queue.waiting,
+                    "busy_answers": self.queue.busy_answers,
                     "operating_point": self.core.operating_point or "not known yet (no decision)",
                     **self.stage_medians(),
                 },
@@ -655,8 +595,6 @@ class GoalFilterNode(Node):
 
 
 STAGES = ("queue", "monitor", "decide", "handover", "publish")
-#: Requests decided against one prefetched monitor call at most.
-BATCH = 64
 
 
 def _median_ms(rows, i: int) -> str:
