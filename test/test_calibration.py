@@ -347,3 +347,19 @@ def test_a_calibration_of_another_file_names_both_hashes_to_12_characters():
     )
     with pytest.raises(ValueError, match=exactly(message)):
         operating_point({"sha256": "fedcba9876543210", "calibration": rec})
+
+
+def test_each_monitor_states_its_own_operating_point():
+    """SALT's value from its manifest's calibration; a baseline at 0, whatever the override."""
+    from salt_ros.safety.monitor import load_monitor
+    from salt_ros.tasks import get_task
+
+    env = get_task("nav").make_env()
+    salt = load_monitor("salt", env)
+    assert salt.operating_point() == calibration.operating_point(salt.info)
+    assert salt.operating_point(-0.3).approve == -0.3  # a parameter's, said to be uncalibrated
+    assert "uncalibrated" in salt.operating_point(-0.3).text
+    for kind in ("ensemble", "rewardsum"):
+        op = load_monitor(kind, env).operating_point(-0.3)
+        assert (op.approve, op.suggest, op.calibrated) == (0.0, 0.0, False)
+        assert op.text == f"the {kind} baseline monitor flags above 0 (uncalibrated)"

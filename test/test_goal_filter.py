@@ -953,6 +953,8 @@ def test_a_monitor_that_changes_kind_within_a_decision_gives_no_requested_v():
     d = f.decide(req(2.0, "sw"), switching)
     assert calls[0] == 1 and d.status != Status.APPROVED
     assert math.isnan(d.requested_value)
+    # the search runs at the first evaluation's operating point: another one cannot judge
+    assert d.status == Status.UNAVAILABLE and "changed within one decision" in d.reason
     # nor, on a filter that has decided before, the last decision's V
     first = f.decide(req(1.0, "before"), salt)
     assert first.status == Status.APPROVED and first.requested_value == pytest.approx(-0.3)

@@ -655,3 +655,34 @@ def test_draw_round_doubles_sigma2_per_round(env):
             torch.tensor([0.5]), sigma2**0.5, low, high, 7, torch.Generator().manual_seed(r)
         )
         assert torch.equal(got, want) and got.shape == (7, 1)
+
+
+def test_the_requested_goal_and_the_alternatives_have_thresholds_of_their_own(analytic_monitor):
+    """A monitor's operating point: approve at one threshold, suggest at another."""
+    from salt_ros.safety.goal_search import enumerate_goals
+
+    mon = analytic_monitor(1.0, 0.3)  # V = |g - 1| - 0.3
+    evaluate = lambda g: mon.values_at(STATE, g)  # noqa: E731
+    d = euclidean(CANDS, CANDS[2])
+    # 0.8 has V = -0.1: approved at tau_a = 0, refused at tau_a = -0.2 ...
+    assert enumerate_goals(evaluate, CANDS, 2, d, approve=0.0, suggest=-0.2).status == REQUESTED
+    res = enumerate_goals(evaluate, CANDS, 2, d, approve=-0.2, suggest=-0.2)
+    assert res.status == ALTERNATIVE and res.goal.tolist() == pytest.approx([1.05])  # V -0.25
+    # ... and an alternative must pass tau_b, not tau_a
+    res = enumerate_goals(evaluate, CANDS, 2, d, approve=-0.2, suggest=-0.3)
+    assert res.status == NO_SAFE_GOAL
+    # the continuous search alike: V(1.1) = -0.2 is refused at tau_a = -0.25, and every
+    # alternative it proposes passes tau_b = -0.28 (and so lies within 0.02 of 1.0)
+    for seed in range(4):
+        res = search_goals(
+            mon.env,
+            evaluate,
+            torch.tensor([1.1]),
+            ContinuousSearchConfig(threshold=5.0),  # the arguments win over the config's
+            torch.Generator().manual_seed(seed),
+            approve=-0.25,
+            suggest=-0.28,
+        )
+        assert res.status == ALTERNATIVE and res.value <= -0.28
+        assert res.requested_value == pytest.approx(-0.2)
+        assert abs(float(res.goal[0]) - 1.0) <= 0.02 + 1e-6

@@ -179,6 +179,102 @@ def id_problem(request: Request) -> str | None:
     return None
 
 
+class _Judge:
+    """One decision's evaluations: checked, with the operating point the first one stated.
+
+    Every evaluation of a decision must state the same operating point (monitor and
+    thresholds): the search runs at the first one's, and a monitor that changes within a
+    decision cannot be judged by it (UNAVAILABLE). Nothing here outlives the decision.
+    """
+
+    def __init__(self, evaluate: Evaluator | None, state_timeout: float, own_threshold: float):
+        self.evaluate, self.state_timeout, self.own = evaluate, state_timeout, own_threshold
+        self.monitor = ""  # which monitor judged ("" before the first evaluation)
+        self.approve = self.suggest = math.nan
+        self.op = ""  # what the thresholds rest on, quoted in the reason
+        self.stamp = 0  # the first evaluation's state stamp
+
+    @property
+    def baseline(self) -> bool:
+        """Whether a Table II baseline judged (its score flags above 0), not SALT's V."""
+        return self.monitor != "salt"
+
+    def values(self, goals: torch.Tensor) -> torch.Tensor:
+        """The monitor's values of ``goals`` (float64), checked; EvaluatorUnavailableError."""
+        if self.evaluate is None:
+            raise EvaluatorUnavailableError("no reach-avoid monitor is available")
+        ev = self.evaluate(goals)
+        limit = self.state_timeout
+        if not (ev.state_age <= limit):
+            raise EvaluatorUnavailableError(
+                f"state is {ev.state_age:.3f} s old (timeout {limit} s)"
+            )
+        if not (ev.state_age >= -limit):  # a stamp from the future: clocks disagree
+            raise EvaluatorUnavailableError(
+                f"state stamp is {-ev.state_age:.3f} s in the future: the clocks of the "
+                "sim_bridge and the monitor are not synchronised"
+            )
+        v = ev.values.reshape(-1)
+        if v.dtype not in (torch.float32, torch.float64):
+            # an integer (or half) V would truncate the threshold it is compared with
+            v = v.to(torch.float64)
+        if v.shape[0] != goals.shape[0] or not bool(torch.isfinite(v).all()):
+            raise EvaluatorUnavailableError(
+                f"monitor returned {v.shape[0]} values for {goals.shape[0]} goals, or non-finite"
+            )
+        point = (ev.monitor, *self._thresholds(ev))
+        if not self.monitor:
+            self.monitor, self.approve, self.suggest, self.op = point
+            self.stamp = int(ev.state_stamp_ns)
+        elif point != (self.monitor, self.approve, self.suggest, self.op):
+            raise EvaluatorUnavailableError(
+                f"the monitor changed within one decision ({self.monitor} at "
+                f"{self.approve:g} / {self.suggest:g}, then {point[0]} at "
+                f"{point[1]:g} / {point[2]:g}): nothing can be judged"
+            )
+        return v.to(torch.float64)
+
+    def _thresholds(self, ev: Evaluation) -> tuple[float, float, str]:
+        """(approve, suggest, basis): a baseline's 0, the filter's own threshold, the monitor's."""
+        if ev.monitor != "salt":
+            return 0.0, 0.0, f"the {ev.monitor} baseline monitor flags above 0 (uncalibrated)"
+        own = self.own
+        if math.isfinite(own):
+            return (
+                own,
+                own,
+                f"uncalibrated: threshold {own:g} set by parameter, no failure bound holds",
+            )
+        ta, tb = float(ev.approve_threshold), float(ev.suggest_threshold)
+        if math.isnan(ta) or math.isnan(tb) or ta == math.inf or tb == math.inf:
+            raise EvaluatorUnavailableError(
+                "the monitor stated no usable operating point (thresholds "
+                f"{ta:g}, {tb:g}) and the filter has no threshold of its own"
+            )
+        return ta, tb, ev.operating_point or "operating point not stated by the monitor"
+
+    def judged(self, value: float, requested: bool) -> str:
+        """How the monitor judged a goal: V against its threshold, or a baseline's score."""
+        if not self.baseline:
+            t = self.approve if requested else self.suggest
+            return f"V = {value:.4f} {'<=' if value <= t else '>'} {t:g}"
+        verdict = "not flagged" if value <= 0 else "flagged"
+        return f"{verdict} by the {self.monitor} baseline monitor (score {value:+.4f})"
+
+
+class _Served:
+    """An evaluator whose first call, of ``goals``, is answered from values already taken."""
+
+    def __init__(self, judge: _Judge, goals: torch.Tensor, values: torch.Tensor):
+        self.judge, self.first = judge, (goals, values)
+
+    def __call__(self, goals: torch.Tensor) -> torch.Tensor:
+        first, self.first = self.first, None
+        if first is not None and torch.equal(goals, first[0]):
+            return first[1]
+        return self.judge.values(goals)
+
+
 class GoalFilter:
     """Decides on requests and answers, given an evaluator of goals at the current state."""
 
@@ -198,17 +294,15 @@ class GoalFilter:
         self._pending: dict[str, _Pending] = {}
         self._ids = itertools.count(1)
         self._id_lock = threading.Lock()
-        self._stamp = 0  # stamp of the state of the last evaluation
-        self._monitor = "salt"  # which monitor made the last evaluation
-        # The operating point of the last evaluation: (approve, suggest) thresholds and text.
-        self._ta, self._tb, self._op = math.nan, math.nan, ""
-        self._requested_v = math.nan  # V of the requested goal in the last evaluation
-        self._last = (torch.zeros(0), torch.zeros(0))  # margins and values of the last call
+        self._last_op = ""  # for diagnostics only: no decision reads it
 
     @property
     def operating_point(self) -> str:
         """What the last decision's thresholds rested on ("" before the first evaluation)."""
-        return self._op
+        return self._last_op
+
+    def _judge(self, evaluate: Evaluator | None) -> _Judge:
+        return _Judge(evaluate, self.config.state_timeout, self.config.search.threshold)
 
     # ---------------------------------------------------------------- requests
     def goal_of(self, request: Request) -> torch.Tensor:
@@ -228,7 +322,7 @@ class GoalFilter:
             intent=like.intent,
         )
 
-    def _enumerate(self, request: Request, evaluate: Evaluator | None):
+    def _enumerate(self, request: Request, judge: _Judge):
         """Discrete goals: every object, ranked by the configured similarity to the request."""
         if self.similarity is None:
             raise InvalidInputError("no similarity measure is configured for discrete goals")
@@ -239,13 +333,28 @@ class GoalFilter:
         cands = torch.stack([self.env.goal_from_object(i) for i in ids])
         similarity = self.similarity
         index = ids.index(request.object_id)
-        requested = torch.arange(len(ids)) == index
+        values = judge.values(cands)  # first: the operating point the search runs at
         return enumerate_goals(
-            lambda g: self._evaluate(evaluate, g, requested),
+            _Served(judge, cands, values),
             cands,
             index,
             lambda: similarity(ids, request.object_id, request.intent),
-            0.0,  # on margins (see _evaluate)
+            approve=judge.approve,
+            suggest=judge.suggest,
+        )
+
+    def _search(self, goal: torch.Tensor, judge: _Judge):
+        """Continuous goals: the requested goal first, then the Gaussian search around it."""
+        requested = self.env.check_goals(goal.reshape(1, -1)).to(torch.float32)
+        values = judge.values(requested)  # first: the operating point the search runs at
+        return search_goals(
+            self.env,
+            _Served(judge, requested, values),
+            goal,
+            self.config.search,
+            self.generator,
+            approve=judge.approve,
+            suggest=judge.suggest,
         )
 
     def _register_id(self, request: Request) -> str | None:
@@ -263,93 +372,12 @@ class GoalFilter:
                 self._seen.popitem(last=False)
             return rid
 
-    def _evaluate(
-        self, evaluate: Evaluator | None, goals: torch.Tensor, requested: bool | torch.Tensor
-    ) -> torch.Tensor:
-        """Margins of ``goals`` (<= 0: feasible) for the current state, and the operating point.
-
-        ``requested`` marks the requested goal's rows: they are judged against the approval
-        threshold, every other row against the suggestion threshold. A baseline's score is its
-        own margin (it flags above 0); SALT's margin is V minus the row's threshold.
-        """
-        if evaluate is None:
-            raise EvaluatorUnavailableError("no reach-avoid monitor is available")
-        ev = evaluate(goals)
-        limit = self.config.state_timeout
-        if not (ev.state_age <= limit):
-            raise EvaluatorUnavailableError(
-                f"state is {ev.state_age:.3f} s old (timeout {limit} s)"
-            )
-        if not (ev.state_age >= -limit):  # a stamp from the future: clocks disagree
-            raise EvaluatorUnavailableError(
-                f"state stamp is {-ev.state_age:.3f} s in the future: the clocks of the "
-                "sim_bridge and the monitor are not synchronised"
-            )
-        self._stamp = int(ev.state_stamp_ns)
-        v = ev.values.reshape(-1)
-        if v.dtype not in (torch.float32, torch.float64):
-            # an integer (or half) V would truncate the threshold it is compared with
-            v = v.to(torch.float64)
-        if v.shape[0] != goals.shape[0] or not bool(torch.isfinite(v).all()):
-            raise EvaluatorUnavailableError(
-                f"monitor returned {v.shape[0]} values for {goals.shape[0]} goals, or non-finite"
-            )
-        self._monitor = ev.monitor
-        if ev.monitor != "salt":
-            self._ta = self._tb = 0.0
-            self._op = f"the {ev.monitor} baseline monitor flags above 0 (uncalibrated)"
-            return v
-        self._ta, self._tb, self._op = self._thresholds(ev)
-        mask = torch.as_tensor(requested, dtype=torch.bool).expand(v.shape[0])
-        if bool(mask.any()):  # kept as it is: a margin to -inf cannot give it back
-            self._requested_v = float(v[mask][0])
-        margins = v - torch.where(mask, self._ta, self._tb).to(v.dtype)
-        self._last = (margins, v)  # to give back a margin's own V exactly (see _value)
-        return margins
-
-    def _thresholds(self, ev: Evaluation) -> tuple[float, float, str]:
-        """(approve, suggest, basis): the filter's own threshold, else the monitor's."""
-        own = self.config.search.threshold
-        if math.isfinite(own):
-            return (
-                own,
-                own,
-                f"uncalibrated: threshold {own:g} set by parameter, no failure bound holds",
-            )
-        ta, tb = float(ev.approve_threshold), float(ev.suggest_threshold)
-        if math.isnan(ta) or math.isnan(tb) or ta == math.inf or tb == math.inf:
-            raise EvaluatorUnavailableError(
-                "the monitor stated no usable operating point (thresholds "
-                f"{ta:g}, {tb:g}) and the filter has no threshold of its own"
-            )
-        return ta, tb, ev.operating_point or "operating point not stated by the monitor"
-
-    def _value(self, margin: float, requested: bool) -> float:
-        """The monitor's own number behind a margin: V for SALT, the score for a baseline."""
-        if self._monitor != "salt":
-            return margin
-        if requested:
-            return self._requested_v
-        margins, raw = self._last
-        hit = torch.nonzero(margins == margin)
-        return float(raw[hit[0, 0]]) if hit.numel() else margin + self._tb
-
-    def _judged(self, margin: float, requested: bool) -> str:
-        """How the monitor judged a goal: V against its threshold, or a baseline's score."""
-        value = self._value(margin, requested)
-        if self._monitor == "salt":
-            t = self._ta if requested else self._tb
-            return f"V = {value:.4f} {'<=' if margin <= 0 else '>'} {t:g}"
-        verdict = "not flagged" if value <= 0 else "flagged"
-        return f"{verdict} by the {self._monitor} baseline monitor (score {value:+.4f})"
-
     def decide(self, request: Request, evaluate: Evaluator | None) -> Decision:
         """Answer one request. Never raises on bad input: it becomes INVALID or UNAVAILABLE."""
         bad_id = id_problem(request)
         if bad_id:
             return Decision(request.request_id, Status.INVALID, request, reason=bad_id)
         rid = self._register_id(request)
-        self._requested_v = math.nan  # this decision's, never the last one's
         if rid is None:
             return Decision(
                 request.request_id,
@@ -372,17 +400,12 @@ class GoalFilter:
             goal = self.goal_of(request)
         except InvalidInputError as exc:
             return Decision(rid, Status.INVALID, request, reason=str(exc))
-        calls = itertools.count()  # the continuous search asks for the requested goal first
-
-        def margins(g: torch.Tensor) -> torch.Tensor:
-            return self._evaluate(evaluate, g, next(calls) == 0)
-
+        judge = self._judge(evaluate)
         try:
             if request.kind == DISCRETE:
-                res = self._enumerate(request, evaluate)
+                res = self._enumerate(request, judge)
             else:
-                on_margins = dataclasses.replace(self.config.search, threshold=0.0)
-                res = search_goals(self.env, margins, goal, on_margins, self.generator)
+                res = self._search(goal, judge)
         except (EvaluatorUnavailableError, SimilarityUnavailableError) as exc:
             return Decision(rid, Status.UNAVAILABLE, request, reason=str(exc))
         except InvalidInputError as exc:
@@ -394,27 +417,27 @@ class GoalFilter:
                 request,
                 reason=f"the request could not be checked ({type(exc).__name__}: {exc})",
             )
-        op = self._op
+        op = self._last_op = judge.op
         d = Decision(
             rid,
             Status.NO_SAFE_GOAL,
             request,
-            requested_value=self._value(res.requested_value, True),
+            requested_value=res.requested_value,
             candidates_evaluated=res.candidates_evaluated,
         )
         if res.status == REQUESTED:
             d.status, d.proposed, d.proposed_goal = Status.APPROVED, request, res.goal
-            d.proposed_value, d.distance = self._value(res.value, True), 0.0
-            d.reason = f"{self._judged(res.value, True)}: executing; {op}"
-            d.state_stamp_ns = self._stamp
+            d.proposed_value, d.distance = res.value, 0.0
+            d.reason = f"{judge.judged(res.value, True)}: executing; {op}"
+            d.state_stamp_ns = judge.stamp
         elif res.status == ALTERNATIVE:
             d.status = Status.ALTERNATIVE
             d.proposed = self.request_of(res.goal, request, rid)
             d.proposed_goal, d.distance = res.goal, res.distance
-            d.proposed_value = self._value(res.value, False)
+            d.proposed_value = res.value
             d.reason = (
-                f"requested goal {'has ' if self._monitor == 'salt' else ''}"
-                f"{self._judged(res.requested_value, True)}; proposing the closest safe goal"
+                f"requested goal {'' if judge.baseline else 'has '}"
+                f"{judge.judged(res.requested_value, True)}; proposing the closest safe goal"
             )
             notes = getattr(self.similarity, "notes", ()) if request.kind == DISCRETE else ()
             if notes:  # what the measure had to guess, for the person to see
@@ -422,9 +445,9 @@ class GoalFilter:
             d.reason += f"; {op}"
             self._expire()
             self._pending[rid] = _Pending(d, self.clock() + self.config.suggestion_ttl)
-        elif self._monitor != "salt":
+        elif judge.baseline:
             d.reason = (
-                f"no safe goal: the {self._monitor} baseline monitor flagged all "
+                f"no safe goal: the {judge.monitor} baseline monitor flagged all "
                 f"{res.candidates_evaluated} candidates evaluated"
             )
         else:
@@ -434,8 +457,8 @@ class GoalFilter:
                 else f"none of {res.candidates_evaluated - 1} samples over {res.rounds} rounds"
             )
             d.reason = (
-                f"no feasible goal: the request has {self._judged(res.requested_value, True)}, "
-                f"and {others} has V <= {self._tb:g}; {op}"
+                f"no feasible goal: the request has {judge.judged(res.requested_value, True)}, "
+                f"and {others} has V <= {judge.suggest:g}; {op}"
             )
         return d
 
@@ -511,8 +534,9 @@ class GoalFilter:
         if not accept:
             return True, "suggestion rejected; the robot stays idle", None
         goal = p.decision.proposed_goal
+        judge = self._judge(evaluate)
         try:
-            m = float(self._evaluate(evaluate, goal.reshape(1, -1), False)[0])
+            v = float(judge.values(goal.reshape(1, -1))[0])
         except EvaluatorUnavailableError as exc:
             return False, f"cannot re-check the proposed goal: {exc}; nothing executed", None
         except Exception as exc:  # noqa: BLE001 - a bug below must not execute or crash
@@ -522,10 +546,11 @@ class GoalFilter:
                 "nothing executed",
                 None,
             )
-        if not m <= 0.0:
+        self._last_op = judge.op
+        if not v <= judge.suggest:
             return (
                 False,
-                f"proposed goal is no longer safe ({self._judged(m, False)}); nothing executed",
+                f"proposed goal is no longer safe ({judge.judged(v, False)}); nothing executed",
                 None,
             )
         d = p.decision
@@ -536,10 +561,10 @@ class GoalFilter:
             d.proposed,
             goal,
             d.requested_value,
-            self._value(m, False),
+            v,
             d.distance,
             d.candidates_evaluated + 1,
-            f"accepted; re-checked {self._judged(m, False)}: executing; {self._op}",
-            self._stamp,
+            f"accepted; re-checked {judge.judged(v, False)}: executing; {judge.op}",
+            judge.stamp,
         )
         return True, checked.reason, checked

@@ -186,8 +186,14 @@ def search_goals(
     config: ContinuousSearchConfig | None = None,
     generator: torch.Generator | None = None,
     distance: Distance = euclidean,
+    *,
+    approve: float | None = None,
+    suggest: float | None = None,
 ) -> SearchResult:
     """The continuous search over any evaluator of goals [M, goal_dim] -> values [M].
+
+    The requested goal is taken when its value is <= ``approve``, an alternative when its value
+    is <= ``suggest`` (both ``config.threshold`` unless given: a monitor's operating point).
 
     The evaluator is bound to one state (a local monitor, or a remote one answering for its
     current state); each round is one call, or (``one_call``) all rounds are one call after
@@ -196,9 +202,11 @@ def search_goals(
     sequence of requests gets the same answers either way.
     """
     cfg = config or ContinuousSearchConfig()
+    approve = cfg.threshold if approve is None else approve
+    suggest = cfg.threshold if suggest is None else suggest
     requested = env.check_goals(requested.reshape(1, -1)).to(torch.float32)
     v_req = float(evaluate(requested)[0])
-    if v_req <= cfg.threshold:
+    if v_req <= approve:
         return SearchResult(REQUESTED, requested[0], v_req, v_req, 0.0, 1, 0)
 
     def draw(r: int) -> torch.Tensor:
@@ -221,7 +229,7 @@ def search_goals(
             v = evaluate(cand)
             evaluated += cand.shape[0]
         best_seen = min(best_seen, float(v.min()))
-        found = pick(cand, v, cfg.threshold, requested[0], distance)
+        found = pick(cand, v, suggest, requested[0], distance)
         if found is not None:
             if cfg.one_call:  # leave the generator where round r would have
                 gen.set_state(start)
@@ -272,8 +280,14 @@ def enumerate_goals(
     requested_index: int,
     distances: torch.Tensor | Callable[[], torch.Tensor],
     threshold: float = 0.0,
+    *,
+    approve: float | None = None,
+    suggest: float | None = None,
 ) -> SearchResult:
     """The discrete search over any evaluator bound to one state (one call for all).
+
+    The requested candidate is taken when its value is <= ``approve``, another when its value
+    is <= ``suggest`` (both ``threshold`` unless given: a monitor's operating point).
 
     ``distances`` may be a callable: it is then asked only when the requested goal is unsafe,
     so a slow or unreachable similarity measure never delays or blocks a safe request
@@ -282,11 +296,13 @@ def enumerate_goals(
     m = candidates.shape[0]
     if not 0 <= requested_index < m:
         raise InvalidInputError(f"requested index {requested_index} not among {m} candidates")
+    approve = threshold if approve is None else approve
+    suggest = threshold if suggest is None else suggest
     v = evaluate(candidates)
     v_req = float(v[requested_index])
-    if v_req <= threshold:
+    if v_req <= approve:
         return SearchResult(REQUESTED, candidates[requested_index], v_req, v_req, 0.0, m, 1)
-    ok = v <= threshold
+    ok = v <= suggest
     ok[requested_index] = False
     if not bool(ok.any()):
         return SearchResult(

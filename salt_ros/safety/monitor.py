@@ -23,6 +23,7 @@ from pathlib import Path
 import torch
 
 from salt_ros.core.batching import batched_forward
+from salt_ros.core.calibration import OperatingPoint, operating_point
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import load_model
 from salt_ros.envs.base import Environment
@@ -47,6 +48,16 @@ class Monitor(ABC):
     def describe(self) -> str:
         """The monitor and its settings, for messages and diagnostics."""
         return self.name
+
+    def operating_point(self, override: float = math.nan) -> OperatingPoint:
+        """The thresholds this monitor's scores are judged at, and what they rest on.
+
+        A Table II baseline folds its own threshold (epsilon, the return's) into its score,
+        which flags above 0; nothing calibrates it, and ``override`` does not apply.
+        """
+        return OperatingPoint(
+            0.0, 0.0, f"the {self.name} baseline monitor flags above 0 (uncalibrated)", False
+        )
 
     def flags(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """True where the monitor flags (state, goal) as unsafe."""
@@ -107,6 +118,14 @@ class LearnedValueMonitor(Monitor):
         folder = Path(folder) if folder is not None else get_task(env.name).model_dir
         module, entry = load_model(folder, filename, kind="value", env_description=env.describe())
         return cls(env, module, entry)
+
+    def operating_point(self, override: float = math.nan) -> OperatingPoint:
+        """V's operating point: the calibration in the value's manifest entry, or ``override``.
+
+        ValueError if the calibration was made for another file (see
+        :func:`salt_ros.core.calibration.operating_point`).
+        """
+        return operating_point(self.info, override)
 
     def _values(self, aug: torch.Tensor) -> torch.Tensor:
         out = batched_forward(self.module, aug)

@@ -23,7 +23,6 @@ from rclpy.node import Node
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
 from salt_msgs.srv import EvaluateGoals
 
-from salt_ros.core.calibration import OperatingPoint, operating_point
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
 from salt_ros.ros import interfaces as names
@@ -86,15 +85,10 @@ class ReachAvoidMonitor(Node):
         except (ModelError, InvalidInputError, KeyError) as exc:
             what = {"salt": "value model", "ensemble": "ensemble members"}.get(kind, "model")
             raise ParameterError(f"cannot load the {what} of the {kind} monitor: {exc}") from exc
-        if kind == "salt":
-            try:
-                self.op = operating_point(self.monitor.info, threshold)
-            except ValueError as exc:
-                raise ParameterError(f"cannot use the value model's calibration: {exc}") from exc
-        else:  # a baseline's score has its own threshold folded in: it flags above 0
-            self.op = OperatingPoint(
-                0.0, 0.0, f"the {kind} baseline monitor flags above 0 (uncalibrated)", False
-            )
+        try:  # the monitor states it: a value's calibration, a baseline's 0
+            self.op = self.monitor.operating_point(threshold)
+        except ValueError as exc:
+            raise ParameterError(f"cannot use the value model's calibration: {exc}") from exc
         self.monitor.flag_threshold = self.op.approve  # /salt/monitor flags above tau_a
         self.get_logger().info(f"operating point: {self.op.text}")
         for n in (1, 100, 1, 100):  # TorchScript optimises on first calls: not on a request
