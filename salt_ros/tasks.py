@@ -9,6 +9,7 @@ environment keeps its own name (``dubins``, ``robosuite``), which the manifests 
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +36,9 @@ class Task:
     #: the terminal: ``reset``), with the hint that shows it; () for seeded episodes.
     try_start: tuple[float, ...] = ()
     try_hint: str = ""
+    #: The scripted session's requests, "module:function" (client, ok) -> ok: run by
+    #: ``salt_ros.ros.session`` on the running graph (imported only then: it needs rclpy).
+    session: str = ""
 
     @property
     def model_dir(self) -> Path:
@@ -63,6 +67,13 @@ class Task:
     def make_simulator(self, env: Environment, initial_state: list[float], seed: int = 0):
         """The simulator the sim_bridge steps for this task."""
         return self.simulator(env, initial_state, seed)
+
+    def session_script(self) -> Callable:
+        """The scripted session's function (see ``session``); ValueError if it has none."""
+        module, _, name = self.session.partition(":")
+        if not module or not name:
+            raise ValueError(f"task {self.name!r} has no scripted session")
+        return getattr(importlib.import_module(module), name)
 
 
 def shipped_params(filename: str) -> Path:
@@ -104,6 +115,7 @@ TASKS = {
         # the session's out-of-distribution start: (3, 2) is refused, (3, 1.17) proposed
         try_start=(1.391, 2.514, 0.506),
         try_hint="`goal 2` is refused here and (3, 1.17) proposed; `goal 0` from `reset initial`",
+        session="salt_ros.ros.session:run_nav",
     ),
     "manip": Task(
         name="manip",
@@ -121,6 +133,7 @@ TASKS = {
         session_rtf=1.0,  # robosuite in real time
         ensemble_epsilon=0.0175,
         try_hint="`object red_mug drinking soup`; `reset SEED` starts another episode",
+        session="salt_ros.ros.session:run_manip",
     ),
 }
 

@@ -6,6 +6,8 @@ command line says.
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from salt_ros.core.config import ConfigError, apply_overrides, load_config
@@ -155,6 +157,13 @@ def test_the_task_registry_names_each_task_once():
     assert get_task("nav").goals == "continuous" and get_task("manip").goals == "discrete"
     with pytest.raises(ValueError, match="unknown task 'moon'"):
         get_task("moon")
+    # each task names its scripted session (the session module branches on no task name)
+    from salt_ros.ros import session
+
+    assert get_task("nav").session_script() is session.run_nav
+    assert get_task("manip").session_script() is session.run_manip
+    with pytest.raises(ValueError, match="no scripted session"):
+        dataclasses.replace(get_task("nav"), session="").session_script()
 
 
 def test_the_pipeline_refuses_a_stage_its_task_lacks(capsys):

@@ -79,6 +79,41 @@ def manip_requests(client, max_seeds: int = 400):
     return [safe, unsafe, ("malformed", 0, "teapot", "")]
 
 
+def run_nav(client, ok: bool) -> bool:
+    """The navigation session's requests (REQUESTS), printed, with their outcomes.
+
+    The session's human interface runs in accept mode: it accepts the alternative.
+    """
+    for i, (label, start, goal) in enumerate(REQUESTS):
+        rid = f"session-{i}-{label}"
+        client.reset(start)
+        s = client.request(rid, goal)
+        if s is None:
+            print(f"{rid}: no answer", file=sys.stderr)
+            ok = False
+            continue
+        print(
+            f"{rid}: request ({goal[0]:.2f}, {goal[1]:.2f}) from {start} -> "
+            f"{status_name(s.status)}, V(g_h) = {s.requested_value:+.4f}"
+            + (
+                f", proposed ({s.proposed.position.x:.2f}, {s.proposed.position.y:.2f}) "
+                f"V = {s.proposed_value:+.4f}"
+                if s.status == Status.ALTERNATIVE
+                else ""
+            )
+            + f"  [{s.reason}]",
+            flush=True,
+        )
+        if s.status in (Status.APPROVED, Status.ALTERNATIVE):
+            out = client.outcome(rid, timeout=60)
+            name = outcome_name(out.outcome) if out else "no outcome"
+            print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
+            ok &= out is not None and out.outcome == Outcome.REACHED
+        else:
+            ok &= label == "malformed" and s.status == Status.INVALID
+    return ok
+
+
 def run_manip(client, ok: bool) -> bool:
     """The manipulation session's requests, printed, with their outcomes.
 
@@ -160,35 +195,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"graph did not come up: {graph.alive()}", file=sys.stderr)
             return 1
         client.spin_until(lambda: False, 1.0)  # let the recorder discover every topic
-        if args.task == "manip":
-            ok = run_manip(client, ok)
-        for i, (label, start, goal) in enumerate(REQUESTS if args.task == "nav" else []):
-            rid = f"session-{i}-{label}"
-            client.reset(start)
-            s = client.request(rid, goal)
-            if s is None:
-                print(f"{rid}: no answer", file=sys.stderr)
-                ok = False
-                continue
-            print(
-                f"{rid}: request ({goal[0]:.2f}, {goal[1]:.2f}) from {start} -> "
-                f"{status_name(s.status)}, V(g_h) = {s.requested_value:+.4f}"
-                + (
-                    f", proposed ({s.proposed.position.x:.2f}, {s.proposed.position.y:.2f}) "
-                    f"V = {s.proposed_value:+.4f}"
-                    if s.status == Status.ALTERNATIVE
-                    else ""
-                )
-                + f"  [{s.reason}]",
-                flush=True,
-            )
-            if s.status in (Status.APPROVED, Status.ALTERNATIVE):
-                out = client.outcome(rid, timeout=60)
-                name = outcome_name(out.outcome) if out else "no outcome"
-                print(f"{rid}: outcome {name}" + (f" ({out.reason})" if out else ""), flush=True)
-                ok &= out is not None and out.outcome == Outcome.REACHED
-            else:
-                ok &= label == "malformed" and s.status == Status.INVALID
+        ok = task.session_script()(client, ok)  # the task's own requests
     finally:
         client.close()
         rclpy.shutdown()
