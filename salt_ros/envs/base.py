@@ -169,3 +169,7 @@ class Environment(ABC):
     def describe(self) -> dict:
         """Parameters that define the environment, for manifests."""
         return {"name": self.name, "dt": self.dt, "horizon": self.horizon}
+
+    def scene(self) -> dict:
+        """What the operator page draws (``docs/web.md``): ``kind``, ``bounds`` and geometry."""
+        raise NotImplementedError(f"{self.name}: no scene for the operator page")

@@ -220,3 +220,28 @@ class DubinsCorridor(Environment):
     def describe(self) -> dict:
         """Parameters that define the environment, for manifests."""
         return {"name": self.name, **asdict(self.params)}
+
+    def scene(self) -> dict:
+        """The corridor for the operator page: world bounds, wall rectangles, the goal line."""
+        p, m = self.params, self.margins
+        w, ih = p.world_half, m.inner_half
+        hx, hy, cy = m.block_half_x, m.block_half_y, m.block_cy
+        walls = [
+            [-w, -w, w, -ih],  # the border, inside the world's edge
+            [-w, ih, w, w],
+            [-w, -ih, -ih, ih],
+            [ih, -ih, w, ih],
+            [-hx, cy - hy, hx, cy + hy],  # the middle wall's two blocks, the gap between them
+            [-hx, -cy - hy, hx, -cy + hy],
+        ]
+        labels = list(self.state_space.names)
+        return {
+            "kind": "dubins",
+            "bounds": [-w, -w, w, w],
+            "walls": walls,
+            "goal_x": p.goal_x,
+            "goal_y": [p.goal_y_min, p.goal_y_max],
+            "goal_radius": p.goal_radius,
+            "index": {k: labels.index(k) for k in ("x", "y", "phi")},
+            "heading": "phi from +y towards +x",
+        }

@@ -344,3 +344,27 @@ class TabletopTask(Environment):
             "objects": [asdict(o) for o in OBJECTS],
             **({"joints": self.joints} if self.joints != "none" else {}),
         }
+
+    def scene(self) -> dict:
+        """The tabletop for the operator page, seen from above: the vessels, the state's layout."""
+        labels = list(self.state_space.names)
+        lo, hi = self.state_space.low, self.state_space.high
+        i = labels.index
+        return {
+            "kind": "robosuite",
+            "bounds": [lo[i("ee_x")], lo[i("ee_y")], hi[i("ee_x")], hi[i("ee_y")]],
+            "objects": [
+                {
+                    "id": o.id,
+                    "rgba": list(o.rgba),
+                    "radius": o.outer_radius,
+                    "home": list(o.home),
+                    "rest_z": o.rest_z,
+                    "index": {c: i(f"{o.id}_{c}") for c in ("x", "y", "z")},
+                }
+                for o in OBJECTS
+            ],
+            "ee_index": {c: i(f"ee_{c}") for c in ("x", "y", "z")},
+            "fingers": [i("left_closed"), i("right_closed")],
+            "lift_height": LIFT_HEIGHT,
+        }

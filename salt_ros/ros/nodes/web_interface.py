@@ -60,46 +60,18 @@ from salt_ros.ros.common import (
     publisher_of,
     run,
 )
+from salt_ros.ros.web_hub import Hub, Page, dumps, num
 from salt_ros.safety.goal_filter import status_name
 from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
 from salt_ros.tasks import get_task
 
 #: The page's static files (installed with the package: package_data in setup.py).
 WEB_DIR = Path(str(files("salt_ros.ros") / "web"))
-#: Decisions, outcomes and answers a page that connects late is sent (the newest).
-HISTORY = 200
-#: A page whose undelivered events pile up beyond this is disconnected (it reconnects).
-PAGE_BACKLOG = 1000
 #: Positions kept for the drawn trail.
 TRAIL = 4000
 #: m between two states that starts a new trail (a reset; the car moves 0.1 m a step).
 JUMP = 0.5
 PROTOCOL = 1
-
-
-def _num(v: float) -> float | None:
-    """A float for JSON: None for NaN and infinities (JSON has neither)."""
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-def _clean(obj):
-    """``obj`` with every non-finite float replaced by None, recursively."""
-    if isinstance(obj, float):
-        return _num(obj)
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    return obj
-
-
-def _dumps(obj) -> str:
-    """JSON that a browser parses: no NaN or Infinity (they become null)."""
-    try:
-        return json.dumps(obj, allow_nan=False)
-    except ValueError:
-        return json.dumps(_clean(obj), allow_nan=False)
 
 
 def _level(st: DiagnosticStatus) -> int:
@@ -114,9 +86,9 @@ def goal_json(m: GoalRequest) -> dict:
     return {
         "request_id": m.request_id,
         "kind": "discrete" if m.kind == GoalRequest.DISCRETE else "continuous",
-        "x": _num(p.x),
-        "y": _num(p.y),
-        "z": _num(p.z),
+        "x": num(p.x),
+        "y": num(p.y),
+        "z": num(p.z),
         "object_id": m.object_id,
         "intent": m.intent,
     }
@@ -133,154 +105,12 @@ def suggestion_json(m: GoalSuggestion) -> dict:
             if m.status in (GoalSuggestion.APPROVED, GoalSuggestion.ALTERNATIVE)
             else None
         ),
-        "requested_value": _num(m.requested_value),
-        "proposed_value": _num(m.proposed_value),
-        "distance": _num(m.distance),
+        "requested_value": num(m.requested_value),
+        "proposed_value": num(m.proposed_value),
+        "distance": num(m.distance),
         "candidates_evaluated": int(m.candidates_evaluated),
         "reason": m.reason,
     }
-
-
-def nav_scene(env) -> dict:
-    """The Dubins corridor for drawing: world bounds, wall rectangles, the goal line."""
-    p, m = env.params, env.margins
-    w, ih = p.world_half, m.inner_half
-    hx, hy, cy = m.block_half_x, m.block_half_y, m.block_cy
-    walls = [
-        [-w, -w, w, -ih],  # the border, inside the world's edge
-        [-w, ih, w, w],
-        [-w, -ih, -ih, ih],
-        [ih, -ih, w, ih],
-        [-hx, cy - hy, hx, cy + hy],  # the middle wall's two blocks, the gap between them
-        [-hx, -cy - hy, hx, -cy + hy],
-    ]
-    labels = list(env.state_space.names)
-    return {
-        "kind": "dubins",
-        "bounds": [-w, -w, w, w],
-        "walls": walls,
-        "goal_x": p.goal_x,
-        "goal_y": [p.goal_y_min, p.goal_y_max],
-        "goal_radius": p.goal_radius,
-        "index": {k: labels.index(k) for k in ("x", "y", "phi")},
-        "heading": "phi from +y towards +x",
-    }
-
-
-def manip_scene(env) -> dict:
-    """The tabletop for drawing, seen from above: the vessels and the state's layout."""
-    from salt_ros.envs.tabletop_spec import LIFT_HEIGHT, OBJECTS
-
-    labels = list(env.state_space.names)
-    lo, hi = env.state_space.low, env.state_space.high
-    i = labels.index
-    return {
-        "kind": "robosuite",
-        "bounds": [lo[i("ee_x")], lo[i("ee_y")], hi[i("ee_x")], hi[i("ee_y")]],
-        "objects": [
-            {
-                "id": o.id,
-                "rgba": list(o.rgba),
-                "radius": o.outer_radius,
-                "home": list(o.home),
-                "rest_z": o.rest_z,
-                "index": {c: i(f"{o.id}_{c}") for c in ("x", "y", "z")},
-            }
-            for o in OBJECTS
-        ],
-        "ee_index": {c: i(f"ee_{c}") for c in ("x", "y", "z")},
-        "fingers": [i("left_closed"), i("right_closed")],
-        "lift_height": LIFT_HEIGHT,
-    }
-
-
-class _Page:
-    """One connected page: its undelivered events, the newest of each coalesced kind."""
-
-    def __init__(self, loop: asyncio.AbstractEventLoop):
-        self.loop = loop
-        self.events: deque[str] = deque()
-        self.latest: dict[str, str] = {}
-        self.wake = asyncio.Event()
-        self.overflow = False
-
-    def nudge(self) -> None:
-        """Wake the page's sender (from any thread)."""
-        try:
-            self.loop.call_soon_threadsafe(self.wake.set)
-        except RuntimeError:  # the loop is closed: the server is stopping
-            pass
-
-
-class Hub:
-    """Fans messages out to the connected pages, from any thread.
-
-    Events (decisions, outcomes, requests, answers) are delivered in order, each once; the
-    coalesced kinds (state, value map, each node's diagnostics) keep only their newest
-    message, so a slow page skips states instead of falling behind.
-    """
-
-    def __init__(self):
-        self.lock = threading.Lock()
-        self.pages: set[_Page] = set()
-        self.latest: dict[str, str] = {}
-        self.history: deque[str] = deque(maxlen=HISTORY)
-
-    def post(self, kind: str, payload: dict, key: str | None = None) -> None:
-        """Send to every page: an event, or with ``key`` the newest message of that key."""
-        text = _dumps({"type": kind, **payload})
-        with self.lock:
-            if key is None:
-                self.history.append(text)
-            else:
-                self.latest[key] = text
-            pages = list(self.pages)
-            for page in pages:
-                if key is not None:
-                    page.latest[key] = text
-                elif len(page.events) < PAGE_BACKLOG:
-                    page.events.append(text)
-                else:
-                    page.overflow = True
-        for page in pages:
-            page.nudge()
-
-    def tell(self, page: _Page, kind: str, payload: dict) -> None:
-        """Send an event to one page only (an error in its own command)."""
-        text = _dumps({"type": kind, **payload})
-        with self.lock:
-            page.events.append(text)
-        page.nudge()
-
-    def join(self, loop: asyncio.AbstractEventLoop) -> _Page:
-        """A new page, given the newest of everything and the recent events."""
-        page = _Page(loop)
-        with self.lock:
-            page.latest = dict(self.latest)
-            page.events = deque(self.history)
-            self.pages.add(page)
-        page.wake.set()
-        return page
-
-    def leave(self, page: _Page) -> None:
-        """Forget a page."""
-        with self.lock:
-            self.pages.discard(page)
-
-    def take(self, page: _Page) -> list[str] | None:
-        """What the page has not been sent yet (None: it fell too far behind)."""
-        with self.lock:
-            if page.overflow:
-                return None
-            out = list(page.events) + list(page.latest.values())
-            page.events.clear()
-            page.latest = {}
-        return out
-
-    def count(self) -> int:
-        """Pages connected."""
-        with self.lock:
-            return len(self.pages)
 
 
 class WebInterface(Node):
@@ -318,7 +148,7 @@ class WebInterface(Node):
         self.env = declare_env(self)
         self.task = get_task(self.env.name)
         self.nav = self.task.goals == "continuous"
-        self.scene = nav_scene(self.env) if self.nav else manip_scene(self.env)
+        self.scene = self.env.scene()  # what the page draws, from the environment
         try:
             self.value = LearnedValueMonitor.from_folder(self.env, model_dir or None, model_file)
             self.op = operating_point(self.value.info, threshold)
@@ -386,7 +216,7 @@ class WebInterface(Node):
             "step": int(m.step),
             "done": bool(m.done),
             "episode": episode,
-            "state": [_num(v) for v in state],
+            "state": [num(v) for v in state],
         }
         self.hub.post("state", payload, key="state")
         self.map_wake.set()
@@ -416,7 +246,7 @@ class WebInterface(Node):
                 "reason": m.reason,
                 "steps": int(m.steps),
                 "goal": goal_json(m.goal),
-                "final_state": [_num(v) for v in m.final_state],
+                "final_state": [num(v) for v in m.final_state],
             },
         )
 
@@ -426,9 +256,9 @@ class WebInterface(Node):
             "monitor",
             {
                 "request_id": m.goal.request_id,
-                "value": _num(m.value),
+                "value": num(m.value),
                 "safe": bool(m.safe),
-                "threshold": _num(m.threshold),
+                "threshold": num(m.threshold),
             },
             key="monitor",
         )
@@ -548,8 +378,8 @@ class WebInterface(Node):
             "n": n,
             "x": [lo[0], hi[0]],
             "y": [lo[1], hi[1]],
-            "approve": _num(self.op.approve),
-            "suggest": _num(self.op.suggest),
+            "approve": num(self.op.approve),
+            "suggest": num(self.op.suggest),
             "maps": maps,
             "ms": self.map_ms,
         }
@@ -570,15 +400,15 @@ class WebInterface(Node):
             "trail": trail,
             "episode": episode,
             "operating_point": {
-                "approve": _num(self.op.approve),
-                "suggest": _num(self.op.suggest),
+                "approve": num(self.op.approve),
+                "suggest": num(self.op.suggest),
                 "text": self.op.text,
                 "calibrated": self.op.calibrated,
             },
             "value_map": {"n": self.grid} if self.nav else None,
         }
 
-    def command(self, page: _Page, text: str) -> None:
+    def command(self, page: Page, text: str) -> None:
         """A command from a page: request a goal, or answer a suggestion (never blocks)."""
         try:
             cmd = json.loads(text)
@@ -594,7 +424,7 @@ class WebInterface(Node):
         except (ValueError, TypeError) as exc:  # json.JSONDecodeError is a ValueError
             self.hub.tell(page, "error", {"message": str(exc)})
 
-    def request(self, page: _Page, cmd: dict) -> None:
+    def request(self, page: Page, cmd: dict) -> None:
         """Publish a GoalRequest as human_interface does; the filter judges it."""
         intent = cmd.get("intent", "")
         if not isinstance(intent, str):
@@ -616,7 +446,7 @@ class WebInterface(Node):
         self.requests_sent += 1
         self.hub.post("requested", {"goal": goal_json(msg)})
 
-    def respond(self, page: _Page, cmd: dict) -> None:
+    def respond(self, page: Page, cmd: dict) -> None:
         """Answer a suggestion on /salt/respond, as human_interface does; the reply follows."""
         rid, accept = cmd.get("request_id"), cmd.get("accept")
         if not isinstance(rid, str) or not isinstance(accept, bool):
@@ -738,7 +568,7 @@ def make_app(node: WebInterface):
     async def health(request):
         return JSONResponse({"node": node.get_fully_qualified_name(), "pages": node.hub.count()})
 
-    async def sender(ws: WebSocket, page: _Page) -> None:
+    async def sender(ws: WebSocket, page: Page) -> None:
         while True:
             await page.wake.wait()
             page.wake.clear()
@@ -754,7 +584,7 @@ def make_app(node: WebInterface):
             await ws.close(code=1008)
             return
         await ws.accept()
-        await ws.send_text(_dumps({"type": "hello", **node.hello()}))
+        await ws.send_text(dumps({"type": "hello", **node.hello()}))
         page = node.hub.join(asyncio.get_running_loop())
         task = asyncio.create_task(sender(ws, page))
         try:
