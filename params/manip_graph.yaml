@@ -13,11 +13,16 @@
     real_time_factor: 1.0       # one robosuite step costs about 25 ms: up to about 3x here
     action_timeout: 0.35
     seed: 0                     # first episode (object poses, arm joints); reset takes a seed
+    # Where the robot is deployed and the deployment value was trained: objects +-4 cm, arm
+    # joints 0.25 rad (manip_offline.yaml's deployment section); "sim": the demonstrations'.
+    distribution: deployment
 /**/reach_avoid_monitor:
   ros__parameters:
     monitor: salt
     model_dir: ""               # empty: the models shipped in salt_ros/models/manip
-    model_file: value.pt
+    # The deployment value, chosen on validation (test F1 0.835 on 1,000 held-out recorded
+    # starts, in its manifest): uncalibrated (docs/manip/calibration_deploy.md), so V <= 0.
+    model_file: value_deploy.pt
 /**/policy_executor:
   ros__parameters:
     monitor_timeout: 1.0        # s without the monitor's value for the running goal: stop
@@ -37,3 +42,6 @@
 /**/human_interface:
   ros__parameters:
     mode: interactive           # type `object red_mug drinking soup`; answer y / n
+/**/web_interface:
+  ros__parameters:
+    model_file: value_deploy.pt   # the page states the monitor's operating point

@@ -29,7 +29,8 @@ class Task:
     table1: str  # Table I protocol: "dense_grid" or "near_boundary"
     rollouts: str  # "batched" (tensor dynamics, many at once) or "pool" (simulator processes)
     stages: tuple[tuple[str, str], ...]  # (stage, module with a main(argv)), in pipeline order
-    simulator: Callable[[Environment, list[float], int], object]  # (env, initial_state, seed)
+    #: (env, initial_state, seed, distribution) -> the sim_bridge's simulator
+    simulator: Callable[[Environment, list[float], int, str], object]
     session_rtf: float  # real-time factor of the scripted session
     ensemble_epsilon: float  # the Ensemble baseline's variance threshold (the paper's value)
     #: A start from which a request is refused and an alternative proposed (for a newcomer at
@@ -39,6 +40,9 @@ class Task:
     #: The scripted session's requests, "module:function" (client, ok) -> ok: run by
     #: ``salt_ros.ros.session`` on the running graph (imported only then: it needs rclpy).
     session: str = ""
+    #: Named start distributions the bridge can draw episodes from (its ``distribution``
+    #: parameter; the first is the default), () for a task started from a given state.
+    distributions: tuple[str, ...] = ()
 
     @property
     def model_dir(self) -> Path:
@@ -64,9 +68,19 @@ class Task:
         """The task's environment."""
         return make_env(self.env_name)
 
-    def make_simulator(self, env: Environment, initial_state: list[float], seed: int = 0):
-        """The simulator the sim_bridge steps for this task."""
-        return self.simulator(env, initial_state, seed)
+    def make_simulator(
+        self, env: Environment, initial_state: list[float], seed: int = 0, distribution: str = ""
+    ):
+        """The simulator the sim_bridge steps for this task ('' : the default distribution)."""
+        if distribution and distribution not in self.distributions:
+            known = ", ".join(self.distributions) or "none: it starts from initial_state"
+            raise ValueError(f"task {self.name!r} has no distribution {distribution!r} ({known})")
+        return self.simulator(env, initial_state, seed, distribution or self.default_distribution)
+
+    @property
+    def default_distribution(self) -> str:
+        """The start distribution used unless another is asked for ('' if none)."""
+        return self.distributions[0] if self.distributions else ""
 
     def session_script(self) -> Callable:
         """The scripted session's function (see ``session``); ValueError if it has none."""
@@ -95,6 +109,23 @@ def shipped_params(filename: str) -> Path:
     return installed if installed.is_file() else source
 
 
+def tabletop_sim_config(distribution: str = "sim"):
+    """The tabletop's simulation settings for a start distribution of manip_offline.yaml.
+
+    ``sim``: the demonstrations' (objects +-3 cm, joints 0.02 rad); ``deployment``: where the
+    robot is evaluated and the deployment value was trained (+-4 cm, 0.25 rad).
+    """
+    from salt_ros.core.config import deployment_config, load_config
+    from salt_ros.envs.robosuite_tabletop import SimConfig
+
+    cfg = load_config(shipped_params("manip_offline.yaml"))
+    if distribution == "deployment":
+        cfg = deployment_config(cfg)
+    elif distribution != "sim":
+        raise ValueError(f"no tabletop distribution {distribution!r} (sim, deployment)")
+    return SimConfig(**cfg["sim"])
+
+
 TASKS = {
     "nav": Task(
         name="nav",
@@ -109,7 +140,7 @@ TASKS = {
             ("value_rarl", "salt_ros.learning.value"),
             ("report", "salt_ros.evaluation.report"),
         ),
-        simulator=lambda env, init, seed: VectorSimulator(env, init),
+        simulator=lambda env, init, seed, distribution: VectorSimulator(env, init),
         session_rtf=4.0,
         ensemble_epsilon=2.5,
         # the session's out-of-distribution start: (3, 2) is refused, (3, 1.17) proposed
@@ -129,7 +160,10 @@ TASKS = {
             ("value", "salt_ros.learning.value"),
             ("table1", "salt_ros.evaluation.table1"),
         ),
-        simulator=lambda env, init, seed: RobosuiteSimulator(env, seed),
+        simulator=lambda env, init, seed, distribution: RobosuiteSimulator(
+            env, seed, tabletop_sim_config(distribution)
+        ),
+        distributions=("sim", "deployment"),
         session_rtf=1.0,  # robosuite in real time
         ensemble_epsilon=0.0175,
         try_hint="`object red_mug drinking soup`; `reset SEED` starts another episode",

@@ -12,8 +12,10 @@ from salt_ros.ros.client import GraphClient
 
 pytestmark = [pytest.mark.graph, pytest.mark.sim]
 
-ALL_SAFE_EPISODE = 0  # every object predicted safe at this start (V <= 0)
-REJECTED_EPISODE = 92  # the brown bowl is predicted unsafe here, the other two safe
+# Deployment episodes (the graph's distribution) under value_deploy.pt, found by evaluating
+# the first 40 seeds' starts and running the policy from them (each lift checked):
+ALL_SAFE_EPISODE = 2  # every object predicted safe (V -4.98 / -5.98 / -4.13); all lifted
+REJECTED_EPISODE = 25  # the brown bowl predicted unsafe (V +4.29), the red bowl safe (-1.80)
 
 
 class Client(GraphClient):
@@ -52,7 +54,8 @@ def test_a_rejected_object_gets_another_object_on_the_table(graph):
     s = c.request_object("m-rej", "brown_bowl")
     assert s.status == GoalSuggestion.ALTERNATIVE, s.reason
     assert s.requested_value > 0 and s.proposed_value <= 0
-    assert s.proposed.object_id in ("red_mug", "red_bowl")
+    assert s.proposed.object_id == "red_bowl"  # the mug is predicted unsafe too (+3.33)
+    assert "uncalibrated" in s.reason  # the deployment value's operating point, said
 
 
 def test_unknown_objects_are_invalid_and_the_nodes_live(graph):

@@ -209,6 +209,24 @@ def test_the_bridge_simulators():
         assert not table.ended(10) and table.ended(500)
     finally:
         table.close()
+    # the deployment distribution: the same seed, wider starts (manip_offline.yaml's section)
+    from salt_ros.tasks import tabletop_sim_config
+
+    assert (tabletop_sim_config("sim").position_noise, tabletop_sim_config().joint_noise) == (
+        0.03,
+        0.02,
+    )
+    wide = tabletop_sim_config("deployment")
+    assert (wide.position_noise, wide.joint_noise) == (0.04, 0.25)
+    deploy = get_task("manip").make_simulator(make_env("robosuite"), [], 4, "deployment")
+    try:
+        assert deploy.sim.config == wide and not torch.equal(deploy.state, first)
+    finally:
+        deploy.close()
+    with pytest.raises(ValueError, match="no distribution 'moon'"):
+        get_task("manip").make_simulator(make_env("robosuite"), [], 4, "moon")
+    with pytest.raises(ValueError, match="has no distribution 'deployment'"):
+        get_task("nav").make_simulator(make_env("dubins"), [-3.0, 0.0, 1.57], 0, "deployment")
 
 
 def test_the_filter_proposes_the_nearest_safe_object_on_the_table():

@@ -84,8 +84,24 @@ class SimBridge(Node):
         )
         init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
         seed = declare(self, "seed", 0, "first episode seed (robosuite)")
+        task = get_task(self.env.name)
+        known = task.distributions
+        distribution = declare(
+            self,
+            "distribution",
+            "",
+            f"start distribution of seeded episodes ({', '.join(known) or 'none'}; '': "
+            f"{task.default_distribution or 'none'})",
+            lambda v: (
+                None
+                if v in ("", *known)
+                else (
+                    f"must be one of {', '.join(known)} (or empty)" if known else "must be empty"
+                )
+            ),
+        )
         try:
-            self.sim = get_task(self.env.name).make_simulator(self.env, init, seed)
+            self.sim = task.make_simulator(self.env, init, seed, distribution)
         except InvalidInputError as exc:
             raise ParameterError(f"parameter 'initial_state': {exc}") from exc
         self.state = self.sim.state
