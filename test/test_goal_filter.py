@@ -954,7 +954,11 @@ def test_a_monitor_that_changes_kind_within_a_decision_gives_no_requested_v():
     assert calls[0] == 1 and d.status != Status.APPROVED
     assert math.isnan(d.requested_value)
     # the search runs at the first evaluation's operating point: another one cannot judge
-    assert d.status == Status.UNAVAILABLE and "changed within one decision" in d.reason
+    assert d.status == Status.UNAVAILABLE
+    assert d.reason == (
+        "the monitor changed within one decision (ensemble at 0 / 0, then salt at 0 / 0): "
+        "nothing can be judged"
+    ), d.reason
     # nor, on a filter that has decided before, the last decision's V
     first = f.decide(req(1.0, "before"), salt)
     assert first.status == Status.APPROVED and first.requested_value == pytest.approx(-0.3)
@@ -979,3 +983,39 @@ def test_values_of_another_dtype_are_judged_against_the_exact_threshold(dtype):
     assert d.status == Status.NO_SAFE_GOAL, d  # judged, not failed: nothing is <= -10 either
     half = float(torch.tensor(v, dtype=dtype))  # the V the monitor gave, exactly
     assert d.requested_value == half and f"V = {half:.4f} > {tau:g}" in d.reason, d
+
+
+def test_a_float32_value_is_judged_against_the_threshold_itself_not_its_float32_rounding():
+    # float32(0.1) = 0.10000000149 > 0.1: refused at tau_a = 0.1. Compared in float32 the
+    # threshold would round up to the same number and approve it.
+    v = torch.tensor([0.1], dtype=torch.float32)
+
+    def monitor(goals):
+        return Evaluation(v.expand(goals.shape[0]).clone(), 0.01, 0, "salt", 0.1, -1.0, "op")
+
+    d = GoalFilter(make_env("dubins"), own_threshold_none()).decide(req(1.0, "f32"), monitor)
+    assert d.status == Status.NO_SAFE_GOAL, d
+    assert d.requested_value == float(v[0]) and "V = 0.1000 > 0.1" in d.reason
+
+    # the candidates alike (a float32 tensor <= 0.1 is True in torch: the scalar is rounded)
+    def candidates_at_0_1(goals):
+        vals = torch.full((goals.shape[0],), 0.1, dtype=torch.float32)
+        if goals.shape[0] == 1:
+            vals[0] = 1.0  # the requested goal, asked alone first
+        return Evaluation(vals, 0.01, 0, "salt", 0.0, 0.1, "op")
+
+    f = GoalFilter(make_env("dubins"), own_threshold_none())
+    d = f.decide(req(1.0, "f32c"), candidates_at_0_1)
+    assert d.status == Status.NO_SAFE_GOAL, d
+
+
+def test_a_candidate_exactly_at_the_suggestion_threshold_is_proposed():
+    # every candidate has V = tau_b exactly: V <= tau_b holds, so one is proposed
+    def monitor(goals):
+        v = torch.full((goals.shape[0],), -0.25, dtype=torch.float64)
+        if goals.shape[0] == 1:
+            v[0] = 1.0  # the requested goal, asked alone first
+        return Evaluation(v, 0.01, 0, "salt", 0.0, -0.25, "op")
+
+    d = GoalFilter(make_env("dubins"), own_threshold_none()).decide(req(1.0, "eq"), monitor)
+    assert d.status == Status.ALTERNATIVE and d.proposed_value == -0.25, d

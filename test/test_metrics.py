@@ -143,5 +143,6 @@ def test_wilson_interval_against_a_closed_form_and_its_edges():
     lo, hi = wilson(14, 232)  # 14 / 232: 0.0362 .. 0.0988 (Wilson 1927, z = 1.96)
     assert lo == pytest.approx(0.0362, abs=5e-4) and hi == pytest.approx(0.0988, abs=5e-4)
     assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0  # clipped, never past the unit
+    assert wilson(5, 5)[1] == 1.0  # unclipped, rounding gives 1.0000000000000002
     assert wilson(0, 10)[1] == pytest.approx(0.2775, abs=5e-4)
     assert all(math.isnan(v) for v in wilson(0, 0))

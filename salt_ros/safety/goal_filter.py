@@ -214,10 +214,9 @@ class _Judge:
                 f"state stamp is {-ev.state_age:.3f} s in the future: the clocks of the "
                 "sim_bridge and the monitor are not synchronised"
             )
-        v = ev.values.reshape(-1)
-        if v.dtype not in (torch.float32, torch.float64):
-            # an integer (or half) V would truncate the threshold it is compared with
-            v = v.to(torch.float64)
+        # In float64: compared in V's own dtype, a threshold would be rounded (float32, half)
+        # or truncated (an integer V) first
+        v = ev.values.reshape(-1).to(torch.float64)
         if v.shape[0] != goals.shape[0] or not bool(torch.isfinite(v).all()):
             raise EvaluatorUnavailableError(
                 f"monitor returned {v.shape[0]} values for {goals.shape[0]} goals, or non-finite"
@@ -232,7 +231,7 @@ class _Judge:
                 f"{self.approve:g} / {self.suggest:g}, then {point[0]} at "
                 f"{point[1]:g} / {point[2]:g}): nothing can be judged"
             )
-        return v.to(torch.float64)
+        return v
 
     def _thresholds(self, ev: Evaluation) -> tuple[float, float, str]:
         """(approve, suggest, basis): a baseline's 0, the filter's own threshold, the monitor's."""

@@ -318,7 +318,7 @@ def enumerate_goals(
         )
     if callable(distances):
         distances = distances()
-    distances = torch.as_tensor(distances, dtype=torch.float32)
+    distances = torch.as_tensor(distances)  # the measure's own precision
     if distances.shape != (m,) or not bool(torch.isfinite(distances).all()):
         # The measure misbehaved, not the request: no decision can be checked.
         raise SimilarityUnavailableError(
