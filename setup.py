@@ -56,5 +56,8 @@ setup(
             "human_interface = salt_ros.ros.nodes.human_interface:main",
             "web_interface = salt_ros.ros.nodes.web_interface:main",
         ],
+        # Tasks and environments are plugins; the built-in ones register like any other.
+        "salt_ros.tasks": ["nav = salt_ros.tasks:NAV", "manip = salt_ros.tasks:MANIP"],
+        "salt_ros.envs": ["dubins = salt_ros.envs:dubins", "robosuite = salt_ros.envs:tabletop"],
     },
 )

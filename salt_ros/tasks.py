@@ -5,13 +5,20 @@ A task has one name everywhere (``nav``, ``manip``): its shipped model folder
 ``params/<name>_graph.yaml``), its session bag and the ``--task`` of the commands. Its
 environment keeps its own name (``dubins``, ``robosuite``), which the manifests record;
 :func:`get_task` accepts either.
+
+Tasks are plugins: a :class:`Task` registered under the entry-point group ``salt_ros.tasks``
+(``name = module:TASK``) is found like the two built-in ones, which this package registers the
+same way (``setup.py``); its environment registers under ``salt_ros.envs``
+(:mod:`salt_ros.envs`). A plugin task names its own model and parameter folders.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from pathlib import Path
 
 from salt_ros.core.model_store import shipped_model_dir
@@ -43,20 +50,28 @@ class Task:
     #: Named start distributions the bridge can draw episodes from (its ``distribution``
     #: parameter; the first is the default), () for a task started from a given state.
     distributions: tuple[str, ...] = ()
+    #: A plugin's own folders: its models (manifest beside them) and its parameter files
+    #: (``<name>_offline.yaml``, ``<name>_graph.yaml``); None: this package's.
+    models: Path | None = None
+    params: Path | None = None
 
     @property
     def model_dir(self) -> Path:
         """The folder of the models shipped for this task."""
-        return shipped_model_dir(self.name)
+        return Path(self.models) if self.models is not None else shipped_model_dir(self.name)
 
     @property
     def offline_config(self) -> str:
         """The offline pipeline's config."""
+        if self.params is not None:
+            return str(Path(self.params) / f"{self.name}_offline.yaml")
         return f"params/{self.name}_offline.yaml"
 
     @property
     def graph_config(self) -> str:
         """The node graph's parameters (an absolute path: see :func:`shipped_params`)."""
+        if self.params is not None:
+            return str((Path(self.params) / f"{self.name}_graph.yaml").resolve())
         return str(shipped_params(f"{self.name}_graph.yaml"))
 
     @property
@@ -126,50 +141,95 @@ def tabletop_sim_config(distribution: str = "sim"):
     return SimConfig(**cfg["sim"])
 
 
-TASKS = {
-    "nav": Task(
-        name="nav",
-        env_name="dubins",
-        goals="continuous",
-        table1="dense_grid",
-        rollouts="batched",
-        stages=(
-            ("expert", "salt_ros.experts.grid_reach_avoid"),
-            ("bc", "salt_ros.learning.bc"),
-            ("value_rollout", "salt_ros.learning.value"),
-            ("value_rarl", "salt_ros.learning.value"),
-            ("report", "salt_ros.evaluation.report"),
-        ),
-        simulator=lambda env, init, seed, distribution: VectorSimulator(env, init),
-        session_rtf=4.0,
-        ensemble_epsilon=2.5,
-        # the session's out-of-distribution start: (3, 2) is refused, (3, 1.17) proposed
-        try_start=(1.391, 2.514, 0.506),
-        try_hint="`goal 2` is refused here and (3, 1.17) proposed; `goal 0` from `reset initial`",
-        session="salt_ros.ros.session:run_nav",
+NAV = Task(
+    name="nav",
+    env_name="dubins",
+    goals="continuous",
+    table1="dense_grid",
+    rollouts="batched",
+    stages=(
+        ("expert", "salt_ros.experts.grid_reach_avoid"),
+        ("bc", "salt_ros.learning.bc"),
+        ("value_rollout", "salt_ros.learning.value"),
+        ("value_rarl", "salt_ros.learning.value"),
+        ("report", "salt_ros.evaluation.report"),
     ),
-    "manip": Task(
-        name="manip",
-        env_name="robosuite",
-        goals="discrete",
-        table1="near_boundary",
-        rollouts="pool",
-        stages=(
-            ("demos", "salt_ros.learning.tabletop_demos"),
-            ("bc", "salt_ros.learning.tabletop_bc"),
-            ("value", "salt_ros.learning.value"),
-            ("table1", "salt_ros.evaluation.table1"),
-        ),
-        simulator=lambda env, init, seed, distribution: RobosuiteSimulator(
-            env, seed, tabletop_sim_config(distribution)
-        ),
-        distributions=("sim", "deployment"),
-        session_rtf=1.0,  # robosuite in real time
-        ensemble_epsilon=0.0175,
-        try_hint="`object red_mug drinking soup`; `reset SEED` starts another episode",
-        session="salt_ros.ros.session:run_manip",
+    simulator=lambda env, init, seed, distribution: VectorSimulator(env, init),
+    session_rtf=4.0,
+    ensemble_epsilon=2.5,
+    # the session's out-of-distribution start: (3, 2) is refused, (3, 1.17) proposed
+    try_start=(1.391, 2.514, 0.506),
+    try_hint="`goal 2` is refused here and (3, 1.17) proposed; `goal 0` from `reset initial`",
+    session="salt_ros.ros.session:run_nav",
+)
+MANIP = Task(
+    name="manip",
+    env_name="robosuite",
+    goals="discrete",
+    table1="near_boundary",
+    rollouts="pool",
+    stages=(
+        ("demos", "salt_ros.learning.tabletop_demos"),
+        ("bc", "salt_ros.learning.tabletop_bc"),
+        ("value", "salt_ros.learning.value"),
+        ("table1", "salt_ros.evaluation.table1"),
     ),
-}
+    simulator=lambda env, init, seed, distribution: RobosuiteSimulator(
+        env, seed, tabletop_sim_config(distribution)
+    ),
+    distributions=("sim", "deployment"),
+    session_rtf=1.0,  # robosuite in real time
+    ensemble_epsilon=0.0175,
+    try_hint="`object red_mug drinking soup`; `reset SEED` starts another episode",
+    session="salt_ros.ros.session:run_manip",
+)
+
+#: The entry-point group tasks register under.
+ENTRY_POINTS = "salt_ros.tasks"
+#: The built-in tasks, also registered as entry points; kept here so that a source checkout
+#: that was never installed (no entry points) still has them.
+BUILT_IN = {"nav": NAV, "manip": MANIP}
+
+
+@functools.cache
+def _registered() -> dict[str, Task]:
+    out = dict(BUILT_IN)
+    for ep in entry_points(group=ENTRY_POINTS):
+        if ep.name in BUILT_IN and ep.value == f"{__name__}:{ep.name.upper()}":
+            continue  # this package's own registration of a built-in
+        task = ep.load()
+        if not isinstance(task, Task):
+            raise ValueError(f"entry point {ep.name} = {ep.value} is not a salt_ros Task")
+        if task.name != ep.name:
+            raise ValueError(f"entry point {ep.name!r} names a task called {task.name!r}")
+        if ep.name in out:
+            raise ValueError(f"task {ep.name!r} is registered twice: rename one ({ep.value})")
+        out[ep.name] = task
+    return out
+
+
+class _Registry(Mapping):
+    """The registered tasks by name, read from the entry points when first asked."""
+
+    def __getitem__(self, name: str) -> Task:
+        return _registered()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_registered())
+
+    def __len__(self) -> int:
+        return len(_registered())
+
+
+TASKS: Mapping[str, Task] = _Registry()
+
+
+def refresh() -> None:
+    """Read the entry points again at the next lookup (tasks and environments)."""
+    from salt_ros.envs import refresh as refresh_envs
+
+    _registered.cache_clear()
+    refresh_envs()
 
 
 def get_task(name: str) -> Task:
