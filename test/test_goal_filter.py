@@ -941,7 +941,7 @@ def test_a_monitor_that_changes_kind_within_a_decision_gives_no_requested_v():
     # The requested goal is scored by a baseline (flagged), the samples by SALT: SALT gave no
     # V for the requested goal, so none is reported (on a filter that has decided nothing yet).
     f = GoalFilter(make_env("dubins"), own_threshold_none())
-    salt = calibrated(1.0, 0.3, 0.0, 0.0, op="op")
+    salt = calibrated(1.0, 0.3, 0.05, -0.1, op="op")
     calls = []
 
     def switching(goals):
@@ -956,8 +956,8 @@ def test_a_monitor_that_changes_kind_within_a_decision_gives_no_requested_v():
     # the search runs at the first evaluation's operating point: another one cannot judge
     assert d.status == Status.UNAVAILABLE
     assert d.reason == (
-        "the monitor changed within one decision (ensemble at 0 / 0, then salt at 0 / 0): "
-        "nothing can be judged"
+        "the monitor changed within one decision (ensemble at 0 / 0, then salt at 0.05 / "
+        "-0.1): nothing can be judged"
     ), d.reason
     # nor, on a filter that has decided before, the last decision's V
     first = f.decide(req(1.0, "before"), salt)
