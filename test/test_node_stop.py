@@ -78,6 +78,8 @@ def test_a_burst_of_ctrl_c_stops_each_node_once_and_quietly(working_pair):
         time.sleep(0.02)
     for name, p in working_pair.items():
         code, out = ended(p)
+        if code != 0:
+            print(f"--- {name} exited {code}; its whole output:\n{out}")  # shown on failure
         assert code == 0, (name, out[-3000:])
         assert "Traceback" not in out and "KeyboardInterrupt" not in out, (name, out[-3000:])
 

@@ -89,7 +89,12 @@ class Environment(ABC):
 
     @abstractmethod
     def failure_margin(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
-        """Margin h(s, g) of the failure set, [N]; the state has failed where h > 0."""
+        """Margin h(s, g) of the failure set, [N]; the state has failed where h > 0.
+
+        An environment the bridge steps with :class:`~salt_ros.envs.simulators.VectorSimulator`
+        is asked ``failure_margin(states)`` alone (the bridge knows no goal): its failure set
+        must not depend on the goal, and ``goals`` defaults to None.
+        """
 
     def margin_pair(
         self, states: torch.Tensor, goals: torch.Tensor
@@ -173,3 +178,7 @@ class Environment(ABC):
     def scene(self) -> dict:
         """What the operator page draws (``docs/web.md``): ``kind``, ``bounds`` and geometry."""
         raise NotImplementedError(f"{self.name}: no scene for the operator page")
+
+    def evaluation_grid(self, shape: tuple[int, ...]) -> torch.Tensor:
+        """Table I's dense grid of augmented states, ``shape`` points per axis (the env's axes)."""
+        raise NotImplementedError(f"{self.name}: no dense evaluation grid (Table I)")

@@ -221,6 +221,17 @@ class DubinsCorridor(Environment):
         """Parameters that define the environment, for manifests."""
         return {"name": self.name, **asdict(self.params)}
 
+    def evaluation_grid(self, shape: tuple[int, ...]) -> torch.Tensor:
+        """The paper's dense grid as augmented states [prod(shape), 4]: (x, y, phi, g_y)."""
+        w = self.params.world_half
+        nx, ny, nphi, ng = shape
+        xs = torch.linspace(-w, w, nx)
+        ys = torch.linspace(-w, w, ny)
+        phis = torch.arange(nphi, dtype=torch.float32) * (2 * math.pi / nphi)
+        gs = torch.linspace(self.goal_space.low[0], self.goal_space.high[0], ng)
+        mesh = torch.meshgrid(xs, ys, phis, gs, indexing="ij")
+        return torch.stack([m.reshape(-1) for m in mesh], dim=1)
+
     def scene(self) -> dict:
         """The corridor for the operator page: world bounds, wall rectangles, the goal line."""
         p, m = self.params, self.margins

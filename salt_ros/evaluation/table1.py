@@ -23,7 +23,6 @@ command write them.
 from __future__ import annotations
 
 import json
-import math
 import statistics
 import time
 from pathlib import Path
@@ -56,16 +55,12 @@ RATES = ("tsr", "tfr", "fsr", "ffr", "f1")
 # ------------------------------------------------------------------ dense grid (navigation)
 
 
-def dense_grid(env: Environment, shape: tuple[int, int, int, int] = GRID_SHAPE) -> torch.Tensor:
-    """The evaluation grid as augmented states [prod(shape), 4] (x, y, phi, g_y)."""
-    w = env.params.world_half
-    nx, ny, nphi, ng = shape
-    xs = torch.linspace(-w, w, nx)
-    ys = torch.linspace(-w, w, ny)
-    phis = torch.arange(nphi, dtype=torch.float32) * (2 * math.pi / nphi)
-    gs = torch.linspace(env.goal_space.low[0], env.goal_space.high[0], ng)
-    mesh = torch.meshgrid(xs, ys, phis, gs, indexing="ij")
-    return torch.stack([m.reshape(-1) for m in mesh], dim=1)
+def dense_grid(env: Environment, shape: tuple[int, ...] = GRID_SHAPE) -> torch.Tensor:
+    """The evaluation grid as augmented states, ``shape`` points per axis of the environment.
+
+    Navigation's axes are (x, y, phi, g_y); a plugin environment names its own.
+    """
+    return env.evaluation_grid(tuple(shape))
 
 
 def ground_truth(

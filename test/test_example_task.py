@@ -1,0 +1,114 @@
+"""The example task in examples/salt_point_robot, installed as a plugin, end to end.
+
+Protects what docs/plugins.md promises a user with a robot of their own: a task in its own
+installed package, with no file under salt_ros/ changed, gets demonstrations, a BC policy, a
+reach-avoid value (salt_ros's rollout solver), Table I (salt_ros's dense-grid protocol on the
+environment's own grid) and a running node graph that approves a goal the policy reaches and
+proposes a safe alternative for one behind the obstacle, which the policy then reaches. The
+package is installed with pip into a temporary folder, as a user would install it, and the
+nodes find it through ``PYTHONPATH``, as they would through a ROS workspace.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import rclpy
+from salt_msgs.msg import GoalSuggestion
+
+from salt_ros import tasks
+from salt_ros.ros.client import GraphClient
+from salt_ros.ros.graph import Graph
+
+pytestmark = pytest.mark.graph
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "salt_point_robot"
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """The example package pip-installed into a folder of its own, on sys.path."""
+    site = tmp_path_factory.mktemp("site")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation"]
+        + ["--target", str(site), str(EXAMPLE)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    sys.path.insert(0, str(site))
+    tasks.refresh()
+    yield site
+    sys.path.remove(str(site))
+    tasks.refresh()
+    for name in [m for m in sys.modules if m.startswith("salt_point_robot")]:
+        del sys.modules[name]
+
+
+def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path):
+    from salt_ros import pipeline
+    from salt_ros.core.config import load_config
+    from salt_ros.core.model_store import read_manifest
+    from salt_ros.evaluation import table1
+
+    task = tasks.get_task("point")
+    assert tasks.get_task("point2d") is task and task.make_env().name == "point2d"
+    sets = [
+        f"paths.demos={tmp_path / 'demos.npz'}",
+        f"paths.models={tmp_path / 'models'}",
+        f"paths.artifacts={tmp_path / 'art'}",
+        f"paths.report={tmp_path / 'report'}",
+    ]
+    pipeline.main(["--task", "point", "--set", *sets])  # expert, bc, value (rollout solver)
+    manifest = read_manifest(tmp_path / "models")
+    assert {"policy.pt", "value.pt"} <= set(manifest["models"])
+    cfg = load_config(task.offline_config, sets)
+    result = table1.evaluate(cfg, progress=False)
+    table1.save(result, cfg)
+    row = result["rows"]["value.pt"]
+    print(table1.format_table(result))
+    # the value, against rollouts of the cloned policy on the 35,721-point grid
+    assert row["f1"] >= 0.95 and row["fsr"] <= 2.0, row
+
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(installed), os.environ.get("PYTHONPATH", "")]),
+        "ROS_DOMAIN_ID": str(160 + os.getpid() % 20),
+    }
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    models = f"model_dir:={tmp_path / 'models'}"
+    g = Graph(
+        task.graph_config,
+        nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
+        overrides={
+            "sim_bridge": ["real_time_factor:=4.0", "lockstep:=true"],
+            "reach_avoid_monitor": [models],
+            "policy_executor": [models],
+        },
+        env=env,
+    )
+    rclpy.init()
+    c = GraphClient("salt_example_client")
+    try:
+        assert c.wait_ready(90), g.alive()
+        assert c.reset([-2.0, 0.0])
+        ok = c.request("p-clear", (-0.5, 1.6), timeout=30)  # a clear straight line
+        assert ok.status == GoalSuggestion.APPROVED, ok.reason
+        out = c.outcome("p-clear", timeout=60)
+        assert out is not None and out.outcome == 0, out  # REACHED
+        assert c.reset([-2.0, 0.0])
+        s = c.request("p-behind", (2.0, 0.0), timeout=30)  # straight through the obstacle
+        assert s.status == GoalSuggestion.ALTERNATIVE, s.reason
+        assert s.requested_value > 0 and s.proposed_value <= 0, s
+        assert c.respond("p-behind", True).ok
+        out = c.outcome("p-behind", timeout=60)
+        assert out is not None and out.outcome == 0, out  # the alternative is reached
+        assert all(g.alive().values())
+    finally:
+        c.node.destroy_node()
+        rclpy.shutdown()
+        codes = g.stop(timeout=15.0)
+    assert all(code in (0, -2, 130) for code in codes.values()), codes
