@@ -35,6 +35,7 @@ from salt_ros.safety.goal_search import (
     enumerate_goals,
     search_goals,
 )
+from salt_ros.safety.monitor import baseline_operating_point
 from salt_ros.similarity.base import SimilarityUnavailableError
 
 
@@ -236,7 +237,8 @@ class _Judge:
     def _thresholds(self, ev: Evaluation) -> tuple[float, float, str]:
         """(approve, suggest, basis): a baseline's 0, the filter's own threshold, the monitor's."""
         if ev.monitor != "salt":
-            return 0.0, 0.0, f"the {ev.monitor} baseline monitor flags above 0 (uncalibrated)"
+            b = baseline_operating_point(ev.monitor)
+            return b.approve, b.suggest, b.text
         own = self.own
         if math.isfinite(own):
             return (

@@ -30,6 +30,13 @@ from salt_ros.envs.base import Environment
 from salt_ros.tasks import get_task
 
 
+def baseline_operating_point(name: str) -> OperatingPoint:
+    """A Table II baseline's operating point: its score flags above 0, uncalibrated."""
+    return OperatingPoint(
+        0.0, 0.0, f"the {name} baseline monitor flags above 0 (uncalibrated)", False
+    )
+
+
 class MonitorError(RuntimeError):
     """The monitor could not produce a trustworthy value (the goal must be treated as unsafe)."""
 
@@ -55,9 +62,7 @@ class Monitor(ABC):
         A Table II baseline folds its own threshold (epsilon, the return's) into its score,
         which flags above 0; nothing calibrates it, and ``override`` does not apply.
         """
-        return OperatingPoint(
-            0.0, 0.0, f"the {self.name} baseline monitor flags above 0 (uncalibrated)", False
-        )
+        return baseline_operating_point(self.name)
 
     def flags(self, states: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """True where the monitor flags (state, goal) as unsafe."""

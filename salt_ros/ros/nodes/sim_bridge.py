@@ -85,25 +85,19 @@ class SimBridge(Node):
         init = declare(self, "initial_state", [-3.0, 0.0, math.pi / 2], "state after reset")
         seed = declare(self, "seed", 0, "first episode seed (robosuite)")
         task = get_task(self.env.name)
-        known = task.distributions
         distribution = declare(
             self,
             "distribution",
             "",
-            f"start distribution of seeded episodes ({', '.join(known) or 'none'}; '': "
-            f"{task.default_distribution or 'none'})",
-            lambda v: (
-                None
-                if v in ("", *known)
-                else (
-                    f"must be one of {', '.join(known)} (or empty)" if known else "must be empty"
-                )
-            ),
+            f"start distribution of seeded episodes ({', '.join(task.distributions) or 'none'}; "
+            f"'': {task.default_distribution or 'none'})",
         )
         try:
             self.sim = task.make_simulator(self.env, init, seed, distribution)
         except InvalidInputError as exc:
             raise ParameterError(f"parameter 'initial_state': {exc}") from exc
+        except ValueError as exc:  # the task owns its distributions and says which it has
+            raise ParameterError(f"parameter 'distribution': {exc}") from exc
         self.state = self.sim.state
         self.step_count = 0
         self.done = False
