@@ -108,6 +108,9 @@ def test_the_prompt_waits_for_the_filter_and_a_newcomer_sees_a_suggestion(termin
     # The executor may still be discovering the bridge (2 s once under load); a goal accepted
     # before then is refused, correctly, as UNAVAILABLE. This session starts once it has.
     t.expect(r"\[salt\.policy_executor\]: ready:", timeout=120)
+    # Likewise the filter's own discovery of the monitor (3 s after it listened, once under
+    # load): until then a request is answered UNAVAILABLE, correctly.
+    t.expect(r"\[salt\.goal_filter\]: ready:", timeout=120)
     mark = t.type("help")
     t.expect(r"reset initial", since=mark)
     mark = t.type("reset")
