@@ -301,6 +301,11 @@ class StopRequest:
             self.phase = "stopping"  # a second signal must not interrupt the unwinding
             raise KeyboardInterrupt
 
+    def ignore_further(self) -> None:
+        """Discard SIGINT and SIGTERM from now on (the teardown has begun)."""
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
     @property
     def requested(self) -> bool:
         """Whether a stop was asked for."""
@@ -446,7 +451,7 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
     global _DESCRIBING
     stop = init(sys.argv)  # the stop request first: a Ctrl-C from here on is handled
     wants_help = _DESCRIBING = _wants_help(sys.argv)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = node_factory()
@@ -481,6 +486,13 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
     finally:
         stop.phase = "stopping"
         begin_teardown()
+        # More stop signals change nothing now; ignored, they cannot interrupt a system call
+        # inside the middleware's teardown either (Python installs its handlers without
+        # SA_RESTART). The teardown stays bounded by ``TEARDOWN_LIMIT_S``.
+        stop.ignore_further()
+        if executor is not None:  # the node leaves the executor before its entities go
+            executor.remove_node(node)
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
