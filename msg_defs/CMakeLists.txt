@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ExecutionOutcome.msg"
   "srv/RespondToSuggestion.srv"
   "srv/EvaluateGoals.srv"
+  "srv/EvaluateStates.srv"
   "srv/ResetState.srv"
   "action/ExecuteGoal.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs action_msgs

@@ -42,6 +42,3 @@
 /**/human_interface:
   ros__parameters:
     mode: interactive           # type `object red_mug drinking soup`; answer y / n
-/**/web_interface:
-  ros__parameters:
-    model_file: value_deploy.pt   # the page states the monitor's operating point

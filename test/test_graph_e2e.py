@@ -147,6 +147,39 @@ def test_bad_requests_are_invalid_and_nodes_stay_alive(graph, y, x, word):
     assert all(g.alive().values())
 
 
+def test_the_monitor_evaluates_states_a_viewer_names_and_refuses_bad_ones(graph):
+    """/salt/evaluate_states: the values the monitor decides with, at states it is given."""
+    g, c = graph
+    c.reset(OOD_START)
+    assert c.spin_until(lambda: c.values([[0.0]]) is not None, 30)
+    state = list(c.states[-1].state)
+    ys = [-2.0, 0.0, 1.17, 2.0]
+    here = c.values([[y] for y in ys])
+    resp = c.state_values([state] * len(ys), [[y] for y in ys])
+    assert resp is not None and resp.ok, resp
+    # Same state and goals as evaluate_goals at the latest state (the car may have moved on
+    # in between, so the values are compared at the same state only when it has not).
+    if list(c.states[-1].state) == state:
+        assert list(resp.values) == pytest.approx(here, abs=1e-6)
+    assert resp.monitor == "salt" and math.isfinite(resp.approve_threshold)
+    assert resp.operating_point.startswith("calibrated")
+    # One goal for every state: the broadcast form the page's value map uses.
+    one = c.state_values([state, state], [[1.17]])
+    assert one.ok and list(one.values) == pytest.approx([resp.values[2]] * 2, abs=1e-6)
+    bad = {
+        "state_dim": c.state_values([state[:2]], [[0.0]]),
+        "two goals for one state": c.state_values([state], [[0.0], [1.0]]),
+        "NaN state": c.state_values([[math.nan, 0.0, 0.0]], [[0.0]]),
+        "goal outside": c.state_values([state], [[9.0]]),
+        "too many": c.state_values([state] * 50_001, [[0.0]]),
+    }
+    for why, r in bad.items():
+        assert r is not None and not r.ok and r.message and not r.values, (why, r)
+    assert "state_dim" in bad["state_dim"].message
+    assert "at most 50000" in bad["too many"].message
+    assert c.values([[0.0]]) is not None  # and it still answers
+
+
 def test_monitor_and_filter_publish_diagnostics(graph):
     from diagnostic_msgs.msg import DiagnosticArray
 

@@ -1,12 +1,15 @@
 """The node graph on the robosuite tabletop: real processes, DDS, MuJoCo, shipped models.
 
 Protects the manipulation graph: a safe object lifted, an unsafe one replaced by another
-object on the table, unknown objects refused. Lockstep keeps the lift independent of load.
+object on the table, unknown objects refused, and the operator page on the tabletop (drawn from
+its scene, an object requested by its button, the monitor's operating point shown) in headless
+Chromium. Lockstep keeps the lift independent of load.
 """
 
 import pytest
 from salt_msgs.msg import GoalSuggestion
 from test_graph_e2e import running_graph
+from test_web_interface import browser_missing, free_port, make_driver, wait_for, wait_http
 
 from salt_ros.ros.client import GraphClient
 
@@ -23,13 +26,19 @@ class Client(GraphClient):
         super().__init__("salt_manip_client")
 
 
+PORT = free_port()
+
+
 @pytest.fixture(scope="module")
 def graph():
     with running_graph(
         40,
         # Lockstep: the lift waits for each command instead of replaying stale ones when a
         # loaded machine delays the executor.
-        {"sim_bridge": ["real_time_factor:=2.0", "lockstep:=true"]},
+        {
+            "sim_bridge": ["real_time_factor:=2.0", "lockstep:=true"],
+            "web_interface": [f"port:={PORT}"],  # started by the page's test only
+        },
         params="params/manip_graph.yaml",
         client=Client,
     ) as gc:
@@ -63,3 +72,45 @@ def test_unknown_objects_are_invalid_and_the_nodes_live(graph):
     s = c.request_object("m-bad", "teapot")
     assert s.status == GoalSuggestion.INVALID and "unknown object" in s.reason
     assert all(g.alive().values())
+
+
+@pytest.mark.skipif(browser_missing() is not None, reason=str(browser_missing()))
+def test_the_operator_page_draws_the_tabletop_and_requests_an_object(graph, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    g, c = graph
+    assert c.reset_seed(REJECTED_EPISODE)
+    g.start("web_interface")
+    wait_http(f"http://127.0.0.1:{PORT}/healthz", lambda: g.alive()["web_interface"])
+    driver = make_driver(tmp_path / "chromium")
+    try:
+        driver.get(f"http://127.0.0.1:{PORT}/")
+        text = lambda i: driver.find_element(By.ID, i).text  # noqa: E731
+        attr = lambda i, a: driver.find_element(By.ID, i).get_attribute(a)  # noqa: E731
+        wait_for(driver, "connected", lambda d: attr("conn", "data-state") == "open")
+        # Drawn from the tabletop's scene: three vessels, the end effector where the state is.
+        wait_for(driver, "the end effector", lambda d: bool(attr("scene", "data-car")))
+        assert attr("scene", "data-objects") == "3"
+        assert text("pose").startswith("end effector at (")
+        assert not driver.find_element(By.ID, "maps-card").is_displayed()  # no map: discrete
+        # The operating point the monitor states (value_deploy.pt, uncalibrated).
+        wait_for(driver, "the monitor's operating point", lambda d: "uncalibrated" in text("op"))
+        buttons = driver.find_elements(By.CSS_SELECTOR, "#objects button")
+        assert sorted(b.text for b in buttons) == ["brown_bowl", "red_bowl", "red_mug"]
+        next(b for b in buttons if b.text == "brown_bowl").click()
+        driver.find_element(By.ID, "request-object").click()
+        wait_for(
+            driver, "a suggestion", lambda d: attr("suggestion", "data-status") == "ALTERNATIVE"
+        )
+        rid = attr("suggestion", "data-request-id")
+        s = c.suggestion(rid) if c.spin_until(lambda: c.suggestion(rid) is not None, 30) else None
+        assert s is not None and s.requested.object_id == "brown_bowl", s
+        assert text("sg-requested-goal") == "brown_bowl"
+        assert text("sg-proposed-goal") == s.proposed.object_id == "red_bowl"
+        wait_for(driver, "Reject enabled", lambda d: d.find_element(By.ID, "reject").is_enabled())
+        driver.find_element(By.ID, "reject").click()
+        wait_for(
+            driver, "the filter's reply", lambda d: text("sg-response").startswith("rejected")
+        )
+    finally:
+        driver.quit()

@@ -176,8 +176,22 @@ class Environment(ABC):
         return {"name": self.name, "dt": self.dt, "horizon": self.horizon}
 
     def scene(self) -> dict:
-        """What the operator page draws (``docs/web.md``): ``kind``, ``bounds`` and geometry."""
+        """What the operator page draws (``docs/web.md``): ``bounds``, ``screen`` and layers.
+
+        The page draws what the scene declares (walls, a goal line, objects, a robot of a named
+        shape, a trail), never by the environment's name.
+        """
         raise NotImplementedError(f"{self.name}: no scene for the operator page")
+
+    def value_map(self, state: torch.Tensor, n: int) -> dict | None:
+        """The states of a value map for a viewer at ``state``, ``n`` points per side; or None.
+
+        A dict with ``states`` [n * n, state_dim] (row j, column i: the j-th value of the map's
+        vertical axis, the i-th of its horizontal one), ``x`` and ``y`` (the world extent of the
+        two axes), ``at`` (the state the map holds fixed, as a list), ``key`` (what changes the
+        map: a new key, a new map) and ``caption``. None: this environment draws no map.
+        """
+        return None
 
     def evaluation_grid(self, shape: tuple[int, ...]) -> torch.Tensor:
         """Table I's dense grid of augmented states, ``shape`` points per axis (the env's axes)."""

@@ -246,13 +246,38 @@ class DubinsCorridor(Environment):
             [-hx, -cy - hy, hx, -cy + hy],
         ]
         labels = list(self.state_space.names)
+        index = {k: labels.index(k) for k in ("x", "y", "phi")}
         return {
             "kind": "dubins",
             "bounds": [-w, -w, w, w],
+            "screen": {"right": "x", "up": "y"},
+            "background": "free",
+            "grid": 1.0,
             "walls": walls,
             "goal_x": p.goal_x,
             "goal_y": [p.goal_y_min, p.goal_y_max],
+            # goals are (goal_x, y): a click's height sets y
+            "goal_line": {"x": p.goal_x, "y": [p.goal_y_min, p.goal_y_max]},
             "goal_radius": p.goal_radius,
-            "index": {k: labels.index(k) for k in ("x", "y", "phi")},
+            "index": index,
             "heading": "phi from +y towards +x",
+            "robot": {"shape": "car", "index": index, "size": 0.32},
+            "trail": {"x": index["x"], "y": index["y"]},
+        }
+
+    def value_map(self, state: torch.Tensor, n: int) -> dict | None:
+        """V over the (x, y) plane at the car's heading: the map the operator page draws."""
+        lo, hi = self.state_space.low, self.state_space.high
+        phi = float(state.reshape(-1)[2])
+        xs = torch.linspace(lo[0], hi[0], n)
+        ys = torch.linspace(lo[1], hi[1], n)
+        gy, gx = torch.meshgrid(ys, xs, indexing="ij")
+        states = torch.stack([gx.reshape(-1), gy.reshape(-1), torch.full((n * n,), phi)], dim=1)
+        return {
+            "states": states,
+            "x": [lo[0], hi[0]],
+            "y": [lo[1], hi[1]],
+            "at": [float(v) for v in state.reshape(-1)],
+            "key": round(phi, 2),
+            "caption": f"at \u03c6 = {math.degrees(phi):.1f}\u00b0",
         }

@@ -367,4 +367,13 @@ class TabletopTask(Environment):
             "ee_index": {c: i(f"ee_{c}") for c in ("x", "y", "z")},
             "fingers": [i("left_closed"), i("right_closed")],
             "lift_height": LIFT_HEIGHT,
+            # seen from above with the robot at the bottom: x (forward) up, y (left) to the left
+            "screen": {"right": "-y", "up": "x"},
+            "background": "table",
+            "note": "robot \u2193 (x forward: up, y left: left)",
+            "robot": {
+                "shape": "gripper",
+                "index": {c: i(f"ee_{c}") for c in ("x", "y", "z")},
+                "fingers": [i("left_closed"), i("right_closed")],
+            },
         }

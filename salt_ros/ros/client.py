@@ -12,7 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
-from salt_msgs.srv import EvaluateGoals, ResetState, RespondToSuggestion
+from salt_msgs.srv import EvaluateGoals, EvaluateStates, ResetState, RespondToSuggestion
 
 from salt_ros.ros import interfaces as names
 
@@ -36,6 +36,7 @@ class GraphClient:
         self.reset_cli = self.node.create_client(ResetState, names.RESET)
         self.respond_cli = self.node.create_client(RespondToSuggestion, names.RESPOND)
         self.eval_cli = self.node.create_client(EvaluateGoals, names.EVALUATE_GOALS)
+        self.states_cli = self.node.create_client(EvaluateStates, names.EVALUATE_STATES)
         self.diagnostics: dict[str, dict[str, str]] = {}  # latest key/values per status name
         self.node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, 10)
 
@@ -128,6 +129,16 @@ class GraphClient:
         req = EvaluateGoals.Request(goals=flat, goal_dim=len(goals[0]), max_state_age=max_age)
         resp = self.call(self.eval_cli, req)
         return list(resp.values) if resp is not None and resp.ok else None
+
+    def state_values(self, states: list[list[float]], goals: list[list[float]]):
+        """The monitor's answer for V at ``states`` (one goal, or one per state); None if none."""
+        req = EvaluateStates.Request(
+            states=[float(v) for s in states for v in s],
+            state_dim=len(states[0]) if states else 0,
+            goals=[float(v) for g in goals for v in g],
+            goal_dim=len(goals[0]) if goals else 0,
+        )
+        return self.call(self.states_cli, req)
 
     def reset(self, state: list[float]) -> bool:
         """Reset the simulator to ``state`` and wait for a few states from it."""

@@ -36,6 +36,7 @@ DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, absolute on pur
 
 # Services and the action.
 EVALUATE_GOALS = "evaluate_goals"  # salt_msgs/EvaluateGoals, served by reach_avoid_monitor
+EVALUATE_STATES = "evaluate_states"  # salt_msgs/EvaluateStates, reach_avoid_monitor (viewers)
 RESET = "reset"  # salt_msgs/ResetState, served by sim_bridge
 RESPOND = "respond"  # salt_msgs/RespondToSuggestion, served by goal_filter
 EXECUTE_GOAL = "execute_goal"  # salt_msgs/ExecuteGoal action, served by policy_executor

@@ -6,9 +6,11 @@ Table II baselines, ``ensemble`` (the 5 BC members' action variance against ``ep
 ``rewardsum`` (the sparse-reward return against its threshold). It publishes /salt/monitor for
 the goal the executor is running (for the open-loop ensemble this is its per-step check) and
 serves /salt/evaluate_goals for the goal filter, always for the latest state and with that
-state's stamp and age. A baseline answers scores that flag above 0 and names itself in the
-answer's ``monitor`` field; the filter then treats a flagged goal as unsafe and says which
-monitor flagged it.
+state's stamp and age. It also serves /salt/evaluate_states, V at states a viewer names (the
+operator page's value maps, at most ``max_states`` per call), so that what a page draws is the
+value this monitor decides with. A baseline answers scores that flag above 0 and names itself
+in the answer's ``monitor`` field; the filter then treats a flagged goal as unsafe and says
+which monitor flagged it.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
-from salt_msgs.srv import EvaluateGoals
+from salt_msgs.srv import EvaluateGoals, EvaluateStates
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
@@ -69,6 +71,14 @@ class ReachAvoidMonitor(Node):
             float("nan"),
             "rewardsum: flag when the return is below this; NaN: the one in its manifest",
         )
+        self.max_states = declare(
+            self,
+            "max_states",
+            50_000,
+            "evaluate_states: the most states one call may ask for (each call holds the node "
+            "for about 1 ms per 1,000 states)",
+            bounds=(1, 1_000_000),
+        )
         threshold = declare_threshold(self)
         self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
@@ -114,6 +124,7 @@ class ReachAvoidMonitor(Node):
             GoalRequest, names.ACTIVE_GOAL, self.on_goal, names.LATCHED
         )
         self.create_service(EvaluateGoals, names.EVALUATE_GOALS, self.on_evaluate)
+        self.create_service(EvaluateStates, names.EVALUATE_STATES, self.on_evaluate_states)
         self.create_timer(1.0, self.publish_diagnostics)
         Needs(
             self,
@@ -189,6 +200,39 @@ class ReachAvoidMonitor(Node):
         goals = torch.tensor(list(req.goals), dtype=torch.float32).reshape(-1, dim)
         try:
             resp.values = [float(v) for v in self.monitor.values_at(state, goals)]
+        except (InvalidInputError, MonitorError) as exc:
+            resp.message = str(exc)
+            return resp
+        resp.ok, resp.message = True, ""
+        return resp
+
+    def on_evaluate_states(self, req: EvaluateStates.Request, resp: EvaluateStates.Response):
+        """V at the states asked for (a viewer's); ok=False with a reason for bad input."""
+        resp.ok, resp.values, resp.monitor = False, [], self.monitor.name
+        resp.approve_threshold, resp.suggest_threshold = self.op.approve, self.op.suggest
+        resp.operating_point = self.op.text
+        sdim, gdim = int(req.state_dim), int(req.goal_dim)
+        ns, ng = len(req.states), len(req.goals)
+        if sdim != self.env.state_space.dim or ns == 0 or ns % sdim:
+            resp.message = f"need a non-empty multiple of state_dim {self.env.state_space.dim}"
+            return resp
+        if gdim != self.env.goal_space.dim or ng == 0 or ng % gdim:
+            resp.message = f"need a non-empty multiple of goal_dim {self.env.goal_space.dim}"
+            return resp
+        n = ns // sdim
+        if n > self.max_states:
+            resp.message = f"{n} states asked for; at most {self.max_states} (max_states)"
+            return resp
+        states = torch.tensor(list(req.states), dtype=torch.float32).reshape(n, sdim)
+        goals = torch.tensor(list(req.goals), dtype=torch.float32).reshape(-1, gdim)
+        if goals.shape[0] == 1:
+            goals = goals.expand(n, -1)
+        elif goals.shape[0] != n:
+            resp.message = f"{n} states but {goals.shape[0]} goals: one goal, or one per state"
+            return resp
+        try:
+            with torch.no_grad():
+                resp.values = self.monitor.values(states, goals).to(torch.float64).tolist()
         except (InvalidInputError, MonitorError) as exc:
             resp.message = str(exc)
             return resp

@@ -5,15 +5,18 @@ internet) and a WebSocket at ``/ws``, with uvicorn in a thread of this process w
 executor spins in the main thread. The page shows the live scene (navigation: walls, car, trail
 and goals; tabletop: the vessels and which one is the goal), every decision of the goal filter
 with the requested and the proposed value and the reason, the execution outcomes, every node's
-``/diagnostics`` and, for navigation, the value map V(x, y; phi, g) at the car's heading for the
-requested and for the proposed goal. The operator requests a goal by clicking the scene (or by
-picking an object, with an intent) and answers a suggestion with Accept / Reject, which this node
-sends on /salt/respond exactly as ``human_interface`` does.
+``/diagnostics`` and, where the environment defines one (navigation: V(x, y; phi, g) at the
+car's heading), the value map for the requested and for the proposed goal. The operator
+requests a goal by clicking the scene (or by picking an object, with an intent) and answers a
+suggestion with Accept / Reject, which this node sends on /salt/respond exactly as
+``human_interface`` does.
 
-The geometry comes from the environment classes, the value from the value model verified
-against its manifest (the same ``LearnedValueMonitor`` the monitor node loads), the thresholds
-from the operating point in that manifest. The WebSocket protocol is in ``docs/web.md``.
-Ctrl-C or SIGTERM stops the server and the node cleanly.
+The geometry comes from the environment (``Environment.scene`` and ``value_map``); the page
+draws what the scene declares and never branches on the task. The values of the maps come from
+the reach_avoid_monitor itself (/salt/evaluate_states), and the operating point from its
+diagnostics, so the page shows the value the graph decides with, not a copy of its own. The
+WebSocket protocol is in ``docs/web.md``. Ctrl-C or SIGTERM stops the server and the node
+cleanly.
 """
 
 from __future__ import annotations
@@ -41,11 +44,9 @@ from salt_msgs.msg import (
     MonitorStatus,
     StateStamped,
 )
-from salt_msgs.srv import RespondToSuggestion
+from salt_msgs.srv import EvaluateStates, RespondToSuggestion
 
-from salt_ros.core.calibration import operating_point
 from salt_ros.core.errors import InvalidInputError
-from salt_ros.core.model_store import ModelError
 from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.common import (
@@ -54,15 +55,15 @@ from salt_ros.ros.common import (
     declare,
     declare_env,
     declare_state_timeout,
-    declare_threshold,
     describing,
     diagnostics,
     publisher_of,
     run,
+    server_of,
 )
+from salt_ros.ros.conversions import request_from_msg
 from salt_ros.ros.web_hub import Hub, Page, dumps, num
-from salt_ros.safety.goal_filter import status_name
-from salt_ros.safety.monitor import LearnedValueMonitor, MonitorError
+from salt_ros.safety.goal_filter import goal_tensor, status_name
 from salt_ros.tasks import get_task
 
 #: The page's static files (installed with the package: package_data in setup.py).
@@ -72,6 +73,10 @@ TRAIL = 4000
 #: m between two states that starts a new trail (a reset; the car moves 0.1 m a step).
 JUMP = 0.5
 PROTOCOL = 1
+#: s the page's value map waits for the monitor's answer before trying again.
+MAP_TIMEOUT_S = 5.0
+#: The monitor's diagnostics status, where its operating point is read.
+MONITOR_STATUS = "salt_ros/reach_avoid_monitor"
 
 
 def _level(st: DiagnosticStatus) -> int:
@@ -131,7 +136,7 @@ class WebInterface(Node):
             self,
             "value_map_size",
             81,
-            "navigation: value map points per side (one torch batch of 2 n^2 for both goals)",
+            "value map points per side (one monitor call of 2 n^2 states for both goals)",
             bounds=(11, 201),
         )
         self.map_period = declare(
@@ -141,19 +146,22 @@ class WebInterface(Node):
             "s: at most one value map per period, when the heading or the goals change",
             bounds=(0.05, 60.0),
         )
-        model_dir = declare(self, "model_dir", "", "value model folder; empty: the shipped one")
-        model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
-        threshold = declare_threshold(self)
         self.state_timeout = declare_state_timeout(self)
         self.env = declare_env(self)
         self.task = get_task(self.env.name)
-        self.nav = self.task.goals == "continuous"
-        self.scene = self.env.scene()  # what the page draws, from the environment
         try:
-            self.value = LearnedValueMonitor.from_folder(self.env, model_dir or None, model_file)
-            self.op = operating_point(self.value.info, threshold)
-        except (ModelError, InvalidInputError, KeyError, ValueError) as exc:
-            raise ParameterError(f"cannot load the value model: {exc}") from exc
+            self.scene = self.env.scene()  # what the page draws, from the environment
+        except NotImplementedError as exc:
+            raise ParameterError(str(exc)) from exc
+        # Whether the environment defines a value map (navigation does, the tabletop not).
+        self.maps = self.env.value_map(self.env.sample_states(1)[0], 2) is not None
+        # The monitor's operating point, from its diagnostics (none heard yet: say so).
+        self.op = {
+            "approve": None,
+            "suggest": None,
+            "text": "not heard from reach_avoid_monitor yet",
+            "calibrated": False,
+        }
         self.hub = Hub()
         self.lock = threading.Lock()
         self.state: StateStamped | None = None
@@ -161,7 +169,8 @@ class WebInterface(Node):
         self.trail: deque[list[float]] = deque(maxlen=TRAIL)
         self.last_step = -1
         self.episode = 0  # counts new trails; a page clears its trail when it changes
-        self.map_goals: dict[str, dict] = {}  # "requested" / "proposed" -> goal json
+        # "requested" / "proposed" -> (goal json, goal tensor) of the maps
+        self.map_goals: dict[str, tuple[dict, torch.Tensor | None]] = {}
         self.map_ms = math.nan
         self.requests_sent = self.answers_sent = 0
         self.stop = threading.Event()
@@ -171,6 +180,7 @@ class WebInterface(Node):
 
         self.pub = self.create_publisher(GoalRequest, names.GOAL_REQUEST, names.REQUESTS)
         self.respond_cli = self.create_client(RespondToSuggestion, names.RESPOND)
+        self.map_cli = self.create_client(EvaluateStates, names.EVALUATE_STATES)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
         state_sub = self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
         suggestion_sub = self.create_subscription(
@@ -187,22 +197,24 @@ class WebInterface(Node):
                 [
                     publisher_of(state_sub, "sim_bridge"),
                     publisher_of(suggestion_sub, "goal_filter"),
+                    *([server_of(self.map_cli, "reach_avoid_monitor")] if self.maps else []),
                 ]
             ),
-            "the page shows no robot, or its requests go unanswered",
+            "the page shows no robot, its requests go unanswered or it draws no value map",
         )
         self.mapper = threading.Thread(target=self.map_loop, name="value_map", daemon=True)
-        if self.nav:
+        if self.maps:
             self.mapper.start()
 
     # ------------------------------------------------------------------ ROS side
     def on_state(self, m: StateStamped) -> None:
         """Keep the newest state and the trail; send it to the pages."""
         state = [float(v) for v in m.state]
+        trail = self.scene.get("trail")
         with self.lock:
             self.state, self.state_wall = m, time.monotonic()
-            if self.nav:
-                pos = [state[self.scene["index"]["x"]], state[self.scene["index"]["y"]]]
+            if trail:
+                pos = [state[trail["x"]], state[trail["y"]]]
                 # A new episode (the step went back, or the car jumped): a new trail.
                 last = self.trail[-1] if self.trail else pos
                 if m.step < self.last_step or math.dist(last, pos) > JUMP:
@@ -225,16 +237,22 @@ class WebInterface(Node):
         """A decision of the filter: to the pages, and its goals to the value map."""
         s = suggestion_json(m)
         self.hub.post("suggestion", s)
-        if self.nav:
-            goals = {"requested": s["requested"]}
+        if self.maps:
+            goals = {"requested": (s["requested"], self.goal_of(m.requested))}
             if s["proposed"] is not None and m.status == GoalSuggestion.ALTERNATIVE:
-                goals["proposed"] = s["proposed"]
+                goals["proposed"] = (s["proposed"], self.goal_of(m.proposed))
             with self.lock:
-                if m.status == GoalSuggestion.ALTERNATIVE or (
-                    self.map_goals.get("requested", {}).get("request_id") != m.request_id
-                ):
+                held = self.map_goals.get("requested", ({}, None))[0].get("request_id")
+                if m.status == GoalSuggestion.ALTERNATIVE or held != m.request_id:
                     self.map_goals = goals
             self.map_wake.set()
+
+    def goal_of(self, m: GoalRequest) -> torch.Tensor | None:
+        """The goal of a request in the environment's layout; None if it is not one."""
+        try:
+            return goal_tensor(self.env, request_from_msg(m)).reshape(1, -1)
+        except InvalidInputError:
+            return None
 
     def on_outcome(self, m: ExecutionOutcome) -> None:
         """How an execution ended."""
@@ -268,9 +286,11 @@ class WebInterface(Node):
         self.hub.post("active_goal", {"goal": goal_json(m) if m.request_id else None}, "active")
 
     def on_diagnostics(self, m: DiagnosticArray) -> None:
-        """Each node's newest diagnostic status."""
+        """Each node's newest diagnostic status; the monitor's operating point from its own."""
         for st in m.status:
             lv = _level(st)
+            if st.name == MONITOR_STATUS:
+                self.monitor_operating_point({kv.key: kv.value for kv in st.values})
             self.hub.post(
                 "diagnostics",
                 {
@@ -282,6 +302,26 @@ class WebInterface(Node):
                 },
                 key=f"diagnostics/{st.name}",
             )
+
+    def monitor_operating_point(self, values: dict) -> None:
+        """Take the operating point the monitor states; tell the pages when it changes."""
+
+        def number(key: str):
+            try:
+                return num(float(values[key]))
+            except (KeyError, ValueError):
+                return None
+
+        op = {
+            "approve": number("approve_threshold"),
+            "suggest": number("suggest_threshold"),
+            "text": values.get("operating_point", "the monitor states no operating point"),
+            "calibrated": values.get("calibrated") == "True",
+        }
+        with self.lock:
+            changed, self.op = op != self.op, op
+        if changed:
+            self.hub.post("operating_point", op, key="operating_point")
 
     def publish_diagnostics(self) -> None:
         """Pages connected, requests and answers sent, value map time; once a second."""
@@ -301,15 +341,14 @@ class WebInterface(Node):
                     "answers_sent": self.answers_sent,
                     "state_age_s": f"{age:.3f}",
                     "value_map_ms": f"{self.map_ms:.1f}",
-                    "operating_point": self.op.text,
+                    "operating_point": self.op["text"],
                 },
             )
         )
 
     # ------------------------------------------------------------------ value map
     def map_loop(self) -> None:
-        """Recompute the value maps when the heading or the goals change, at most once a period."""
-        torch.set_num_threads(1)
+        """Ask for the value maps when the state's map key or the goals change, once a period."""
         last_key = None
         while not self.stop.is_set():
             self.map_wake.wait(timeout=1.0)
@@ -320,45 +359,59 @@ class WebInterface(Node):
                 state, goals = self.state, dict(self.map_goals)
             if state is None or not goals or not self.hub.count():
                 continue
-            phi = float(state.state[self.scene["index"]["phi"]])
-            key = (round(phi, 2), tuple((k, g["request_id"], g["y"]) for k, g in goals.items()))
+            grid = self.env.value_map(torch.tensor(list(state.state), dtype=torch.float32), 2)
+            goal_key = tuple(
+                (k, g["request_id"], None if t is None else tuple(t.reshape(-1).tolist()))
+                for k, (g, t) in goals.items()
+            )
+            key = (grid["key"], goal_key)
             if key == last_key:
                 continue
             t0 = time.monotonic()
             try:
-                payload = self.value_maps(phi, goals)
-            except (InvalidInputError, MonitorError) as exc:
-                self.get_logger().warn(f"value map: {exc}")
+                payload = self.value_maps(state, goals)
+            except (InvalidInputError, RuntimeError) as exc:
+                self.get_logger().warn(f"value map: {exc}", throttle_duration_sec=10.0)
                 payload = None
             if payload is not None:
                 self.hub.post("value_map", payload, key="value_map")
-            last_key = key
+                last_key = key
             self.stop.wait(max(0.0, self.map_period - (time.monotonic() - t0)))
 
-    def value_maps(self, phi: float, goals: dict[str, dict]) -> dict:
-        """V(x, y; phi, g) on the grid for each goal, in one batch; row j is y_j, column i x_i."""
+    def evaluate_states(self, states: torch.Tensor, goals: torch.Tensor):
+        """The monitor's V at ``states`` for ``goals`` (one per state): its answer, or raises."""
+        if not self.map_cli.service_is_ready():
+            raise RuntimeError("reach_avoid_monitor (evaluate_states) is not available")
+        req = EvaluateStates.Request(
+            states=states.reshape(-1).tolist(),
+            state_dim=int(states.shape[1]),
+            goals=goals.reshape(-1).tolist(),
+            goal_dim=int(goals.shape[1]),
+        )
+        done = threading.Event()
+        future = self.map_cli.call_async(req)
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(MAP_TIMEOUT_S):
+            self.map_cli.remove_pending_request(future)
+            raise RuntimeError(f"reach_avoid_monitor did not answer within {MAP_TIMEOUT_S} s")
+        resp = future.result()
+        if resp is None or not resp.ok:
+            raise RuntimeError(f"reach_avoid_monitor: {resp.message if resp else 'no answer'}")
+        return resp
+
+    def value_maps(self, state: StateStamped, goals: dict[str, tuple]) -> dict:
+        """The environment's value map at ``state`` for each goal, from one monitor call."""
         t0 = time.perf_counter()
-        lo, hi = self.env.state_space.low, self.env.state_space.high
         n = self.grid
-        xs = torch.linspace(lo[0], hi[0], n)
-        ys = torch.linspace(lo[1], hi[1], n)
-        gy, gx = torch.meshgrid(ys, xs, indexing="ij")
-        cell = torch.stack([gx.reshape(-1), gy.reshape(-1), torch.full((n * n,), phi)], dim=1)
-        glo, ghi = self.env.goal_space.low[0], self.env.goal_space.high[0]
-        usable = {
-            k: g
-            for k, g in goals.items()
-            if g["y"] is not None and glo - 1e-6 <= g["y"] <= ghi + 1e-6
-        }
-        maps = []
+        grid = self.env.value_map(torch.tensor(list(state.state), dtype=torch.float32), n)
+        usable = {k: (g, t) for k, (g, t) in goals.items() if t is not None}
+        maps, resp = [], None
         if usable:
-            states = cell.repeat(len(usable), 1)
-            gvals = torch.cat(
-                [torch.full((n * n, 1), float(g["y"])) for g in usable.values()], dim=0
-            )
-            with torch.no_grad():
-                v = self.value.values(states, gvals).reshape(len(usable), n * n)
-            for (label, g), row in zip(usable.items(), v, strict=True):
+            states = grid["states"].repeat(len(usable), 1)
+            gvals = torch.cat([t.expand(n * n, -1) for _, t in usable.values()], dim=0)
+            resp = self.evaluate_states(states, gvals)
+            v = torch.tensor(resp.values, dtype=torch.float64).reshape(len(usable), n * n)
+            for (label, (g, _)), row in zip(usable.items(), v, strict=True):
                 arr = row.to(torch.float32).contiguous().numpy().astype("<f4")
                 maps.append(
                     {
@@ -369,17 +422,20 @@ class WebInterface(Node):
                         "values": base64.b64encode(arr.tobytes()).decode("ascii"),
                     }
                 )
-        for label, g in goals.items():
-            if label not in usable:
+        for label, (g, t) in goals.items():
+            if t is None:
                 maps.append({"label": label, "goal": g, "values": None, "why": "not a goal"})
         self.map_ms = 1e3 * (time.perf_counter() - t0)
         return {
-            "phi": phi,
             "n": n,
-            "x": [lo[0], hi[0]],
-            "y": [lo[1], hi[1]],
-            "approve": num(self.op.approve),
-            "suggest": num(self.op.suggest),
+            "x": grid["x"],
+            "y": grid["y"],
+            "at": grid["at"],
+            "caption": grid["caption"],
+            # the thresholds the monitor answered with (the map's contour is at approve)
+            "approve": num(resp.approve_threshold) if resp is not None else None,
+            "suggest": num(resp.suggest_threshold) if resp is not None else None,
+            "monitor": resp.monitor if resp is not None else "",
             "maps": maps,
             "ms": self.map_ms,
         }
@@ -388,7 +444,7 @@ class WebInterface(Node):
     def hello(self) -> dict:
         """What a page needs first: the scene, the goals it may ask for, the trail so far."""
         with self.lock:
-            trail, episode = list(self.trail), self.episode
+            trail, episode, op = list(self.trail), self.episode, self.op
         return {
             "protocol": PROTOCOL,
             "node": self.get_fully_qualified_name(),
@@ -396,16 +452,11 @@ class WebInterface(Node):
             "task": self.task.name,
             "goals": self.task.goals,
             "scene": self.scene,
-            "objects": self.env.object_ids() if not self.nav else [],
+            "objects": [o["id"] for o in self.scene.get("objects", [])],
             "trail": trail,
             "episode": episode,
-            "operating_point": {
-                "approve": num(self.op.approve),
-                "suggest": num(self.op.suggest),
-                "text": self.op.text,
-                "calibrated": self.op.calibrated,
-            },
-            "value_map": {"n": self.grid} if self.nav else None,
+            "operating_point": dict(op),
+            "value_map": {"n": self.grid} if self.maps else None,
         }
 
     def command(self, page: Page, text: str) -> None:
@@ -430,17 +481,18 @@ class WebInterface(Node):
         if not isinstance(intent, str):
             raise ValueError("intent must be a string")
         msg = GoalRequest(request_id=f"web-{uuid.uuid4().hex[:8]}", intent=intent)
-        if self.nav:
-            x, y = cmd.get("x"), cmd.get("y")
-            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (x, y)):
-                raise ValueError("a navigation goal needs numbers x and y")
-            msg.kind = GoalRequest.CONTINUOUS
-            msg.position.x, msg.position.y = float(x), float(y)
-        else:
-            obj = cmd.get("object_id")
+        # What the page sends says the goal's kind; the filter checks it against the task.
+        obj = cmd.get("object_id")
+        if obj is not None:
             if not isinstance(obj, str):
-                raise ValueError("a tabletop goal needs an object_id")
+                raise ValueError("an object goal needs an object_id string")
             msg.kind, msg.object_id = GoalRequest.DISCRETE, obj
+        else:
+            x, y, z = cmd.get("x"), cmd.get("y"), cmd.get("z", 0.0)
+            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (x, y, z)):
+                raise ValueError("a goal needs an object_id, or numbers x and y (and z)")
+            msg.kind = GoalRequest.CONTINUOUS
+            msg.position.x, msg.position.y, msg.position.z = float(x), float(y), float(z)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub.publish(msg)
         self.requests_sent += 1

@@ -54,26 +54,34 @@ function log(text) {
 }
 
 // ------------------------------------------------------------------ geometry
+// The scene says which world axis points right and which up on the screen ("x", "-y", ...).
+function screenAxis(spec, bounds) {
+  const ax = spec.replace("-", "");
+  const [lo, hi] = ax === "x" ? [bounds[0], bounds[2]] : [bounds[1], bounds[3]];
+  return { ax, neg: spec.startsWith("-"), lo, hi };
+}
+
 function sceneFrame(canvas) {
   const s = view.hello.scene;
-  const [x0, y0, x1, y1] = s.bounds;
   const w = canvas.clientWidth || canvas.width;
   const h = canvas.clientHeight || canvas.height;
-  if (s.kind === "dubins") {
-    // x to the right, y up.
-    return {
-      toPx: (x, y) => [((x - x0) / (x1 - x0)) * w, ((y1 - y) / (y1 - y0)) * h],
-      toWorld: (px, py) => [x0 + (px / w) * (x1 - x0), y1 - (py / h) * (y1 - y0)],
-      scale: w / (x1 - x0),
-      w,
-      h,
-    };
-  }
-  // Tabletop seen from above, the robot at the bottom: x (forward) up, y (left) to the left.
+  const screen = s.screen || { right: "x", up: "y" };
+  const R = screenAxis(screen.right, s.bounds);
+  const U = screenAxis(screen.up, s.bounds);
+  const frac = (a, v) => (a.neg ? (a.hi - v) / (a.hi - a.lo) : (v - a.lo) / (a.hi - a.lo));
+  const unfrac = (a, t) => (a.neg ? a.hi - t * (a.hi - a.lo) : a.lo + t * (a.hi - a.lo));
   return {
-    toPx: (x, y) => [((y1 - y) / (y1 - y0)) * w, ((x1 - x) / (x1 - x0)) * h],
-    toWorld: (px, py) => [x1 - (py / h) * (x1 - x0), y1 - (px / w) * (y1 - y0)],
-    scale: w / (y1 - y0),
+    toPx: (x, y) => {
+      const c = { x, y };
+      return [frac(R, c[R.ax]) * w, (1 - frac(U, c[U.ax])) * h];
+    },
+    toWorld: (px, py) => {
+      const c = {};
+      c[R.ax] = unfrac(R, px / w);
+      c[U.ax] = unfrac(U, 1 - py / h);
+      return [c.x, c.y];
+    },
+    scale: w / (R.hi - R.lo),
     w,
     h,
   };
@@ -93,7 +101,7 @@ function context(canvas) {
 }
 
 function drawWalls(ctx, f, outlineOnly) {
-  const walls = view.hello.scene.walls;
+  const walls = view.hello.scene.walls || [];
   for (const [ax, ay, bx, by] of walls) {
     const [px0, py0] = f.toPx(ax, by);
     const [px1, py1] = f.toPx(bx, ay);
@@ -146,65 +154,54 @@ function drawCar(ctx, f, x, y, phi, size) {
   ctx.stroke();
 }
 
-// ------------------------------------------------------------------ scene
-function drawNav(canvas) {
-  const s = view.hello.scene;
-  const f = sceneFrame(canvas);
-  const ctx = context(canvas);
-  ctx.fillStyle = COLORS.free;
-  ctx.fillRect(0, 0, f.w, f.h);
-  // A 1 m grid.
-  ctx.strokeStyle = "#eceef2";
-  ctx.lineWidth = 1;
-  for (let v = Math.ceil(s.bounds[0]); v <= s.bounds[2]; v++) {
-    const [gx] = f.toPx(v, 0);
-    const [, gy] = f.toPx(0, v);
-    ctx.beginPath();
-    ctx.moveTo(gx, 0);
-    ctx.lineTo(gx, f.h);
-    ctx.moveTo(0, gy);
-    ctx.lineTo(f.w, gy);
-    ctx.stroke();
-  }
-  const walls = drawWalls(ctx, f, false);
-  // The goals this task accepts: (goal_x, y) with y in goal_y.
-  const [lx, ly0] = f.toPx(s.goal_x, s.goal_y[0]);
-  const [, ly1] = f.toPx(s.goal_x, s.goal_y[1]);
-  ctx.setLineDash([6, 5]);
-  ctx.strokeStyle = COLORS.goalLine;
+function drawGripper(ctx, f, st, robot) {
+  const e = robot.index;
+  const [px, py] = f.toPx(st[e.x], st[e.y]);
+  const closed = Math.min(st[robot.fingers[0]], st[robot.fingers[1]]) > 0.5;
+  ctx.strokeStyle = "#111";
   ctx.lineWidth = 2;
   ctx.beginPath();
-  ctx.moveTo(lx, ly0);
-  ctx.lineTo(lx, ly1);
+  ctx.moveTo(px - 9, py);
+  ctx.lineTo(px + 9, py);
+  ctx.moveTo(px, py - 9);
+  ctx.lineTo(px, py + 9);
   ctx.stroke();
-  ctx.setLineDash([]);
-  drawGoalCircle(ctx, f, view.requested, COLORS.requested, false, true);
-  drawGoalCircle(ctx, f, view.proposed, COLORS.proposed, true, false);
-  drawGoalCircle(ctx, f, view.active, COLORS.active, false, false);
-  if (view.trail.length > 1) {
-    ctx.strokeStyle = COLORS.trail;
-    ctx.lineWidth = 2;
-    ctx.beginPath();
-    view.trail.forEach(([x, y], i) => {
-      const [px, py] = f.toPx(x, y);
-      if (i === 0) ctx.moveTo(px, py);
-      else ctx.lineTo(px, py);
-    });
-    ctx.stroke();
+  ctx.beginPath();
+  ctx.arc(px, py, 6, 0, 2 * Math.PI);
+  if (closed) {
+    ctx.fillStyle = "#111";
+    ctx.fill();
   }
-  canvas.dataset.walls = String(walls);
-  if (view.state) {
-    const st = view.state.state;
-    const x = st[s.index.x];
-    const y = st[s.index.y];
-    const phi = st[s.index.phi];
-    drawCar(ctx, f, x, y, phi, 0.32 * f.scale);
-    canvas.dataset.car = `${x.toFixed(3)},${y.toFixed(3)},${phi.toFixed(3)}`;
-    $("pose").textContent =
-      `car at x = ${x.toFixed(2)} m, y = ${y.toFixed(2)} m, ` +
-      `\u03c6 = ${((phi * 180) / Math.PI).toFixed(1)}\u00b0` +
-      (view.state.done ? " (episode over)" : "");
+  ctx.stroke();
+  return closed;
+}
+
+// The robot as the scene names its shape, at state st; returns the pose text.
+function drawRobot(ctx, f, st, sizeScale) {
+  const robot = view.hello.scene.robot;
+  if (!robot || !st) return "";
+  const i = robot.index;
+  if (robot.shape === "car") {
+    drawCar(ctx, f, st[i.x], st[i.y], st[i.phi], (robot.size || 0.3) * sizeScale * f.scale);
+    return (
+      `car at x = ${st[i.x].toFixed(2)} m, y = ${st[i.y].toFixed(2)} m, ` +
+      `\u03c6 = ${((st[i.phi] * 180) / Math.PI).toFixed(1)}\u00b0`
+    );
   }
+  if (robot.shape === "gripper") {
+    const closed = drawGripper(ctx, f, st, robot);
+    return (
+      `end effector at (${st[i.x].toFixed(3)}, ${st[i.y].toFixed(3)}, ${st[i.z].toFixed(3)}) m, ` +
+      `gripper ${closed ? "closed" : "open"}`
+    );
+  }
+  // Any other shape: a dot at its position.
+  const [px, py] = f.toPx(st[i.x], st[i.y]);
+  ctx.beginPath();
+  ctx.arc(px, py, 6, 0, 2 * Math.PI);
+  ctx.fillStyle = COLORS.car;
+  ctx.fill();
+  return `robot at (${st[i.x].toFixed(2)}, ${st[i.y].toFixed(2)}) m`;
 }
 
 function rgbaCss(rgba, alpha) {
@@ -212,21 +209,14 @@ function rgbaCss(rgba, alpha) {
   return `rgba(${r},${g},${b},${alpha})`;
 }
 
-function drawManip(canvas) {
+function drawObjects(ctx, f, st) {
   const s = view.hello.scene;
-  const f = sceneFrame(canvas);
-  const ctx = context(canvas);
-  ctx.fillStyle = COLORS.table;
-  ctx.fillRect(0, 0, f.w, f.h);
-  ctx.fillStyle = "#6b7280";
-  ctx.font = "12px system-ui, sans-serif";
-  ctx.fillText("robot \u2193 (x forward: up, y left: left)", 8, f.h - 8);
-  const st = view.state ? view.state.state : null;
   const reqId = view.requested && view.requested.object_id;
   const propId = view.proposed && view.proposed.object_id;
   const actId = view.active && view.active.object_id;
+  ctx.font = "12px system-ui, sans-serif";
   let drawn = 0;
-  for (const o of s.objects) {
+  for (const o of s.objects || []) {
     const x = st ? st[o.index.x] : o.home[0];
     const y = st ? st[o.index.y] : o.home[1];
     const z = st ? st[o.index.z] : o.rest_z;
@@ -261,31 +251,73 @@ function drawManip(canvas) {
     );
     drawn++;
   }
-  canvas.dataset.objects = String(drawn);
-  if (st) {
-    const e = s.ee_index;
-    const [px, py] = f.toPx(st[e.x], st[e.y]);
-    const closed = Math.min(st[s.fingers[0]], st[s.fingers[1]]) > 0.5;
-    ctx.strokeStyle = "#111";
+  return drawn;
+}
+
+// ------------------------------------------------------------------ scene
+// One drawing for every task: the layers the scene declares, in order.
+function drawScene(canvas) {
+  const s = view.hello.scene;
+  const f = sceneFrame(canvas);
+  const ctx = context(canvas);
+  ctx.fillStyle = COLORS[s.background] || COLORS.free;
+  ctx.fillRect(0, 0, f.w, f.h);
+  if (s.grid) {
+    ctx.strokeStyle = "#eceef2";
+    ctx.lineWidth = 1;
+    for (let v = Math.ceil(s.bounds[0] / s.grid) * s.grid; v <= s.bounds[2]; v += s.grid) {
+      const [gx, gy] = f.toPx(v, v);
+      ctx.beginPath();
+      ctx.moveTo(gx, 0);
+      ctx.lineTo(gx, f.h);
+      ctx.moveTo(0, gy);
+      ctx.lineTo(f.w, gy);
+      ctx.stroke();
+    }
+  }
+  if (s.walls) canvas.dataset.walls = String(drawWalls(ctx, f, false));
+  if (s.note) {
+    ctx.fillStyle = "#6b7280";
+    ctx.font = "12px system-ui, sans-serif";
+    ctx.fillText(s.note, 8, f.h - 8);
+  }
+  if (s.goal_line) {
+    // The goals this task accepts: (goal_line.x, y) with y in goal_line.y.
+    const [lx, ly0] = f.toPx(s.goal_line.x, s.goal_line.y[0]);
+    const [, ly1] = f.toPx(s.goal_line.x, s.goal_line.y[1]);
+    ctx.setLineDash([6, 5]);
+    ctx.strokeStyle = COLORS.goalLine;
     ctx.lineWidth = 2;
     ctx.beginPath();
-    ctx.moveTo(px - 9, py);
-    ctx.lineTo(px + 9, py);
-    ctx.moveTo(px, py - 9);
-    ctx.lineTo(px, py + 9);
+    ctx.moveTo(lx, ly0);
+    ctx.lineTo(lx, ly1);
     ctx.stroke();
+    ctx.setLineDash([]);
+  }
+  if (s.goal_radius) {
+    drawGoalCircle(ctx, f, view.requested, COLORS.requested, false, true);
+    drawGoalCircle(ctx, f, view.proposed, COLORS.proposed, true, false);
+    drawGoalCircle(ctx, f, view.active, COLORS.active, false, false);
+  }
+  const st = view.state ? view.state.state : null;
+  if (s.objects) canvas.dataset.objects = String(drawObjects(ctx, f, st));
+  if (view.trail.length > 1) {
+    ctx.strokeStyle = COLORS.trail;
+    ctx.lineWidth = 2;
     ctx.beginPath();
-    ctx.arc(px, py, 6, 0, 2 * Math.PI);
-    if (closed) {
-      ctx.fillStyle = "#111";
-      ctx.fill();
-    }
+    view.trail.forEach(([x, y], i) => {
+      const [px, py] = f.toPx(x, y);
+      if (i === 0) ctx.moveTo(px, py);
+      else ctx.lineTo(px, py);
+    });
     ctx.stroke();
-    canvas.dataset.car = `${st[e.x].toFixed(3)},${st[e.y].toFixed(3)},${st[e.z].toFixed(3)}`;
-    $("pose").textContent =
-      `end effector at (${st[e.x].toFixed(3)}, ${st[e.y].toFixed(3)}, ${st[e.z].toFixed(3)}) m, ` +
-      `gripper ${closed ? "closed" : "open"}` +
-      (view.state.done ? " (episode over)" : "");
+  }
+  if (st && s.robot) {
+    const pose = drawRobot(ctx, f, st, 1);
+    const i = s.robot.index;
+    const third = i.phi !== undefined ? st[i.phi] : st[i.z];
+    canvas.dataset.car = `${st[i.x].toFixed(3)},${st[i.y].toFixed(3)},${third.toFixed(3)}`;
+    $("pose").textContent = pose + (view.state.done ? " (episode over)" : "");
   }
 }
 
@@ -296,8 +328,7 @@ function redraw() {
   requestAnimationFrame(() => {
     drawPending = false;
     const canvas = $("scene");
-    if (view.hello.scene.kind === "dubins") drawNav(canvas);
-    else drawManip(canvas);
+    drawScene(canvas);
     drawMaps();
   });
 }
@@ -345,7 +376,7 @@ function drawMaps() {
     const neg = Math.max(1e-6, ...drawn.map((mm) => -mm.min));
     const pos = Math.max(1e-6, ...drawn.map((mm) => mm.max));
     const img = new ImageData(n, n);
-    const tau = vm.approve === null ? 0 : vm.approve;
+    const tau = vm.approve === null || vm.approve === undefined ? 0 : vm.approve;
     for (let j = 0; j < n; j++) {
       for (let i = 0; i < n; i++) {
         const v = vals[j * n + i];
@@ -370,18 +401,14 @@ function drawMaps() {
     const f = sceneFrame(canvas);
     drawWalls(ctx, f, true);
     drawGoalCircle(ctx, f, m.goal, label === "requested" ? COLORS.requested : COLORS.proposed);
-    if (view.state) {
-      const s = view.hello.scene;
-      const st = view.state.state;
-      drawCar(ctx, f, st[s.index.x], st[s.index.y], vm.phi, 0.45 * f.scale);
-    }
+    drawRobot(ctx, f, vm.at, 1.4); // the state the map holds fixed
     canvas.dataset.rendered = "1";
     canvas.dataset.goal = goalText(m.goal);
     caption.textContent =
       `${label} goal ${goalText(m.goal)}: V from ${fmt(m.min, 2)} to ${fmt(m.max, 2)}` +
       ` (${vm.n}\u00d7${vm.n}, ${vm.ms.toFixed(0)} ms)`;
   }
-  if (vm) $("map-phi").textContent = `at \u03c6 = ${((vm.phi * 180) / Math.PI).toFixed(1)}\u00b0`;
+  if (vm) $("map-phi").textContent = vm.caption;
 }
 
 // ------------------------------------------------------------------ suggestion card
@@ -500,13 +527,12 @@ function onSceneClick(ev) {
     ev.clientY - rect.top - canvas.clientTop,
   );
   const s = view.hello.scene;
-  if (s.kind === "dubins") {
-    // Goals are (goal_x, y): the click's height sets y, to the centimetre.
-    requestGoal({ x: s.goal_x, y: Math.round(y * 100) / 100 });
+  if (view.hello.goals !== "discrete") {
+    requestGoal(clickedGoal(x, y));
     return;
   }
   let best = null;
-  for (const o of s.objects) {
+  for (const o of s.objects || []) {
     const st = view.state ? view.state.state : null;
     const ox = st ? st[o.index.x] : o.home[0];
     const oy = st ? st[o.index.y] : o.home[1];
@@ -516,15 +542,23 @@ function onSceneClick(ev) {
   if (best) selectObject(best.id);
 }
 
+// A continuous goal from a click, to the centimetre: on the goal line only its height counts.
+function clickedGoal(x, y) {
+  const line = view.hello.scene.goal_line;
+  const cm = (v) => Math.round(v * 100) / 100;
+  return line ? { x: line.x, y: cm(y) } : { x: cm(x), y: cm(y) };
+}
+
 function onSceneMove(ev) {
-  if (!view.hello || view.hello.scene.kind !== "dubins") return;
+  if (!view.hello || view.hello.goals === "discrete") return;
   const canvas = $("scene");
   const rect = canvas.getBoundingClientRect();
-  const [, y] = sceneFrame(canvas).toWorld(
+  const [x, y] = sceneFrame(canvas).toWorld(
     ev.clientX - rect.left - canvas.clientLeft,
     ev.clientY - rect.top - canvas.clientTop,
   );
-  canvas.title = `click: request (${view.hello.scene.goal_x}, ${y.toFixed(2)})`;
+  const g = clickedGoal(x, y);
+  canvas.title = `click: request (${g.x}, ${g.y.toFixed(2)})`;
 }
 
 function selectObject(id) {
@@ -537,14 +571,15 @@ function selectObject(id) {
 function setUpGoalForm(h) {
   const objs = $("objects");
   objs.textContent = "";
-  if (h.scene.kind === "dubins") {
-    const s = h.scene;
-    $("goal-help").textContent =
-      `Click the scene to request a goal: goals are (${s.goal_x}, y) with y in ` +
-      `[${s.goal_y[0]}, ${s.goal_y[1]}] m (the dashed line); the click's height sets y.`;
+  $("maps-card").hidden = !h.value_map;
+  if (h.goals !== "discrete") {
+    const line = h.scene.goal_line;
+    $("goal-help").textContent = line
+      ? `Click the scene to request a goal: goals are (${line.x}, y) with y in ` +
+        `[${line.y[0]}, ${line.y[1]}] m (the dashed line); the click's height sets y.`
+      : "Click the scene to request the goal there.";
     objs.hidden = true;
     $("request-object").hidden = true;
-    $("maps-card").hidden = false;
     return;
   }
   $("goal-help").textContent =
@@ -554,7 +589,6 @@ function setUpGoalForm(h) {
     "cross: the end effector (filled: gripper closed)";
   objs.hidden = false;
   $("request-object").hidden = false;
-  $("maps-card").hidden = true;
   for (const id of h.objects) {
     const b = document.createElement("button");
     b.textContent = id;
@@ -578,8 +612,7 @@ const handlers = {
     view.episode = m.episode;
     $("task").textContent = `task: ${m.task} (env ${m.env})`;
     $("node").textContent = m.node;
-    const op = m.operating_point;
-    $("op").textContent = `operating point: ${op.text}`;
+    handlers.operating_point(m.operating_point);
     setUpGoalForm(m);
     redraw();
   },
@@ -589,9 +622,9 @@ const handlers = {
       view.episode = m.episode;
       view.trail = [];
     }
-    const s = view.hello.scene;
-    if (s.kind === "dubins") {
-      const p = [m.state[s.index.x], m.state[s.index.y]];
+    const t = view.hello.scene.trail;
+    if (t) {
+      const p = [m.state[t.x], m.state[t.y]];
       const last = view.trail[view.trail.length - 1];
       if (!last || last[0] !== p[0] || last[1] !== p[1]) view.trail.push(p);
       if (view.trail.length > 4000) view.trail.shift();
@@ -637,6 +670,10 @@ const handlers = {
   },
   diagnostics(m) {
     showDiagnostics(m);
+  },
+  operating_point(m) {
+    // The monitor's, from its diagnostics (the server tells when it changes).
+    $("op").textContent = `operating point: ${m.text}`;
   },
   value_map(m) {
     view.valueMap = m;
