@@ -4,14 +4,18 @@ Protects what docs/plugins.md promises a user with a robot of their own: a task 
 installed package, with no file under salt_ros/ changed, gets demonstrations, a BC policy, a
 reach-avoid value (salt_ros's rollout solver), Table I (salt_ros's dense-grid protocol on the
 environment's own grid) and a running node graph that approves a goal the policy reaches and
-proposes a safe alternative for one behind the obstacle, which the policy then reaches. The
+proposes a safe alternative for one behind the obstacle, which the policy then reaches; and the
+operator page, drawn from the example's own scene, with value maps the monitor computes. The
 package is installed with pip into a temporary folder, as a user would install it, and the
 nodes find it through ``PYTHONPATH``, as they would through a ROS workspace.
 """
 
+import base64
+import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -80,6 +84,9 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
     }
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     models = f"model_dir:={tmp_path / 'models'}"
+    from test_web_interface import free_port, wait_http
+
+    port = free_port()
     g = Graph(
         task.graph_config,
         nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
@@ -87,6 +94,7 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
             "sim_bridge": ["real_time_factor:=4.0", "lockstep:=true"],
             "reach_avoid_monitor": [models],
             "policy_executor": [models],
+            "web_interface": [f"port:={port}"],
         },
         env=env,
     )
@@ -107,8 +115,47 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
         out = c.outcome("p-behind", timeout=60)
         assert out is not None and out.outcome == 0, out  # the alternative is reached
         assert all(g.alive().values())
+        # The operator page on the example: its scene, and a request answered with maps.
+        g.start("web_interface")
+        wait_http(f"http://127.0.0.1:{port}/healthz", lambda: g.alive()["web_interface"])
+        assert c.reset([-2.0, 0.0])
+        page_session(port)
     finally:
         c.node.destroy_node()
         rclpy.shutdown()
         codes = g.stop(timeout=15.0)
     assert all(code in (0, -2, 130) for code in codes.values()), codes
+
+
+def page_session(port: int) -> None:
+    """A page's WebSocket: the example's scene, a goal behind the obstacle, both value maps."""
+    from websockets.sync.client import connect
+
+    with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=10) as ws:
+        hello = json.loads(ws.recv(timeout=10))
+        assert hello["task"] == "point" and hello["goals"] == "continuous", hello
+        assert hello["scene"]["discs"][0]["radius"] == 0.6 and hello["value_map"]["n"] > 0
+        ws.send(json.dumps({"type": "goal", "x": 2.0, "y": 0.0}))
+        suggestion, maps = None, None
+        for _ in range(5000):  # states stream in between
+            m = json.loads(ws.recv(timeout=30))
+            if m["type"] == "error" and "not listening" in m["message"]:
+                time.sleep(0.5)  # the page's node has not discovered the filter yet
+                ws.send(json.dumps({"type": "goal", "x": 2.0, "y": 0.0}))
+            if m["type"] == "suggestion":
+                suggestion = m
+            if m["type"] == "value_map" and len([x for x in m["maps"] if x["values"]]) == 2:
+                maps = m
+            if suggestion and maps:
+                break
+        assert suggestion["status"] == "ALTERNATIVE", suggestion
+        assert maps["monitor"] == "salt" and maps["caption"] == "over the room", maps
+        n = maps["n"]
+        for mp in maps["maps"]:
+            vals = base64.b64decode(mp["values"])
+            assert len(vals) == 4 * n * n and mp["min"] < mp["max"], mp["label"]
+        ws.send(
+            json.dumps(
+                {"type": "respond", "request_id": suggestion["request_id"], "accept": False}
+            )
+        )

@@ -110,6 +110,34 @@ class PointRobot(Environment):
         mesh = torch.meshgrid(*axes, indexing="ij")
         return torch.stack([m.reshape(-1) for m in mesh], dim=1)
 
+    def scene(self) -> dict:
+        """The room for salt_ros's operator page, in its scene vocabulary (docs/web.md)."""
+        w = ROOM_HALF
+        return {
+            "kind": self.name,
+            "bounds": [-w, -w, w, w],
+            "screen": {"right": "x", "up": "y"},
+            "background": "free",
+            "grid": 0.5,
+            "discs": [{"x": 0.0, "y": 0.0, "radius": OBSTACLE_RADIUS}],
+            "goal_radius": GOAL_RADIUS,
+            "robot": {"shape": "dot", "index": {"x": 0, "y": 1}},
+            "trail": {"x": 0, "y": 1},
+        }
+
+    def value_map(self, state: torch.Tensor, n: int) -> dict:
+        """V over the room: the state is the position, so the map holds nothing fixed."""
+        xs = torch.linspace(-ROOM_HALF, ROOM_HALF, n)
+        gy, gx = torch.meshgrid(xs, xs, indexing="ij")
+        return {
+            "states": torch.stack([gx.reshape(-1), gy.reshape(-1)], dim=1),
+            "x": [-ROOM_HALF, ROOM_HALF],
+            "y": [-ROOM_HALF, ROOM_HALF],
+            "at": [float(v) for v in state.reshape(-1)],
+            "key": "room",
+            "caption": "over the room",
+        }
+
 
 def make(cfg: dict, strict: bool = True) -> PointRobot:
     """The ``salt_ros.envs`` factory: this environment takes no parameters."""

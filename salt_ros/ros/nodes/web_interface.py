@@ -493,6 +493,10 @@ class WebInterface(Node):
                 raise ValueError("a goal needs an object_id, or numbers x and y (and z)")
             msg.kind = GoalRequest.CONTINUOUS
             msg.position.x, msg.position.y, msg.position.z = float(x), float(y), float(z)
+        if self.pub.get_subscription_count() == 0:
+            # Nobody would hear it (DDS keeps no request for a filter that joins later): say so
+            # instead of leaving the operator waiting for an answer that cannot come.
+            raise ValueError("goal_filter is not listening (yet): the goal was not sent")
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub.publish(msg)
         self.requests_sent += 1

@@ -276,6 +276,14 @@ function drawScene(canvas) {
     }
   }
   if (s.walls) canvas.dataset.walls = String(drawWalls(ctx, f, false));
+  for (const d of s.discs || []) {
+    // Round obstacles.
+    const [px, py] = f.toPx(d.x, d.y);
+    ctx.beginPath();
+    ctx.arc(px, py, d.radius * f.scale, 0, 2 * Math.PI);
+    ctx.fillStyle = COLORS.wall;
+    ctx.fill();
+  }
   if (s.note) {
     ctx.fillStyle = "#6b7280";
     ctx.font = "12px system-ui, sans-serif";
@@ -314,9 +322,13 @@ function drawScene(canvas) {
   }
   if (st && s.robot) {
     const pose = drawRobot(ctx, f, st, 1);
+    // Its drawn pose for tests: x, y and the heading (or the height) where the state has one.
     const i = s.robot.index;
-    const third = i.phi !== undefined ? st[i.phi] : st[i.z];
-    canvas.dataset.car = `${st[i.x].toFixed(3)},${st[i.y].toFixed(3)},${third.toFixed(3)}`;
+    const third = i.phi !== undefined ? i.phi : i.z;
+    canvas.dataset.car = [i.x, i.y, third]
+      .filter((k) => k !== undefined)
+      .map((k) => st[k].toFixed(3))
+      .join(",");
     $("pose").textContent = pose + (view.state.done ? " (episode over)" : "");
   }
 }
