@@ -74,7 +74,9 @@ def test_the_manifest_record_is_what_the_monitor_runs_at(small_run):
     assert op.calibrated and op.approve == result["approve"]["tau"]
     tb = result["suggest"]["tau"]
     assert op.suggest == (tb if tb is not None else float("-inf"))
-    assert f"n = {result['approve']['n']}" in op.text and "failure <= 5 % at 95 %" in op.text
+    assert f"n = {result['approve']['n']}" in op.text
+    assert "failure <= 5 % for approvals and for suggestions, each at 95 % confidence" in op.text
+    assert "both at 90 %" in op.text  # not split: the union of the two 5 % risks
     json.dumps(result, default=str)  # the report is serialisable
     # (b)'s trade-off rows: the chosen threshold's row is the calibration's own count
     curve = {r["tau"]: r for r in result["suggest"]["curve"]}
@@ -92,7 +94,8 @@ def test_the_manifest_record_is_what_the_monitor_runs_at(small_run):
         operating_point(entry)
 
 
-def test_alternatives_at_many_thresholds_are_what_the_filter_proposes_at_each():
+@pytest.mark.parametrize("inset", [0.0, 0.2])
+def test_alternatives_at_many_thresholds_are_what_the_filter_proposes_at_each(inset):
     from salt_ros.safety.goal_filter import (
         CONTINUOUS,
         Evaluation,
@@ -109,7 +112,8 @@ def test_alternatives_at_many_thresholds_are_what_the_filter_proposes_at_each():
     starts = env.sample_free_states(12, gen)
     goals = env.sample_goals(12, gen)
     grid = [-0.3, -0.2, -0.1, 0.0]
-    search = ContinuousSearchConfig(threshold=float("nan"), one_call=True)
+    # inset > 0: the proposal moved into the safe set (what the calibration then certifies)
+    search = ContinuousSearchConfig(threshold=float("nan"), one_call=True, inset=inset)
     compared = 0
     for i in range(12):
         found = alternatives_at_thresholds(
@@ -142,7 +146,7 @@ def test_alternatives_at_many_thresholds_are_what_the_filter_proposes_at_each():
                 assert d.status == Status.ALTERNATIVE
                 assert torch.equal(d.proposed_goal.reshape(-1), alt[0].reshape(-1))
                 assert d.distance == pytest.approx(alt[1])
-                assert d.proposed_value == pytest.approx(alt[2])
+                assert d.proposed_value == pytest.approx(alt[2], abs=1e-6)  # batch float32
     assert compared >= 10
 
 
@@ -193,3 +197,52 @@ def test_the_deployment_store_protocol_calibrates_on_recorded_episodes(tmp_path,
     assert report["approve"]["n"] == 8 and report["test"]["approve"]["requests"] == 10
     assert report["approve"]["tau"] is None  # 8 draws certify nothing at 1 %
     assert (models / "manifest.json").read_text() == before
+
+
+class _Draws:
+    """Calibration draws of a made-up task: every request V = -1 and never failing."""
+
+    SEEDS = {"approve": 1, "suggest": 2, "test": 3, "test_suggest": 4}
+    progress = False
+    rollouts = 0
+    value_file = "value.pt"
+
+    def __init__(self):
+        self.env = type("Env", (), {"name": "made_up"})()
+
+    def requests(self, n, which):
+        z = torch.zeros(n, 1)
+        return z, z, torch.full((n,), -1.0), torch.zeros(n, dtype=torch.bool)
+
+    def rejected(self, n, which, ta):
+        return torch.zeros(0, 1), torch.zeros(0, 1), []
+
+    def suggestions(self, s, g, ids, ta, thresholds, seed):
+        for _ in thresholds:
+            e = torch.zeros(0, dtype=torch.bool)
+            yield stage.Suggestions(e, e, torch.zeros(0))
+
+    def feasible_somewhere(self, s, ids):
+        return torch.zeros(0, dtype=torch.bool)
+
+
+@pytest.mark.parametrize("split, certified", [(False, True), (True, False)])
+def test_a_split_level_certifies_each_point_at_half_the_risk(split, certified):
+    # 320 approvals without a failure: enough for 1 % at 95 % (299), not at 97.5 % (366).
+    cfg = {
+        "calibration": {
+            "alpha": 0.01,
+            "delta": 0.05,
+            "split": split,
+            "approve_grid": {"start": -0.5, "stop": -0.5, "step": 0.1},
+            "suggest_grid": {"start": -0.5, "stop": -0.5, "step": 0.1},
+            "approve_requests": 320,
+            "suggest_requests": 10,
+            "test_requests": 10,
+            "test_suggest_requests": 10,
+        }
+    }
+    result = stage.calibrate_task(_Draws(), cfg)
+    assert (result["approve"]["tau"] is not None) is certified
+    assert result["approve"]["delta"] == (0.025 if split else 0.05)
+    assert result["joint_delta"] == pytest.approx(0.05 if split else 0.1)

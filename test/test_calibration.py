@@ -125,7 +125,8 @@ def test_the_operating_point_comes_from_the_manifest_and_says_what_it_rests_on()
     op = operating_point({"sha256": "abc", "calibration": record()})
     assert (op.approve, op.suggest, op.calibrated) == (-0.03, -0.1, True)
     assert op.text == (
-        "calibrated: failure <= 1 % at 95 %, approve V <= -0.03 (n = 20000); "
+        "calibrated: failure <= 1 % for approvals and for suggestions, each at 95 % "
+        "confidence, both at 90 %, approve V <= -0.03 (n = 20000); "
         "suggest V <= -0.1 (n = 900)"
     )
     none = operating_point({"sha256": "abc", "calibration": record(suggest_threshold=None)})
@@ -326,14 +327,16 @@ def test_the_operating_point_texts_are_exact():
     )
     assert (none.approve, none.suggest, none.calibrated) == (-math.inf, -math.inf, True)
     assert none.text == (
-        "calibrated: failure <= 1 % at 95 %, "
+        "calibrated: failure <= 1 % for approvals and for suggestions, each at 95 % "
+        "confidence, both at 90 %, "
         "no approval threshold certified (n = 20000): nothing approved; "
         "no suggestion threshold certified (n = 900): nothing suggested"
     )
     only = operating_point({"sha256": "abc", "calibration": record(approve_threshold=None)})
     assert (only.approve, only.suggest) == (-math.inf, -0.1)
     assert only.text == (
-        "calibrated: failure <= 1 % at 95 %, "
+        "calibrated: failure <= 1 % for approvals and for suggestions, each at 95 % "
+        "confidence, both at 90 %, "
         "no approval threshold certified (n = 20000): nothing approved; "
         "suggest V <= -0.1 (n = 900)"
     )

@@ -686,3 +686,65 @@ def test_the_requested_goal_and_the_alternatives_have_thresholds_of_their_own(an
         assert res.status == ALTERNATIVE and res.value <= -0.28
         assert res.requested_value == pytest.approx(-0.2)
         assert abs(float(res.goal[0]) - 1.0) <= 0.02 + 1e-6
+
+
+@pytest.mark.parametrize(
+    "half_width, requested",
+    [
+        (0.3, 0.0),  # the safe interval [0.7, 1.3] from below: 0.2 inside fits
+        (0.08, 0.0),  # [0.92, 1.08]: often only half of it fits
+        (0.04, 0.0),  # [0.96, 1.04]: often neither: the closest goal itself
+        (0.3, 2.5),  # from above: the ray points down
+    ],
+)
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_an_inset_moves_the_proposal_into_the_safe_set_along_the_ray(
+    env, half_width, requested, seed
+):
+    inset_case(env, half_width, requested, seed)
+
+
+def inset_case(env, half_width, requested, seed) -> list[float]:
+    """Check one inset search against the rule by hand; the inset points that fitted."""
+    cfg = ContinuousSearchConfig(samples=200, sigma2=0.1, max_rounds=6, inset=0.2)
+    plain = dataclasses.replace(cfg, inset=0.0)
+    req = torch.tensor([requested])
+    gen = torch.Generator().manual_seed
+    edge = search_goals(env, ring(1.0, half_width, []), req, plain, gen(seed))
+    calls = []
+    res = search_goals(env, ring(1.0, half_width, calls), req, cfg, gen(seed))
+    assert edge.status == res.status == ALTERNATIVE
+    # the rule by hand: 0.2, else 0.1 further from the request, else the closest goal
+    g0 = float(edge.goal[0])
+    away = 1.0 if g0 > requested else -1.0
+    inside = [g0 + away * m for m in (0.2, 0.1) if abs(g0 + away * m - 1.0) <= half_width]
+    want = inside[0] if inside else g0
+    assert float(res.goal[0]) == pytest.approx(want, abs=1e-6)
+    assert res.value == pytest.approx(abs(float(res.goal[0]) - 1.0) - half_width, abs=1e-6)
+    assert res.value <= 0.0 and res.distance == pytest.approx(abs(float(res.goal[0]) - requested))
+    # one more call with both inset points, counted
+    assert calls[-1].shape == (2, 1) and res.candidates_evaluated == edge.candidates_evaluated + 2
+    # the thresholds' form gives the same proposal from the same draws
+    (alt,) = alternatives_at_thresholds(env, ring(1.0, half_width, []), req, [0.0], cfg, gen(seed))
+    assert torch.equal(alt[0], res.goal) and alt[2] == pytest.approx(res.value)
+    return inside
+
+
+def test_the_inset_cases_are_all_seen(env):
+    seen = set()
+    for hw in (0.3, 0.08, 0.04):
+        for seed in range(4):
+            seen.add(len(inset_case(env, hw, 0.0, seed)))
+    assert seen == {0, 1, 2}  # neither inset point fitted, only the half one, both
+
+
+def test_an_inset_stays_in_the_goal_space(env):
+    # safe near the top edge only: the ray points up, the inset is clipped at 3
+    cfg = ContinuousSearchConfig(samples=200, sigma2=0.1, max_rounds=6, inset=0.5)
+    res = search_goals(env, ring(3.0, 0.2, []), torch.tensor([2.0]), cfg, torch.Generator())
+    assert res.status == ALTERNATIVE and float(res.goal[0]) == pytest.approx(3.0)
+
+
+def test_a_negative_inset_is_refused():
+    with pytest.raises(ValueError, match="inset"):
+        ContinuousSearchConfig(inset=-0.1)

@@ -179,6 +179,19 @@ class OperatingPoint:
     calibrated: bool
 
 
+def guarantee_text(alpha: float, delta: float, joint: float | None = None) -> str:
+    """What a calibration certifies, as it holds: each point at 1 - delta, both at 1 - joint.
+
+    Approvals and suggestions are certified separately; both hold together only at the
+    union bound, 1 - 2 delta, unless the calibration split its level (``joint``).
+    """
+    joint = min(1.0, 2.0 * delta) if joint is None else joint
+    return (
+        f"failure <= {100 * alpha:g} % for approvals and for suggestions, each at "
+        f"{100 * (1 - delta):g} % confidence, both at {100 * (1 - joint):g} %"
+    )
+
+
 def operating_point(entry: dict, override: float = math.nan) -> OperatingPoint:
     """The operating point of a value model from its manifest entry, or a parameter's.
 
@@ -208,7 +221,7 @@ def operating_point(entry: dict, override: float = math.nan) -> OperatingPoint:
             " calibrate again (python -m salt_ros.evaluation.calibrate)"
         )
     ta, tb = rec.get("approve_threshold"), rec.get("suggest_threshold")
-    bound = f"failure <= {100 * rec['alpha']:g} % at {100 * (1 - rec['delta']):g} %"
+    bound = guarantee_text(rec["alpha"], rec["delta"], rec.get("joint_delta"))
     parts = [
         f"approve V <= {ta:g} (n = {rec['approve_n']})"
         if ta is not None

@@ -178,7 +178,7 @@ class BatchedTask:
                 failed[made] = self.outcomes(s[made], goals.reshape(-1, g.shape[1]))
             yield Suggestions(made, failed, dist)
 
-    def feasible_somewhere(self, s: torch.Tensor, ids, k: int = 41) -> torch.Tensor:
+    def feasible_somewhere(self, s: torch.Tensor, ids, k: int = 401) -> torch.Tensor:
         """Whether some goal of a k-point grid over the goal space succeeds from each start."""
         lo, hi = self.env.goal_space.low_tensor(), self.env.goal_space.high_tensor()
         goals = lo + (hi - lo) * torch.linspace(0, 1, k).unsqueeze(1)
@@ -350,7 +350,12 @@ class StoreTask(PoolTask):
 def calibrate_task(draws, cfg: dict) -> dict:
     """Both operating points from calibration draws, then the test on fresh ones."""
     c = cfg["calibration"]
-    alpha, delta, method = float(c["alpha"]), float(c["delta"]), c.get("method", "fixed_sequence")
+    alpha, method = float(c["alpha"]), c.get("method", "fixed_sequence")
+    # ``delta`` is 1 - the confidence of each point; with ``split`` it is the joint level and
+    # each point gets half of it, so approvals and suggestions hold together at 1 - delta.
+    split = bool(c.get("split", False))
+    delta = float(c["delta"]) / 2 if split else float(c["delta"])
+    joint = min(1.0, 2 * delta)
     grid_a, grid_b = grid_of(c["approve_grid"]), grid_of(c["suggest_grid"])
     t0 = time.perf_counter()
     # (a) approvals, on uniform requests
@@ -398,6 +403,7 @@ def calibrate_task(draws, cfg: dict) -> dict:
             "curve": curve_b,
         },
         "min_approved": min_approved(alpha, delta),
+        "joint_delta": joint,
         "test": test,
         "rollouts": draws.rollouts,
         "seconds": time.perf_counter() - t0,
@@ -455,6 +461,7 @@ def manifest_record(result: dict, folder: Path) -> dict:
         "suggest_threshold": b["tau"],
         "alpha": a["alpha"],
         "delta": a["delta"],
+        "joint_delta": result.get("joint_delta", min(1.0, 2 * a["delta"])),
         "method": f"Clopper-Pearson, {a['method']}",
         "approve_n": a["n"],
         "approve_approved": a["approved"],

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from salt_ros.core.calibration import guarantee_text
+
 
 def _pct(x: float) -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.2f} %"
@@ -17,9 +19,10 @@ def format_report(result: dict) -> str:
     """The calibration report (Markdown)."""
     a, b, t = result["approve"], result["suggest"], result["test"]
     lines = [
-        f"Calibration of `{result['value_file']}` ({result['env']}): failure <= "
-        f"{100 * a['alpha']:g} % at {100 * (1 - a['delta']):g} % confidence "
-        f"(Clopper-Pearson, {a['method'].replace('_', '-')}).",
+        f"Calibration of `{result['value_file']}` ({result['env']}): "
+        f"{guarantee_text(a['alpha'], a['delta'], result.get('joint_delta'))} "
+        f"(Clopper-Pearson, {a['method'].replace('_', '-')}). The suggestion bound assumes "
+        "that whether a person accepts a suggestion does not depend on its outcome.",
         "",
         "| operating point | tau | calibration goals | approved | failed | bound | rollouts |",
         "|---|---|---|---|---|---|---|",

@@ -81,6 +81,14 @@ class ValueConfig:
     sign_weight: float = 0.0
     sign_temperature: float = 0.02
     eval_every: int = 500
+    #: Navigation: more trajectories where an earlier value is unsure. ``focus_model`` (a value
+    #: file, absolute or in the models folder; "" off) scores ``focus_pool`` uniform (s, g)
+    #: drawn after the uniform trajectories' starts, and the first ``focus_trajectories`` with
+    #: |V| < ``focus_band`` are rolled out beside them (exact labels near its zero level).
+    focus_model: str = ""
+    focus_pool: int = 0
+    focus_band: float = 0.1
+    focus_trajectories: int = 0
     gamma_start: float = 0.9
     gamma_max: float = 0.9999
     gamma_period: int = 4000
@@ -349,13 +357,35 @@ def value_filename(solver: str, chosen: str) -> str:
 # ------------------------------------------------------------ where the trajectories come from
 
 
-def rollout_source(env, policy, cfg: ValueConfig, progress: bool = True):
-    """Navigation: roll the policy out from uniform (s, g) drawn with the run's generator."""
+def focus_starts(env, cfg: ValueConfig, gen: torch.Generator, models: Path | None):
+    """(s, g) where ``cfg.focus_model`` is unsure (|V| < focus_band), drawn with ``gen``."""
+    from salt_ros.core.model_store import load_model
+
+    path = Path(cfg.focus_model)
+    if not path.is_absolute() and models is not None:
+        path = Path(models) / path
+    net, _ = load_model(path.parent, path.name, kind="value", env_description=env.describe())
+    s = env.sample_states(cfg.focus_pool, gen)
+    g = env.sample_goals(cfg.focus_pool, gen)
+    with torch.no_grad():
+        v = torch.cat([net(a) for a in env.augment(s, g).split(65536)]).reshape(-1)
+    keep = torch.nonzero(v.abs() < cfg.focus_band)[:, 0][: cfg.focus_trajectories]
+    return s[keep], g[keep]
+
+
+def rollout_source(env, policy, cfg: ValueConfig, progress: bool = True, models=None):
+    """Navigation: roll the policy out from uniform (s, g) drawn with the run's generator.
+
+    With ``focus_model``, also from the (s, g) where that value is unsure (``focus_starts``).
+    """
     from salt_ros.rollouts.batched import rollout_trajectories
 
     def make(gen: torch.Generator) -> TrajectoryBatch:
         s0 = env.sample_states(cfg.trajectories, gen)
         g0 = env.sample_goals(cfg.trajectories, gen)
+        if cfg.focus_model and cfg.focus_trajectories > 0:
+            fs, fg = focus_starts(env, cfg, gen, models)
+            s0, g0 = torch.cat([s0, fs]), torch.cat([g0, fg])
         traj = rollout_trajectories(env, policy, s0, g0, horizon=cfg.length, progress=progress)
         return TrajectoryBatch.from_rollouts(traj, truncate=cfg.truncate)
 
@@ -429,7 +459,7 @@ def main(argv: list[str] | None = None) -> None:
     for solver in solvers:
         vcfg = shared.for_solver(solver)
         if task.rollouts == "batched":
-            data = rollout_source(env, policy, vcfg)
+            data = rollout_source(env, policy, vcfg, models=models)
             val = ValidationSet.make(env, policy, vcfg.validation, vcfg.seed)
         else:  # one recording serves every solver with the same data settings
             key = (vcfg.trajectories, vcfg.validation, vcfg.seed_base, vcfg.length)

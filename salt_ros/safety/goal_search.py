@@ -5,6 +5,13 @@ around g_h from a Gaussian truncated to the goal space, keeps the feasible sampl
 the one closest to g_h (the paper's rule, not merely the first feasible one), doubling the
 variance after a round with no feasible sample. For discrete goals it enumerates the
 candidates. Each round is one batched monitor call.
+
+The closest feasible goal lies on the level set V = threshold, where the value is least sure.
+With ``inset`` > 0 (continuous goals) the search proposes instead the goal ``inset`` further
+from the request along the ray from it through the closest feasible goal, if that goal is
+feasible too, else half as far, else the closest one itself (one more monitor call): a goal
+inside the predicted safe set rather than on its edge, at a price in similarity of at most
+``inset``. The calibration certifies the rule's own output.
 """
 
 from __future__ import annotations
@@ -43,6 +50,8 @@ class ContinuousSearchConfig:
     # round-by-round answer for the same generator state; only the count of evaluated goals
     # differs. For a remote monitor: at most 2 round trips instead of up to max_rounds + 1.
     one_call: bool = False
+    #: goal-space units the proposal is moved into the safe set (0: the closest goal itself)
+    inset: float = 0.0
 
     def __post_init__(self):
         if self.samples < 1 or self.max_rounds < 1 or not self.sigma2 > 0:
@@ -50,6 +59,8 @@ class ContinuousSearchConfig:
                 "search needs samples >= 1, max_rounds >= 1 and sigma2 > 0, got "
                 f"{self.samples}, {self.max_rounds}, {self.sigma2}"
             )
+        if not 0.0 <= self.inset < float("inf"):
+            raise ValueError(f"search inset must be finite and >= 0, got {self.inset}")
 
 
 def search_config(cfg: dict) -> ContinuousSearchConfig:
@@ -164,7 +175,44 @@ def alternatives_at_thresholds(
     for t in thresholds:
         picks = (pick(c, v, t, requested[0], distance) for c, v in zip(drawn, values, strict=True))
         out.append(next((p for p in picks if p is not None), None))
+    if cfg.inset > 0 and any(f is not None for f in out):
+        # every threshold's inset points in one call, as the filter makes one call for its own
+        found = [(i, f) for i, f in enumerate(out) if f is not None]
+        pts = [inset_points(env, requested[0], f[0], cfg.inset) for _, f in found]
+        vals = evaluate(torch.cat(pts)).split(2)
+        for (i, f), p, v in zip(found, pts, vals, strict=True):
+            out[i] = choose_inset(f, p, v, thresholds[i], requested[0], distance)
     return out
+
+
+def inset_points(
+    env: Environment, requested: torch.Tensor, goal: torch.Tensor, inset: float
+) -> torch.Tensor:
+    """[2, goal_dim]: ``goal`` moved ``inset`` and ``inset / 2`` further from ``requested``.
+
+    Along the ray from the request through the goal, clipped to the goal space.
+    """
+    ray = goal - requested
+    norm = float(ray.norm())
+    unit = ray / norm if norm > 0 else torch.zeros_like(ray)
+    low, high = env.goal_space.low_tensor(), env.goal_space.high_tensor()
+    pts = torch.stack([goal + inset * unit, goal + 0.5 * inset * unit])
+    return torch.minimum(torch.maximum(pts, low), high).to(goal.dtype)
+
+
+def choose_inset(
+    found: tuple[torch.Tensor, float, float],
+    points: torch.Tensor,
+    values: torch.Tensor,
+    threshold: float,
+    requested: torch.Tensor,
+    distance,
+) -> tuple[torch.Tensor, float, float]:
+    """The first of the inset points with value <= threshold, else the closest goal found."""
+    for p, v in zip(points, values, strict=True):
+        if float(v) <= threshold:
+            return p, float(distance(p.reshape(1, -1), requested)[0]), float(v)
+    return found
 
 
 def pick(
@@ -235,6 +283,10 @@ def search_goals(
                 gen.set_state(start)
                 for k in range(1, r + 1):
                     draw(k)
+            if cfg.inset > 0:
+                pts = inset_points(env, requested[0], found[0], cfg.inset)
+                found = choose_inset(found, pts, evaluate(pts), suggest, requested[0], distance)
+                evaluated += 2
             goal, d, value = found
             return SearchResult(ALTERNATIVE, goal, value, v_req, d, evaluated, r)
     final = cfg.sigma2 * 2.0 ** (cfg.max_rounds - 1)
