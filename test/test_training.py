@@ -7,6 +7,7 @@ the target (a target of max(l, h) alone fails here).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -279,3 +280,48 @@ def test_bc_single_trajectory_is_rejected_clearly(env, rule_demos):
     one = {k: v[rule_demos["traj"] == 0] for k, v in rule_demos.items()}
     with pytest.raises(ValueError):
         train_bc(env, one, BCConfig.from_dict({**BC_SMALL, "epochs": 2}), progress=False)
+
+
+def test_the_uniform_variant_is_the_rollout_solver_with_its_own_keys_over_it():
+    cfg = ValueConfig.from_dict(
+        {
+            "steps": 7,
+            "rollout": {"steps": 40, "focus_model": "value_uniform.pt", "focus_trajectories": 9},
+            "uniform": {"steps": 20, "focus_trajectories": 0},
+        }
+    )
+    u = cfg.for_uniform()
+    assert (u.solver, u.steps, u.focus_trajectories, u.focus_model) == (
+        "rollout",
+        20,
+        0,
+        "value_uniform.pt",
+    )
+    assert cfg.for_solver("rollout").steps == 40
+    with pytest.raises(TypeError, match=r"value.uniform: unknown key"):
+        ValueConfig.from_dict({"uniform": {"stepz": 1}})
+
+
+def test_focus_starts_are_where_the_earlier_value_is_unsure():
+    from pathlib import Path
+
+    from salt_ros.learning.value import focus_starts
+    from salt_ros.safety.monitor import LearnedValueMonitor
+    from salt_ros.tasks import get_task
+
+    task = get_task("nav")
+    env = task.make_env()
+    cfg = ValueConfig(
+        focus_model="value.pt", focus_pool=4000, focus_band=0.05, focus_trajectories=50
+    )
+    s, g = focus_starts(env, cfg, torch.Generator().manual_seed(0), Path(task.model_dir))
+    assert s.shape == (50, 3) and g.shape == (50, 1)
+    v = LearnedValueMonitor.from_folder(env).values(s, g)
+    assert bool((v.abs() < 0.05).all())
+    # an absolute path is taken as it is; a pool with fewer unsure pairs gives fewer
+    wide = dataclasses.replace(cfg, focus_model=str(Path(task.model_dir) / "value.pt"))
+    s2, _ = focus_starts(env, wide, torch.Generator().manual_seed(0), None)
+    assert torch.equal(s, s2)
+    few = dataclasses.replace(cfg, focus_pool=200, focus_trajectories=10_000)
+    s3, _ = focus_starts(env, few, torch.Generator().manual_seed(0), Path(task.model_dir))
+    assert 0 < s3.shape[0] < 200

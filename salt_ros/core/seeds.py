@@ -175,6 +175,13 @@ _BLOCKS = [
         4,
         "navigation calibration: approve, suggest, test, test_suggest",
     ),
+    SeedBlock(
+        "value_check",
+        "generator",
+        40_000,
+        10,
+        "the value check's fresh uniform pairs (seed k: 40,000 + k), never trained or chosen on",
+    ),
 ]
 
 REGISTRY: dict[str, SeedBlock] = {b.name: b for b in _BLOCKS}

@@ -95,6 +95,9 @@ class ValueConfig:
     tau: float = 0.01
     rollout: dict = field(default_factory=dict)
     rarl: dict = field(default_factory=dict)
+    #: ``--uniform``: the rollout solver with these keys over its own (value_uniform.pt, the
+    #: uniform-data value a focused value.pt draws its extra starts from)
+    uniform: dict = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: dict) -> ValueConfig:
@@ -102,10 +105,16 @@ class ValueConfig:
         cfg = cls(**d)
         for name in SOLVERS:
             cfg._override(getattr(cfg, name), name)._check()  # validate the sub-mappings now
+        cfg.for_uniform()  # and the uniform variant's
         return cfg._check()
 
     def _override(self, own: dict, where: str) -> ValueConfig:
-        known = {f.name for f in dataclasses.fields(self)} - {"solver", "rollout", "rarl"}
+        known = {f.name for f in dataclasses.fields(self)} - {
+            "solver",
+            "rollout",
+            "rarl",
+            "uniform",
+        }
         bad = sorted(set(own) - known)
         if bad:
             raise TypeError(f"value.{where}: unknown key(s) {bad}; known: {sorted(known)}")
@@ -127,6 +136,12 @@ class ValueConfig:
                     f"unknown value {key} {getattr(self, key)!r}; choose from {allowed}"
                 )
         return self
+
+    def for_uniform(self) -> ValueConfig:
+        """The rollout solver's settings with the ``uniform`` keys over them."""
+        out = self.for_solver("rollout")._override(self.uniform, "uniform")
+        out.solver = "rollout"
+        return out._check()
 
     def for_solver(self, solver: str) -> ValueConfig:
         """These settings with ``solver``'s own sub-mapping applied over the shared keys."""
@@ -441,6 +456,12 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="train on the config's deployment distribution and export its value_file",
     )
+    ap.add_argument(
+        "--uniform",
+        action="store_true",
+        help="the rollout solver on uniform data only (value.uniform over value.rollout), "
+        "exported as value_uniform.pt: the value a focused value.pt draws its extra starts from",
+    )
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
     if args.deployment:
@@ -456,8 +477,10 @@ def main(argv: list[str] | None = None) -> None:
     shared = ValueConfig.from_dict(cfg["value"])
     solvers = args.solvers or ([shared.chosen] if args.deployment else list(SOLVERS))
     recorded: dict[tuple, tuple] = {}
+    if args.uniform:
+        solvers = ["rollout"]
     for solver in solvers:
-        vcfg = shared.for_solver(solver)
+        vcfg = shared.for_uniform() if args.uniform else shared.for_solver(solver)
         if task.rollouts == "batched":
             data = rollout_source(env, policy, vcfg, models=models)
             val = ValidationSet.make(env, policy, vcfg.validation, vcfg.seed)
@@ -470,11 +493,12 @@ def main(argv: list[str] | None = None) -> None:
                 torch.save(dataclasses.asdict(recorded[key][0]), art / f"value_train{tag}.pt")
             data, val = recorded[key]
         fit = train_value(env, vcfg, data, val)
-        name = value_filename(solver, shared.chosen)
+        name = "value_uniform.pt" if args.uniform else value_filename(solver, shared.chosen)
         if args.deployment:
             name = cfg["value_file"] if solver == shared.chosen else f"value_{solver}_deploy.pt"
         curve = {**fit.info, "curve": fit.curve}
-        (art / f"curve_{solver}.json").write_text(json.dumps(curve, indent=1))
+        tag = "uniform" if args.uniform else solver
+        (art / f"curve_{tag}.json").write_text(json.dumps(curve, indent=1))
         save_model(
             fit.net,
             models,
@@ -484,6 +508,7 @@ def main(argv: list[str] | None = None) -> None:
             config={
                 **cfg["value"],
                 "solver": solver,
+                **({"variant": "uniform"} if args.uniform else {}),
                 **({"sim": cfg["sim"]} if args.deployment else {}),
             },
             seed=vcfg.seed,

@@ -77,7 +77,7 @@ class ReachAvoidMonitor(Node):
             50_000,
             "evaluate_states: the most states one call may ask for (each call holds the node "
             "for about 1 ms per 1,000 states)",
-            bounds=(1, 1_000_000),
+            bounds=(1, 1000000),
         )
         threshold = declare_threshold(self)
         self.state_timeout = declare_state_timeout(self)
