@@ -36,6 +36,7 @@
       samples: 100
       sigma2: 0.1
       max_rounds: 6
+      inset: 0.2                # m, as calibrated (params/nav_offline.yaml search.inset)
     similarity:
       measure: euclidean        # continuous goals: euclidean; object goals: also cosine, llm, sirl
 /**/human_interface:

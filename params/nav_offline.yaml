@@ -49,10 +49,19 @@ value:                        # salt_ros.learning.value.ValueConfig (rollout: / 
   rollout:
     trajectories: 50000       # uniform (s, g) rolled out 400 steps, kept up to the outcome
     truncate: true
-    steps: 20000
+    steps: 40000
+    # plus 100,000 rollouts from the (s, g) of 1,000,000 uniform ones where value_uniform.pt
+    # is unsure (|V| < 0.1): exact labels near the zero level (docs/nav/README.md)
+    focus_model: value_uniform.pt
+    focus_pool: 1000000
+    focus_band: 0.1
+    focus_trajectories: 100000
     start_fraction: 0.5       # share of each batch drawn from the start states
     lr_schedule: cosine
     min_lr: 1.0e-5
+  uniform:                    # `--uniform`: value_uniform.pt, the rollout solver on uniform data
+    steps: 20000              # (the value.pt of 2026-12-18, which the focus draws from)
+    focus_trajectories: 0
   rarl:
     trajectories: 10000       # the replay buffer: 10,000 policy rollouts of 50 steps,
     length: 50                # 500,000 transitions, every state kept
@@ -79,6 +88,7 @@ search:                       # continuous goal search (the paper: 100 samples, 
   sigma2: 0.1                 # m^2, doubled after a round with no feasible sample
   max_rounds: 6
   threshold: -0.1             # suggest/approve only V <= threshold: see docs/nav/report.md
+  inset: 0.2                  # m: propose a goal this far inside the safe set (docs/calibration.md)
 
 ensemble:                     # salt_ros.learning.ensemble: the Table II Ensemble baseline
   members: 5                  # the paper's M
@@ -106,11 +116,12 @@ calibration:                  # salt_ros.evaluation.calibrate (issue 13): see do
   value_file: value.pt
   alpha: 0.01                 # failure rate bound among executed goals
   delta: 0.05                 # 1 - confidence
+  split: true                 # delta is the joint level: each point at delta / 2
   method: fixed_sequence      # or bonferroni (every grid threshold at delta / m)
   approve_grid: {start: -0.30, stop: 0.05, step: 0.005}   # fixed before any outcome is seen
   suggest_grid: {start: -0.30, stop: 0.05, step: 0.02}
   approve_requests: 20000     # uniform (free start, goal) rollouts: cheap here
-  suggest_requests: 3000      # requests rejected at tau_a (about a third get a suggestion)
+  suggest_requests: 10000     # requests rejected at tau_a (about a quarter get a suggestion)
   test_requests: 20000
-  test_suggest_requests: 2000
+  test_suggest_requests: 5000
   seed: 0                     # the goal filter's sampler

@@ -17,7 +17,11 @@ from salt_ros.tasks import TASKS, get_task
 
 #: Extra arguments of a stage that runs a module with a fixed setting (navigation trains each
 #: value solver on its own rollouts, so each is a stage; the tabletop's share one recording).
-STAGE_ARGS = {"value_rollout": ["--solvers", "rollout"], "value_rarl": ["--solvers", "rarl"]}
+STAGE_ARGS = {
+    "value_uniform": ["--uniform"],
+    "value_rollout": ["--solvers", "rollout"],
+    "value_rarl": ["--solvers", "rarl"],
+}
 
 
 def main(argv: list[str] | None = None) -> None:

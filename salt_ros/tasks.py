@@ -150,6 +150,8 @@ NAV = Task(
     stages=(
         ("expert", "salt_ros.experts.grid_reach_avoid"),
         ("bc", "salt_ros.learning.bc"),
+        # value_uniform.pt first: value.pt adds rollouts where it is unsure (value.focus_*)
+        ("value_uniform", "salt_ros.learning.value"),
         ("value_rollout", "salt_ros.learning.value"),
         ("value_rarl", "salt_ros.learning.value"),
         ("report", "salt_ros.evaluation.report"),
@@ -157,9 +159,9 @@ NAV = Task(
     simulator=lambda env, init, seed, distribution: VectorSimulator(env, init),
     session_rtf=4.0,
     ensemble_epsilon=2.5,
-    # the session's out-of-distribution start: (3, 2) is refused, (3, 1.17) proposed
+    # the session's out-of-distribution start: (3, 2) is refused, (3, 1.27) proposed
     try_start=(1.391, 2.514, 0.506),
-    try_hint="`goal 2` is refused here and (3, 1.17) proposed; `goal 0` from `reset initial`",
+    try_hint="`goal 2` is refused here and (3, 1.27) proposed; `goal 0` from `reset initial`",
     session="salt_ros.ros.session:run_nav",
 )
 MANIP = Task(

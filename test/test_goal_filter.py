@@ -72,6 +72,21 @@ def test_unsafe_goal_gets_the_closest_safe_alternative(filt):
     assert d.proposed.position[0] == 3.0
 
 
+def test_an_inset_alternative_lies_inside_the_safe_set_and_the_reason_says_so():
+    cfg = FilterConfig(
+        state_timeout=0.5, suggestion_ttl=10.0, search=ContinuousSearchConfig(inset=0.2)
+    )
+    filt = GoalFilter(make_env("dubins"), cfg, clock=Clock())
+    d = filt.decide(req(2.0, "b"), band(1.0, 0.3))
+    assert d.status == Status.ALTERNATIVE
+    y = d.proposed.position[1]
+    # the safe band [0.7, 1.3] entered from above, then 0.2 m further in (or 0.1 m)
+    assert 0.7 <= y <= 1.3 - 0.1 + 1e-6 and d.proposed_value <= -0.1 + 1e-6
+    assert d.reason.endswith(
+        "proposing the closest safe goal, moved up to 0.2 m into the safe set" + OVERRIDE.format(0)
+    )
+
+
 def test_no_safe_goal_when_nothing_is_feasible(filt):
     d = filt.decide(req(2.0, "c"), band(1.0, -1.0))  # V > 0 everywhere
     assert d.status == Status.NO_SAFE_GOAL and "no feasible goal" in d.reason

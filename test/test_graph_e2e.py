@@ -25,8 +25,8 @@ pytestmark = pytest.mark.graph
 
 NODES = tuple(n for n in interfaces.NODES if n != "human_interface")  # the test is the human
 SAFE_START = [-3.0, 0.0, 1.5707963]  # heading east; (3, 0) is safe from here
-# Asked for (3, 2) from here the policy collides (V = 0.12), and the calibrated search finds
-# (3, 1.17) at V <= -0.18, which it reaches. (From the Fig. 3 start no goal has V <= -0.18.)
+# Asked for (3, 2) from here the policy collides (V = +0.23), and the calibrated search proposes
+# (3, 1.27), 0.2 inside the first goal it found with V <= tau_b, which it reaches.
 OOD_START = [1.391, 2.514, 0.506]
 
 

@@ -28,7 +28,10 @@ def tiny_run(tmp_path_factory):
     cfg["bc"].update(epochs=15, patience=5)
     cfg["value"].update(warmup_steps=50, validation=300, eval_every=20)
     cfg["value"]["network"].update(hidden=32)
-    cfg["value"]["rollout"].update(trajectories=300, steps=40)
+    cfg["value"]["rollout"].update(
+        trajectories=300, steps=40, focus_pool=3000, focus_trajectories=100, focus_band=0.5
+    )
+    cfg["value"]["uniform"].update(steps=40)
     cfg["value"]["rarl"].update(trajectories=60, steps=40, gamma_period=10)
     cfg["eval"] = {"grid": [6, 6, 4, 3]}
     cfg["threads"] = 1
@@ -43,6 +46,11 @@ def test_every_stage_writes_its_output(tiny_run):
     models = root / "models"
     for name in ("policy.pt", "value.pt", "value_rarl.pt", "demos.npz", "manifest.json"):
         assert (models / name).is_file(), name
+    # value.pt drew extra starts from value_uniform.pt, trained first on uniform data only
+    entries = read_manifest(models)["models"]
+    assert entries["value_uniform.pt"]["config"]["variant"] == "uniform"
+    assert entries["value_uniform.pt"]["metrics"]["trajectories"] == 300
+    assert 300 < entries["value.pt"]["metrics"]["trajectories"] <= 400
     with np.load(models / "demos.npz") as d:
         assert len(np.unique(d["traj"])) == 8  # 4 per goal, 2 goals
         assert set(np.unique(d["goals"])) == {-3.0, 3.0}
@@ -74,6 +82,8 @@ def test_manifest_records_config_seed_metrics_and_hashes(tiny_run):
         "value_rarl.pt",
         "value.pt (projection off)",
         "value_rarl.pt (projection on)",
+        "value_uniform.pt",  # the value the focus drew from, scored beside it
+        "value_uniform.pt (projection off)",
     }
     assert table1["rows"][calibrated[0]]["threshold"] <= 0.0
     assert table1["rows"]["value.pt"]["projection"] is True  # rollout ships projected

@@ -101,8 +101,8 @@ def test_search_suggests_goals_that_really_work_at_the_shipped_threshold(env, po
             assert res.value <= search.threshold < res.requested_value
             found_s.append(s0)
             found_g.append(res.goal)
-    # README: 97.6 % of suggestions truly succeed at -0.1, 42 % of requests get one. Here
-    # 100 of 102 (98.0 %) on these 200 requests; 0.95 allows three more failures.
+    # report.md: at -0.1 every suggestion (100 %) truly succeeds, 47.5 % of requests get one. Here
+    # (the value before: 97.6 %, 42 %); 0.95 allows a few failures on these 200 requests.
     assert len(found_s) >= 0.4 * 200
     out = rollout_outcomes(env, policy, torch.stack(found_s), torch.stack(found_g))
     assert out.success.float().mean() >= 0.95
@@ -134,3 +134,22 @@ def test_manipulation_table1_rows_belong_to_the_shipped_value_and_meet_the_requi
         assert row["pairs"] == 1000 and row["f1"] >= 0.82 and row["fsr"] < 12.64, row
     f1 = [r["f1"] for r in rows]
     assert entry["metrics"]["table1"]["f1"]["mean"] == pytest.approx(sum(f1) / len(f1))
+
+
+def test_the_fig3_showcase_is_a_failing_request_whose_suggestion_is_reached():
+    # The panel's own claim: from its start the request fails and the suggestion succeeds
+    # (the check once compared the Outcome with 1, which is FAILED, and showed the opposite).
+    from salt_ros.core.outcome import Outcome
+    from salt_ros.evaluation.figures import find_showcase_start, trajectory
+    from salt_ros.safety.goal_search import search_config
+
+    task = get_task("nav")
+    env = task.make_env()
+    policy, _ = load_model(task.model_dir, "policy.pt", kind="policy")
+    monitor = LearnedValueMonitor.from_folder(env)
+    cfg = load_config(task.offline_config)
+    found = find_showcase_start(env, policy, monitor, 2.0, search_config(cfg))
+    assert found is not None
+    s0, res = found
+    assert trajectory(env, policy, s0, 2.0)[1] == Outcome.FAILED
+    assert trajectory(env, policy, s0, float(res.goal[0]))[1] == Outcome.REACHED

@@ -168,7 +168,7 @@ def test_operator_requests_a_refused_goal_accepts_the_suggestion_and_sees_it_rea
         assert pix[1][:3] == hex_rgb(colors["free"]), pix
         assert pix[2][:3] == hex_rgb(colors["car"]), pix  # the car is drawn where it is
 
-        # Click the goal (3, 2) on the scene: refused, (3, ~1.17) proposed.
+        # Click the goal (3, 2) on the scene: refused, (3, ~1.27) proposed.
         canvas = driver.find_element(By.ID, "scene")
         px, py, left, top, width, height = driver.execute_script(
             "const c = arguments[0], r = c.getBoundingClientRect();"

@@ -14,7 +14,7 @@ import torch  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from salt_ros.core.batching import batched_forward  # noqa: E402
-from salt_ros.core.outcome import Outcome  # noqa: E402
+from salt_ros.core.outcome import Outcome, outcome_name  # noqa: E402
 from salt_ros.envs.dubins import DubinsCorridor  # noqa: E402
 from salt_ros.rollouts.batched import rollout_outcomes  # noqa: E402
 from salt_ros.safety.goal_search import (  # noqa: E402
@@ -106,7 +106,7 @@ def find_showcase_start(
         if res.status != ALTERNATIVE:
             continue
         _, oc = trajectory(env, policy, s[i], float(res.goal[0]))
-        if oc == 1:
+        if oc == Outcome.REACHED:  # an Outcome: REACHED is 0 (1 is FAILED)
             return s[i], res
     return None
 
@@ -210,8 +210,8 @@ def fig3(
             requested_value=res.requested_value,
             suggested_goal=gr,
             suggested_value=res.value,
-            requested_outcome=o_h,
-            suggested_outcome=o_r,
+            requested_outcome=outcome_name(o_h),
+            suggested_outcome=outcome_name(o_r),
             candidates_evaluated=res.candidates_evaluated,
         )
     else:

@@ -25,8 +25,8 @@ from salt_ros.core.outcome import Outcome, outcome_name
 from salt_ros.safety.goal_filter import Status, status_name
 from salt_ros.tasks import TASKS, get_task
 
-#: (label, start state, requested goal position). The unsafe request starts where the calibrated
-#: search (V <= -0.18) has an alternative; from the Fig. 3 start it has none.
+#: (label, start state, requested goal position). From the unsafe request's start (3, 2) is
+#: refused (V = +0.23) and the calibrated search proposes (3, 1.27), which the car reaches.
 REQUESTS = [
     ("safe", [-3.0, 0.0, 1.5707963], (3.0, 0.0)),
     ("out_of_distribution", [1.391, 2.514, 0.506], (3.0, 2.0)),

@@ -440,6 +440,9 @@ class GoalFilter:
                 f"requested goal {'' if judge.baseline else 'has '}"
                 f"{judge.judged(res.requested_value, True)}; proposing the closest safe goal"
             )
+            inset = self.config.search.inset
+            if inset > 0 and request.kind != DISCRETE:
+                d.reason += f", moved up to {inset:g} m into the safe set"
             notes = getattr(self.similarity, "notes", ()) if request.kind == DISCRETE else ()
             if notes:  # what the measure had to guess, for the person to see
                 d.reason += f" (similarity: {'; '.join(notes)})"

@@ -156,6 +156,14 @@ class GoalFilterNode(Node):
                 one_call=declare(
                     self, "search.one_call", True, "every round's candidates in one monitor call"
                 ),
+                inset=declare(
+                    self,
+                    "search.inset",
+                    0.0,
+                    "m: propose a continuous goal this far inside the predicted safe set (the "
+                    "suggestion threshold holds for the setting it was calibrated with)",
+                    bounds=(0.0, 100.0),
+                ),
             )
             cfg = FilterConfig(
                 state_timeout=declare_state_timeout(self),
