@@ -7,13 +7,14 @@ STAMP := $(VENV)/.installed
 .PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 manip-episodes manip-study manip-sensitivity manip-calibrate report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
-# records it to bags/nav_session.mcap.
+# records it to artifacts/demo/nav_session.mcap (the shipped bags/ are re-recorded on purpose
+# only: bags/README.md).
 demo: $(STAMP)
-	$(PY) -m salt_ros.ros.session --bag bags/nav_session.mcap
+	$(PY) -m salt_ros.ros.session --bag artifacts/demo/nav_session.mcap
 
 # The same on the robosuite tabletop: object requests, an alternative object, the lift.
 demo-manip: $(STAMP)
-	$(PY) -m salt_ros.ros.session --task manip --bag bags/manip_session.mcap
+	$(PY) -m salt_ros.ros.session --task manip --bag artifacts/demo/manip_session.mcap
 
 # The offline decisions and the Fig. 3 picture, without ROS.
 demo-offline: $(STAMP)

@@ -177,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     bag = Path(args.bag)
     if bag.exists():
         bag.unlink()
+    bag.parent.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
     graph = Graph(
         args.params,
