@@ -75,8 +75,9 @@ def test_the_manifest_record_is_what_the_monitor_runs_at(small_run):
     tb = result["suggest"]["tau"]
     assert op.suggest == (tb if tb is not None else float("-inf"))
     assert f"n = {result['approve']['n']}" in op.text
-    assert "failure <= 5 % for approvals and for suggestions, each at 95 % confidence" in op.text
-    assert "both at 90 %" in op.text  # not split: the union of the two 5 % risks
+    # navigation splits its level: each point at 97.5 %, both together at 95 %
+    assert "failure <= 5 % for approvals and for suggestions, each at 97.5 % confidence" in op.text
+    assert "both at 95 %" in op.text
     json.dumps(result, default=str)  # the report is serialisable
     # (b)'s trade-off rows: the chosen threshold's row is the calibration's own count
     curve = {r["tau"]: r for r in result["suggest"]["curve"]}
