@@ -482,6 +482,14 @@ def main(argv: list[str] | None = None) -> None:
     for solver in solvers:
         vcfg = shared.for_uniform() if args.uniform else shared.for_solver(solver)
         if task.rollouts == "batched":
+            focus = Path(vcfg.focus_model) if vcfg.focus_model else None
+            if focus is not None and vcfg.focus_trajectories > 0:
+                where = focus if focus.is_absolute() else models / focus
+                if not where.is_file():
+                    raise SystemExit(
+                        f"value.{solver}.focus_model {where} not found: train it first "
+                        "(python -m salt_ros.learning.value --uniform; make models does)"
+                    )
             data = rollout_source(env, policy, vcfg, models=models)
             val = ValidationSet.make(env, policy, vcfg.validation, vcfg.seed)
         else:  # one recording serves every solver with the same data settings
