@@ -9,7 +9,14 @@ Chromium. Lockstep keeps the lift independent of load.
 import pytest
 from salt_msgs.msg import GoalSuggestion
 from test_graph_e2e import running_graph
-from test_web_interface import browser_missing, free_port, make_driver, wait_for, wait_http
+from test_web_interface import (
+    browser_missing,
+    free_port,
+    make_driver,
+    send_until_answered,
+    wait_for,
+    wait_http,
+)
 
 from salt_ros.ros.client import GraphClient
 
@@ -98,11 +105,12 @@ def test_the_operator_page_draws_the_tabletop_and_requests_an_object(graph, tmp_
         buttons = driver.find_elements(By.CSS_SELECTOR, "#objects button")
         assert sorted(b.text for b in buttons) == ["brown_bowl", "red_bowl", "red_mug"]
         next(b for b in buttons if b.text == "brown_bowl").click()
-        driver.find_element(By.ID, "request-object").click()
+        send_until_answered(driver, driver.find_element(By.ID, "request-object").click)
         wait_for(
             driver, "a suggestion", lambda d: attr("suggestion", "data-status") == "ALTERNATIVE"
         )
         rid = attr("suggestion", "data-request-id")
+        assert rid.startswith("web-"), rid  # the page's own request, not a replayed decision
         s = c.suggestion(rid) if c.spin_until(lambda: c.suggestion(rid) is not None, 30) else None
         assert s is not None and s.requested.object_id == "brown_bowl", s
         assert text("sg-requested-goal") == "brown_bowl"

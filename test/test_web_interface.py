@@ -100,6 +100,34 @@ def wait_for(driver, what, cond, timeout: float = 60.0):
     )
 
 
+def send_until_answered(driver, send, timeout: float = 60.0) -> None:
+    """``send()`` a goal from the page until a decision shows, again after each "not listening".
+
+    Right after the page's node starts it may not have discovered the goal filter yet; it then
+    refuses to publish (DDS would keep the goal for no one) and the page logs why.
+    """
+    from selenium.webdriver.common.by import By
+
+    def refused(d) -> int:
+        items = d.find_elements(By.CSS_SELECTOR, "#log li")
+        return sum("not listening" in li.text for li in items)
+
+    seen = refused(driver)
+    send()
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        card = driver.find_element(By.ID, "suggestion")
+        # the page's own request (a decision replayed from before the page connected is not)
+        if (card.get_attribute("data-request-id") or "").startswith("web-"):
+            return
+        if refused(driver) > seen:
+            seen = refused(driver)
+            time.sleep(0.5)
+            send()
+        time.sleep(0.1)
+    raise AssertionError("page: no decision for the goal sent")
+
+
 PIXEL_JS = """
 const c = document.getElementById('scene');
 const dpr = c.width / c.clientWidth;
@@ -177,7 +205,12 @@ def test_operator_requests_a_refused_goal_accepts_the_suggestion_and_sees_it_rea
             canvas,
         )
         dx, dy = round(left + px - width / 2), round(top + py - height / 2)
-        ActionChains(driver).move_to_element_with_offset(canvas, dx, dy).click().perform()
+        send_until_answered(
+            driver,
+            lambda: (
+                ActionChains(driver).move_to_element_with_offset(canvas, dx, dy).click().perform()
+            ),
+        )
         wait_for(
             driver, "a suggestion", lambda d: attr("suggestion", "data-status") == "ALTERNATIVE"
         )
