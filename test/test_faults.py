@@ -151,9 +151,16 @@ def test_a_paused_executor_never_runs_the_goal_the_filter_gave_up_on(graph):
     c.spin_until(lambda: False, 3.0)  # time for the late goal to arrive (and be refused)
     assert c.moving_commands_since(t_resume) == 0
     assert not [o for o in c.outcomes if o.request_id == "late-1"]
-    assert c.spin_until(lambda: "policy_executor" in str(c.diagnostics), 5)
+
+    # The executor's diagnostics (1 Hz) say so once it has taken the late goal: a message
+    # published before that (right after SIGCONT) still reads 0.
+    def refused() -> bool:
+        ex = c.diagnostics.get("salt_ros/policy_executor", {})
+        return int(ex.get("refused_goals", 0)) >= 1
+
+    assert c.spin_until(refused, 15), c.diagnostics.get("salt_ros/policy_executor")
     ex = c.diagnostics["salt_ros/policy_executor"]
-    assert int(ex["refused_goals"]) >= 1 and "deadline" in ex["last_refusal"], ex
+    assert "deadline" in ex["last_refusal"], ex
     assert abs(c.states[-1].state[0] - SAFE_START[0]) < 1e-6  # the car never moved
     REPORT.append(
         {
