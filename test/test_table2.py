@@ -395,3 +395,50 @@ def test_tabletop_table2_on_the_episode_store_scores_test_episodes_at_validation
             assert row[name]["n"] == 4
             assert row[name]["tpr"] == pytest.approx(100.0 * float((flags & ~ok).float().mean()))
             assert row[name]["tnr"] == pytest.approx(100.0 * float((~flags & ok).float().mean()))
+
+    # The watching rows: each episode's largest score over the states the policy acted in,
+    # the threshold chosen on validation's, as the Ensemble's rule applies to the variance.
+    def watched(rs_, fn):
+        out = []
+        for r in rs_:
+            x = table2.episode_states(r, False)[:-1]
+            g_ = torch.full((x.shape[0], 1), float(r.goal))
+            out.append(fn(x, g_).max() if x.shape[0] else torch.tensor(float("-inf")))
+        return torch.stack(out)
+
+    _, _, ok_val = starts(eps[12:18])
+    for name, fn in (("salt", value.values), ("rewardsum", rs.values)):
+        tau_any = best_threshold(watched(eps[12:18], fn), ok_val, True)
+        assert result["any_step_validation_thresholds"][name] == pytest.approx(tau_any)
+        for k in range(3):
+            _, _, ok = starts(eps[4 * k : 4 * k + 4])
+            flags = watched(eps[4 * k : 4 * k + 4], fn) > tau_any
+            row = result["per_seed"][k][f"{name} (any step, validation threshold)"]
+            assert row["tpr"] == pytest.approx(100.0 * float((flags & ~ok).float().mean()))
+            assert row["fpr"] == pytest.approx(100.0 * float((flags & ok).float().mean()))
+    assert set(result["lead_steps"]) >= {"ensemble", "salt (any step, validation threshold)"}
+
+
+def test_watching_scores_split_back_per_episode_and_leads_count_steps_to_the_end():
+    """step_scores batches every episode's states once; the lead counts from the first flag."""
+    from salt_ros.evaluation.table2 import first_flag_lead, lead_summary, step_scores
+
+    acting = [torch.tensor([[1.0], [3.0], [2.0]]), torch.zeros(0, 1), torch.tensor([[5.0]])]
+    goal = torch.tensor([[10.0], [20.0], [30.0]])
+    calls = []
+
+    def values(s, g):
+        calls.append(s.shape[0])
+        return s[:, 0] + g[:, 0]
+
+    steps = step_scores(values, acting, goal)
+    assert calls == [4]
+    assert steps[0].tolist() == [11.0, 13.0, 12.0]
+    assert steps[1].tolist() == [float("-inf")]
+    assert steps[2].tolist() == [35.0]
+    # first above 12: index 1 of 3 steps, so 2 steps remain; never; the only step: 1
+    assert first_flag_lead(steps, 12.0) == [2, None, 1]
+    assert first_flag_lead(steps, 10.0) == [3, None, 1]
+    summary = lead_summary([2, None, 1, 4], torch.tensor([False, False, True, False]))
+    assert summary["n"] == 2 and summary["median"] == pytest.approx(3.0)
+    assert lead_summary([None], torch.tensor([False]))["n"] == 0

@@ -340,11 +340,32 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
             plain_val["success"],
             True,
         )
+    # The same monitors watching every state the policy acts in, as the Ensemble does: a flag
+    # at any step, thresholds from validation (the value's and RewardSum's are start-state fits).
+    watchers = {"salt": (value.values, "value")}
+    if rewardsum is not None:
+        watchers["rewardsum"] = (rewardsum.values, "rewardsum")
+    tau_any = {
+        name: best_threshold(
+            _episode_max(step_scores(fn, rich_val[key]["acting"], plain_val["goal"])),
+            plain_val["success"],
+            True,
+        )
+        for name, (fn, key) in watchers.items()
+    }
+    leads: dict[str, list] = {}
     per_seed, sweeps, failed = [], [], []
     for k in tqdm(range(seeds), desc="Table II seeds", disable=not progress):
         plain, rich = seed_of(episodes[k * n : (k + 1) * n])
-        peak = _peaks(env, plain, ensemble)
+        e_steps = _ensemble_steps(env, plain, ensemble)
+        peak = _episode_max(e_steps)
         s_v, g = rich["value"]["start"], plain["goal"]
+        ok = plain["success"].tolist()
+        for name, eps in (
+            ("ensemble", ensemble.epsilon),
+            ("ensemble (validation epsilon)", chosen),
+        ):
+            leads.setdefault(name, []).extend(zip(first_flag_lead(e_steps, eps), ok, strict=True))
         rows, swept, fail_pct = seed_rows(
             s_v, g, plain["success"], peak, value, threshold, ensemble, sweep, None
         )
@@ -358,6 +379,13 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
                 rewardsum.flags(rich["rewardsum"]["start"], g), plain["success"]
             )
             rows["rewardsum (validation threshold)"] = flag_rates(v_rs > tau_rs, plain["success"])
+        for name, (fn, key) in watchers.items():
+            steps = step_scores(fn, rich[key]["acting"], g)
+            row = f"{name} (any step, validation threshold)"
+            rows[row] = flag_rates(_episode_max(steps) > tau_any[name], plain["success"])
+            leads.setdefault(row, []).extend(
+                zip(first_flag_lead(steps, tau_any[name]), ok, strict=True)
+            )
         per_seed.append(rows)
         sweeps.append(swept)
         failed.append(fail_pct)
@@ -377,6 +405,13 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
         # flag when V > this (SALT) / when threshold - R > this (RewardSum): from validation
         "salt_validation_threshold": tau_salt,
         "rewardsum_validation_offset": tau_rs,
+        "any_step_validation_thresholds": tau_any,
+        "dt": float(env.dt),
+        # acting steps (0.1 s each on the tabletop) from a flag to a failing episode's end
+        "lead_steps": {
+            name: lead_summary([a for a, _ in pairs], torch.tensor([b for _, b in pairs]))
+            for name, pairs in leads.items()
+        },
         "ensemble_members": len(ensemble.members),
         "ensemble_bootstrap": bool(cfg.get("ensemble", {}).get("bootstrap", False)),
         "rewardsum_threshold": rewardsum.threshold if rewardsum is not None else None,
@@ -392,13 +427,65 @@ def evaluate_store(cfg: dict, progress: bool = True) -> dict:
 
 def _peaks(env, data: dict, ensemble) -> torch.Tensor:
     """The members' largest disagreement over the states the policy acted in, per episode."""
-    g, n = data["goal"], data["goal"].shape[0]
-    peak = torch.zeros(n)
+    return _episode_max(_ensemble_steps(env, data, ensemble))
+
+
+def _episode_max(steps: list[torch.Tensor]) -> torch.Tensor:
+    """Each episode's largest score over its steps [N]."""
+    return torch.stack([s.max() for s in steps])
+
+
+def _ensemble_steps(env, data: dict, ensemble) -> list[torch.Tensor]:
+    """The members' disagreement at each state the policy acted in, per episode."""
+    g = data["goal"]
+    out = []
     for i, scenes in enumerate(data["acting"]):
         if scenes.shape[0]:
             aug = env.augment(scenes, g[i].expand(scenes.shape[0], 1))
-            peak[i] = ensemble.variance(aug).max()
-    return peak
+            out.append(ensemble.variance(aug))
+        else:
+            out.append(torch.zeros(1))
+    return out
+
+
+def step_scores(values, acting: list[torch.Tensor], goal: torch.Tensor) -> list[torch.Tensor]:
+    """A monitor's score (``values(s, g)``, flag above) at each state each episode acted in.
+
+    One batched call over all episodes' states, split back per episode; an episode without
+    acting states scores -inf (nothing to flag).
+    """
+    sizes = [int(a.shape[0]) for a in acting]
+    if not sum(sizes):
+        return [torch.full((1,), -math.inf) for _ in acting]
+    goals = torch.cat([goal[i].expand(k, goal.shape[1]) for i, k in enumerate(sizes)])
+    scores = values(torch.cat(acting), goals)
+    parts = torch.split(scores, sizes)
+    return [p if p.numel() else torch.full((1,), -math.inf) for p in parts]
+
+
+def first_flag_lead(steps: list[torch.Tensor], threshold: float) -> list[int | None]:
+    """Per episode, how many acting steps remain from the first score above ``threshold``.
+
+    None where the score never exceeds it. A flag at the start of an episode of T acting steps
+    leads by T; a flag at its last acting state by 1.
+    """
+    out: list[int | None] = []
+    for s in steps:
+        above = torch.nonzero(s > threshold)
+        out.append(None if not above.numel() else int(s.numel() - int(above[0])))
+    return out
+
+
+def lead_summary(leads: list[int | None], success: torch.Tensor) -> dict:
+    """Median and quartiles of the lead (acting steps) of the flags raised on failing episodes."""
+    caught = [k for k, ok in zip(leads, success.tolist(), strict=True) if k is not None and not ok]
+    if not caught:
+        return {"n": 0, "median": float("nan"), "q1": float("nan"), "q3": float("nan")}
+    q = torch.quantile(
+        torch.tensor(caught, dtype=torch.float64),
+        torch.tensor([0.25, 0.5, 0.75], dtype=torch.float64),
+    )
+    return {"n": len(caught), "q1": float(q[0]), "median": float(q[1]), "q3": float(q[2])}
 
 
 def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
@@ -509,6 +596,25 @@ def format_sweep(result: dict) -> str:
     return "\n".join(lines)
 
 
+def format_thresholds(taus: dict) -> str:
+    """The any-step thresholds as prose: 'salt V > -0.1, rewardsum ...'."""
+    return ", ".join(f"{name} {tau:.4g}" for name, tau in taus.items())
+
+
+def format_leads(result: dict) -> str:
+    """The lead of each watching row's flags on failing episodes, in acting steps."""
+    lines = [
+        "| monitor | flagged failing episodes | lead: median (quartiles), steps |",
+        "|---|---|---|",
+    ]
+    for name, d in result["lead_steps"].items():
+        if not d["n"]:
+            lines.append(f"| {name} | 0 | n/a |")
+            continue
+        lines.append(f"| {name} | {d['n']} | {d['median']:.0f} ({d['q1']:.0f}-{d['q3']:.0f}) |")
+    return "\n".join(lines)
+
+
 def plot(result: dict, path: Path) -> None:
     """F1, failure recall and flag precision per monitor, and the Ensemble's sweep (PNG)."""
     import matplotlib
@@ -587,6 +693,23 @@ def save(result: dict, cfg: dict) -> Path:
         "How to read it, and what differs from the paper: [the task README](README.md).",
         "",
     ]
+    if result.get("lead_steps"):
+        md += [
+            "## Watching the whole execution",
+            "",
+            "The Ensemble flags at any step of the rollout. The rows marked 'any step' give the "
+            "value and RewardSum the same states: they flag an episode when their score at any "
+            "state the policy acted in exceeds a threshold chosen on the validation episodes "
+            f"({format_thresholds(result['any_step_validation_thresholds'])}). A flag only "
+            "helps if it comes before the failure: the lead is the number of acting steps from "
+            "the first flag to the end of a failing episode (1 = at its last acting state; "
+            f"{result.get('dt', 0.1):g} s per step), over the flagged failing episodes of all "
+            "seeds. The graph checks the value when a goal is requested (the 'salt' rows); the "
+            "any-step rows measure a monitor that keeps checking while the arm moves.",
+            "",
+            format_leads(result),
+            "",
+        ]
     if result["epsilon_sweep"]:
         md += ["## Ensemble: epsilon sweep", "", format_sweep(result), ""]
     (out / "table2.md").write_text("\n".join(md))
