@@ -193,6 +193,28 @@ class Environment(ABC):
         """
         return None
 
+    # ----------------------------------------------------- the boundary with ROS (REP 103)
+    # A task keeps its own conventions inside (the paper's heading, its action units); these
+    # four are the only place where they meet ROS's standard messages: poses with yaw
+    # counter-clockwise from +x, body-frame velocities (forward x, turn rate z, rad/s).
+    def pose_of_state(self, state: torch.Tensor) -> tuple[float, float, float, float]:
+        """A state's robot pose in the world frame as ROS has it: (x, y, z, yaw)."""
+        raise NotImplementedError(f"{self.name}: its state is no mobile robot's planar pose")
+
+    def state_of_pose(
+        self, x: float, y: float, yaw: float, speed: float | None = None
+    ) -> torch.Tensor:
+        """The state [state_dim] of a robot at (x, y) with ROS yaw; ``speed`` (m/s) if known."""
+        raise NotImplementedError(f"{self.name}: its state is no mobile robot's planar pose")
+
+    def twist_of_action(self, action: torch.Tensor) -> tuple[float, float]:
+        """The body-frame command of an action: (forward m/s, turn rate rad/s, REP 103)."""
+        raise NotImplementedError(f"{self.name}: its actions are no mobile robot's velocities")
+
+    def action_of_twist(self, forward: float, turn_rate: float) -> torch.Tensor:
+        """The action [action_dim] of a body-frame command (the inverse of twist_of_action)."""
+        raise NotImplementedError(f"{self.name}: its actions are no mobile robot's velocities")
+
     def evaluation_grid(self, shape: tuple[int, ...]) -> torch.Tensor:
         """Table I's dense grid of augmented states, ``shape`` points per axis (the env's axes)."""
         raise NotImplementedError(f"{self.name}: no dense evaluation grid (Table I)")

@@ -23,6 +23,16 @@ from salt_ros.envs.base import Box, Environment
 TWO_PI = 2.0 * math.pi
 
 
+def _wrap_pi(a: float) -> float:
+    """An angle in (-pi, pi]."""
+    a = math.fmod(a, TWO_PI)
+    if a <= -math.pi:
+        a += TWO_PI
+    elif a > math.pi:
+        a -= TWO_PI
+    return a
+
+
 @dataclass(frozen=True)
 class DubinsParams:
     """Every constant that defines the navigation task."""
@@ -264,6 +274,44 @@ class DubinsCorridor(Environment):
             "robot": {"shape": "car", "index": index, "size": 0.32},
             "trail": {"x": index["x"], "y": index["y"]},
         }
+
+    # ----------------------------------------------------- the boundary with ROS (REP 103)
+    # The paper's heading phi runs from +y towards +x (clockwise seen from above), ROS's yaw
+    # from +x towards +y: yaw = pi/2 - phi, and a positive turn rate omega (phi growing) is a
+    # clockwise turn, angular.z = -omega.
+    def pose_of_state(self, state: torch.Tensor) -> tuple[float, float, float, float]:
+        """(x, y, 0, yaw) with yaw in (-pi, pi], counter-clockwise from +x (REP 103)."""
+        x, y, phi = (float(v) for v in state.reshape(-1)[:3])
+        return x, y, 0.0, _wrap_pi(math.pi / 2 - phi)
+
+    def state_of_pose(
+        self, x: float, y: float, yaw: float, speed: float | None = None
+    ) -> torch.Tensor:
+        """The car's state at (x, y) with ROS yaw; its speed is fixed, so ``speed`` is unused."""
+        phi = math.fmod(math.pi / 2 - float(yaw), TWO_PI)
+        if phi < 0:
+            phi += TWO_PI
+        if phi >= TWO_PI:  # fmod of a value a hair below 0 plus 2 pi, in float
+            phi = 0.0
+        return torch.tensor([float(x), float(y), phi], dtype=torch.float32)
+
+    def twist_of_action(self, action: torch.Tensor) -> tuple[float, float]:
+        """(speed, -omega): the car always drives forward; omega > 0 turns it clockwise."""
+        omega = float(action.reshape(-1)[0])
+        omega = max(-self.params.omega_max, min(self.params.omega_max, omega))
+        return self.params.speed, -omega
+
+    def action_of_twist(self, forward: float, turn_rate: float) -> torch.Tensor:
+        """The action (omega = -turn_rate, clipped as step() clips); ``forward`` is the speed."""
+        if not math.isfinite(forward) or not math.isfinite(turn_rate):
+            raise InvalidInputError(f"twist ({forward}, {turn_rate}) is not finite")
+        if abs(forward - self.params.speed) > 1e-6:
+            raise InvalidInputError(
+                f"the car drives at {self.params.speed:g} m/s; a twist of {forward:g} m/s "
+                "is not one of its actions"
+            )
+        w = max(-self.params.omega_max, min(self.params.omega_max, -float(turn_rate)))
+        return torch.tensor([w], dtype=torch.float32)
 
     def value_map(self, state: torch.Tensor, n: int) -> dict | None:
         """V over the (x, y) plane at the car's heading: the map the operator page draws."""
