@@ -136,6 +136,44 @@ def test_rejecting_leaves_the_robot_idle(graph):
     assert not any(o.request_id == "ood-2" for o in c.outcomes)
 
 
+def test_a_viewer_goal_pose_is_answered_by_its_id_and_its_alternative_accepted(graph):
+    """RViz's and Foxglove's goal tool: a PoseStamped on goal_pose, ids goal_pose-1, -2, ..."""
+    from geometry_msgs.msg import PoseStamped
+
+    g, c = graph
+    pub = c.node.create_publisher(PoseStamped, interfaces.GOAL_POSE, 10)
+    assert c.spin_until(lambda: pub.get_subscription_count() > 0, 10)
+
+    def pose(x, y, frame="world"):
+        msg = PoseStamped()
+        msg.header.frame_id = frame
+        msg.header.stamp = c.node.get_clock().now().to_msg()
+        msg.pose.position.x, msg.pose.position.y = x, y
+        msg.pose.orientation.z, msg.pose.orientation.w = 0.7071068, 0.7071068  # any yaw
+        pub.publish(msg)
+
+    def answer(rid):
+        assert c.spin_until(lambda: c.suggestion(rid) is not None, 10), rid
+        return c.suggestion(rid)
+
+    c.reset(SAFE_START)
+    pose(3.0, 0.0)
+    s = answer("goal_pose-1")
+    assert s.status == GoalSuggestion.APPROVED, s.reason
+    assert (s.requested.position.x, s.requested.position.y) == (3.0, 0.0)
+    assert c.outcome("goal_pose-1").outcome == 0
+    c.reset(OOD_START)
+    pose(3.0, 2.0)
+    s = answer("goal_pose-2")
+    assert s.status == GoalSuggestion.ALTERNATIVE, s.reason
+    assert c.respond("goal_pose-2", True).ok
+    assert c.outcome("goal_pose-2").outcome == 0
+    pose(3.0, 0.0, frame="map")  # a frame the graph does not use: refused, with the reason
+    s = answer("goal_pose-3")
+    assert s.status == GoalSuggestion.INVALID and "frame" in s.reason
+    c.node.destroy_publisher(pub)
+
+
 @pytest.mark.parametrize(
     "y, x, word",
     [(float("nan"), 3.0, "not finite"), (4.0, 3.0, "outside"), (1.0, 0.0, "goal x")],

@@ -260,8 +260,16 @@ def subscribers(ros2: Ros2, topic: str, domain: str) -> int:
     return int(m.group(1)) if m else -1
 
 
-def publish_and_hear(ros2: Ros2, domain: str, tmp: Path, request: str, rid: str) -> str:
-    """``ros2 topic pub --once`` a GoalRequest; what ``ros2 topic echo`` heard answer it."""
+def publish_and_hear(
+    ros2: Ros2,
+    domain: str,
+    tmp: Path,
+    request: str,
+    rid: str,
+    topic: str = "/salt/goal_request",
+    kind: str = "salt_msgs/msg/GoalRequest",
+) -> str:
+    """``ros2 topic pub --once`` a request; what ``ros2 topic echo`` heard answer it."""
     log = tmp / f"echo_{rid}.log"
     before = subscribers(ros2, "/salt/suggestion", domain)  # the graph's own clients
     echo = ros2.start(
@@ -286,8 +294,8 @@ def publish_and_hear(ros2: Ros2, domain: str, tmp: Path, request: str, rid: str)
             "topic",
             "pub",
             "--once",
-            "/salt/goal_request",
-            "salt_msgs/msg/GoalRequest",
+            topic,
+            kind,
             request,
             domain=domain,
             timeout=60,
@@ -310,6 +318,24 @@ def test_a_request_sent_with_ros2_topic_pub_is_answered_by_ros2_run_nodes(run_gr
     # signature, so the two nodes found the same default secret on their own.
     assert re.search(r"^status: 0$", heard, re.M), heard
     assert "refused goal" not in logs["policy_executor"].read_text()
+
+
+def test_a_goal_pose_sent_with_ros2_topic_pub_is_answered_under_its_goal_pose_id(
+    run_graph, tmp_path
+):
+    """What RViz's "2D Goal Pose" sends: a PoseStamped on goal_pose, answered as goal_pose-1."""
+    ros2, domain, procs, logs = run_graph
+    heard = publish_and_hear(
+        ros2,
+        domain,
+        tmp_path,
+        "{header: {frame_id: world}, pose: {position: {x: 3.0, y: 0.0}}}",
+        "goal_pose-1",
+        topic="/salt/goal_pose",
+        kind="geometry_msgs/msg/PoseStamped",
+    )
+    assert "request_id: goal_pose-1" in heard, heard
+    assert re.search(r"^status: \d$", heard, re.M), heard
 
 
 def test_ros2_param_set_applies_live_values_and_refuses_bad_and_read_only_ones(run_graph):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import torch
+from geometry_msgs.msg import PoseStamped
 from rclpy.time import Time
 from salt_msgs.msg import GoalRequest, GoalSuggestion
 
@@ -38,6 +39,22 @@ def request_to_msg(req: Request | None, stamp=None, frame_id: str = "world") -> 
     msg.object_id = req.object_id
     msg.intent = req.intent
     return msg
+
+
+def request_from_pose(msg: PoseStamped, request_id: str) -> GoalRequest:
+    """The continuous goal request at a PoseStamped's position (a viewer's goal tool).
+
+    RViz's and Foxglove's "2D Goal Pose" publish a PoseStamped; its position is the goal, in the
+    frame its header names (checked by the filter like any request). Its orientation is not:
+    SALT's goals are places to reach, with no heading (a yaw is ignored, not refused).
+    """
+    out = GoalRequest()
+    out.header = msg.header
+    out.request_id = request_id
+    out.kind = GoalRequest.CONTINUOUS
+    p = msg.pose.position
+    out.position.x, out.position.y, out.position.z = float(p.x), float(p.y), float(p.z)
+    return out
 
 
 def decision_to_msg(d: Decision, stamp, frame_id: str = "world") -> GoalSuggestion:

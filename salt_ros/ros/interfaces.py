@@ -28,6 +28,7 @@ BODY_FRAME = "base_link"
 STATE = "state"  # salt_msgs/StateStamped, sim_bridge -> everyone, at the control rate
 ACTION = "action"  # salt_msgs/ActionStamped, policy_executor -> sim_bridge
 GOAL_REQUEST = "goal_request"  # salt_msgs/GoalRequest, anyone -> goal_filter
+GOAL_POSE = "goal_pose"  # geometry_msgs/PoseStamped, a viewer's goal tool -> goal_filter
 SUGGESTION = "suggestion"  # salt_msgs/GoalSuggestion, goal_filter -> anyone
 ACTIVE_GOAL = "active_goal"  # salt_msgs/GoalRequest, latched, policy_executor -> monitor
 OUTCOME = "outcome"  # salt_msgs/ExecutionOutcome, policy_executor -> anyone

@@ -1,9 +1,10 @@
 """goal_filter: answers every goal request with a checked decision; executes only checked goals.
 
-Subscribes /salt/goal_request, decides with the core GoalFilter (continuous Gaussian search
-over the reach_avoid_monitor's /salt/evaluate_goals), publishes /salt/suggestion, serves
-/salt/respond for the person's answer, and hands approved goals to the policy_executor's
-/salt/execute_goal action, signed and with a deadline (salt_ros.safety.handover). A hand-over
+Subscribes goal_request (and goal_pose, a viewer's PoseStamped goal), decides with the core
+GoalFilter (continuous Gaussian search over the reach_avoid_monitor's evaluate_goals), publishes
+suggestion, serves respond for the person's answer, and hands approved goals to the
+policy_executor's execute_goal action (names relative to the graph's namespace, /salt by
+default), signed and with a deadline (salt_ros.safety.handover). A hand-over
 that is not confirmed in time is answered UNAVAILABLE ("nothing executed"): the executor
 refuses the goal after its deadline, and a confirmation that still arrives later is cancelled
 at once. The decision rules live in salt_ros.safety.goal_filter.
@@ -22,6 +23,7 @@ import torch
 from action_msgs.msg import GoalInfo
 from action_msgs.srv import CancelGoal
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -48,7 +50,12 @@ from salt_ros.ros.common import (
     run,
     server_of,
 )
-from salt_ros.ros.conversions import decision_to_msg, request_from_msg, request_to_msg
+from salt_ros.ros.conversions import (
+    decision_to_msg,
+    request_from_msg,
+    request_from_pose,
+    request_to_msg,
+)
 from salt_ros.safety.goal_filter import (
     Decision,
     Evaluation,
@@ -248,6 +255,11 @@ class GoalFilterNode(Node):
         self.create_subscription(
             GoalRequest, names.GOAL_REQUEST, self.on_request, names.REQUESTS, callback_group=intake
         )
+        # A viewer's goal tool (RViz, Foxglove: PoseStamped): request ids goal_pose-1, -2, ...
+        self.poses = 0
+        self.create_subscription(
+            PoseStamped, names.GOAL_POSE, self.on_goal_pose, 10, callback_group=intake
+        )
         self.create_service(
             RespondToSuggestion, names.RESPOND, self.on_respond, callback_group=self.serial
         )
@@ -395,6 +407,11 @@ class GoalFilterNode(Node):
         if stamp > 0:  # the client's stamp: transport and intake delay, same-clock hosts only
             self.intake.append(1e-6 * (self.get_clock().now().nanoseconds - stamp))
         self.queue.submit(msg)
+
+    def on_goal_pose(self, msg: PoseStamped) -> None:
+        """A goal from a viewer's goal tool: a continuous request with the next goal_pose id."""
+        self.poses += 1
+        self.on_request(request_from_pose(msg, f"goal_pose-{self.poses}"))
 
     # ------------------------------------------------ the scheduler's Handler (decision thread)
     def failed(self, msg: GoalRequest, why: str) -> Decision:
