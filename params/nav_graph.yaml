@@ -13,6 +13,11 @@
     real_time_factor: 1.0       # simulated s per wall s; tests and demos run faster
     action_timeout: 0.35        # simulated s a command is held before the robot is stopped
     initial_state: [-3.0, 0.0, 1.5707963]
+/**/robot_adapter:               # in place of sim_bridge: a robot speaking Odometry / Twist
+  ros__parameters:
+    odom_frame: world           # odometry in another frame is refused (the run then stops)
+    command_timeout: 0.35       # s a command is used before the robot is sent the zero twist
+    stop_rate_hz: 20.0          # Hz of the zero twist while the robot must stand still
 /**/reach_avoid_monitor:
   ros__parameters:
     monitor: salt

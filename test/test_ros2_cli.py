@@ -50,12 +50,14 @@ GRAPH = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter")
 #: What each node, started alone, must say it waits for (bag_recorder records what it finds).
 WAITS_FOR = {
     "sim_bridge": "policy_executor (publishing /salt/action)",
-    "reach_avoid_monitor": "sim_bridge (publishing /salt/state)",
-    "policy_executor": "sim_bridge (publishing /salt/state), reach_avoid_monitor",
+    "robot_adapter": "the robot (publishing /salt/odom), policy_executor "
+    "(publishing /salt/action)",
+    "reach_avoid_monitor": "sim_bridge or robot_adapter (publishing /salt/state)",
+    "policy_executor": "sim_bridge or robot_adapter (publishing /salt/state), reach_avoid_monitor",
     "goal_filter": "reach_avoid_monitor (service /salt/evaluate_goals), policy_executor "
     "(action /salt/execute_goal)",
     "human_interface": "goal_filter (publishing /salt/suggestion)",
-    "web_interface": "sim_bridge (publishing /salt/state), goal_filter",
+    "web_interface": "sim_bridge or robot_adapter (publishing /salt/state), goal_filter",
 }
 
 
@@ -421,3 +423,37 @@ def test_ros2_launch_brings_the_graph_up_answers_and_stops_on_ctrl_c(
     # Every node the launch started ended cleanly (launch reports each exit code).
     assert not re.search(r"process has died|exit code [1-9-]", text), text[-4000:]
     assert len(re.findall(r"process has finished cleanly", text)) >= len(GRAPH) + 1, text[-4000:]
+
+
+def test_ros2_launch_without_the_simulator_drives_a_robot_that_speaks_odometry(ros2, tmp_path):
+    """``robot:=odometry``: robot_adapter in place of sim_bridge, a stand-in robot behind it."""
+    domain = _domain(300)
+    log = tmp_path / "launch.log"
+    robot_log = tmp_path / "robot.log"
+    with open(robot_log, "w") as out:  # the robot: Odometry out, Twist in, nothing of SALT
+        robot = subprocess.Popen(
+            [sys.executable, str(Path(__file__).with_name("standin_robot.py")), "--x=-3"],
+            env={**ros2.env, "ROS_DOMAIN_ID": domain},
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+    proc = ros2.start(
+        log, "launch", "salt_ros", "salt_nav.launch.py", "robot:=odometry", domain=domain
+    )
+    try:
+        assert wait_for(log, r"\[goal_filter-\d+\].*ready: ", 180, [proc]), log.read_text()[-4000:]
+        listed = ros2.run("node", "list", "--no-daemon", "--spin-time", "2", domain=domain)
+        names = set(listed.stdout.split())
+        assert "/salt/robot_adapter" in names and "/salt/sim_bridge" not in names, names
+        heard = publish_and_hear(
+            ros2, domain, tmp_path, "{request_id: l-robot, kind: 0, position: {x: 3.0}}", "l-robot"
+        )
+        assert "request_id: l-robot" in heard, (heard, log.read_text()[-4000:])
+        assert re.search(r"^status: 0$", heard, re.M), heard  # approved: the robot drives
+    finally:
+        code = ctrl_c(proc, timeout=60)
+        ctrl_c(robot, timeout=10)
+    text = log.read_text()
+    assert code == 0, (code, text[-4000:])
+    assert "Traceback" not in text, text[-4000:]

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from salt_ros.ros.interfaces import NAMESPACE, NODES, SIGNED
+from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED
 from salt_ros.safety.handover import make_secret_file
 
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
@@ -188,6 +188,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--params", default=None, help="params file (default: the task's shipped)")
     ap.add_argument("--rtf", type=float, default=None, help="sim_bridge real_time_factor")
     ap.add_argument("--human", default=None, help="human_interface mode")
+    ap.add_argument(
+        "--robot",
+        choices=["sim", "odometry"],
+        default="sim",
+        help="sim: the task's simulator; odometry: your robot through robot_adapter "
+        "(odom in, cmd_vel out)",
+    )
     args = ap.parse_args(argv)
     params = args.params or get_task(args.task).graph_config
     if not Path(params).is_file():
@@ -200,7 +207,8 @@ def main(argv: list[str] | None = None) -> None:
     if stop["now"]:  # asked to stop while the arguments were read: nothing runs yet
         sys.exit(130 if stop["interrupted"] else 143)
     graph = Graph(params, nodes=(), overrides=over)
-    for name in NODES:  # one at a time, so that a Ctrl-C during start-up starts no more
+    nodes = [ADAPTER if n == "sim_bridge" and args.robot == "odometry" else n for n in NODES]
+    for name in nodes:  # one at a time, so that a Ctrl-C during start-up starts no more
         if stop["now"]:
             break
         graph.start(name)

@@ -16,6 +16,8 @@ NAMESPACE = "/salt"
 #: The nodes of a graph, in start order; the recorder is optional.
 NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
 RECORDER = "bag_recorder"
+#: What stands in for sim_bridge in front of a real robot (Odometry in, Twist out).
+ADAPTER = "robot_adapter"
 #: The nodes that share the hand-over secret (parameter ``handover_secret_file``).
 SIGNED = ("goal_filter", "policy_executor")
 
@@ -33,6 +35,8 @@ SUGGESTION = "suggestion"  # salt_msgs/GoalSuggestion, goal_filter -> anyone
 ACTIVE_GOAL = "active_goal"  # salt_msgs/GoalRequest, latched, policy_executor -> monitor
 OUTCOME = "outcome"  # salt_msgs/ExecutionOutcome, policy_executor -> anyone
 MONITOR = "monitor"  # salt_msgs/MonitorStatus, reach_avoid_monitor -> anyone
+ODOM = "odom"  # nav_msgs/Odometry, a robot -> robot_adapter (in place of sim_bridge)
+CMD_VEL = "cmd_vel"  # geometry_msgs/Twist, robot_adapter -> the robot's base
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, absolute on purpose
 
 # Services and the action.

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from salt_ros.ros.interfaces import NAMESPACE, NODES, SIGNED
+from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED
 
 #: How the launch serves the person: ``terminal`` starts no human_interface (a launched
 #: process cannot read the terminal: run ``ros2 run salt_ros human_interface`` in one), ``web``
 #: starts the operator web page, ``accept`` / ``reject`` a scripted human_interface.
 OPERATORS = ("terminal", "web", "accept", "reject")
+#: What the graph drives: ``sim`` the task's simulator (sim_bridge), ``odometry`` a robot of
+#: one's own that speaks nav_msgs/Odometry and geometry_msgs/Twist (robot_adapter).
+ROBOTS = ("sim", "odometry")
 
 
 def graph_launch_description(params_file: str):
@@ -17,7 +20,8 @@ def graph_launch_description(params_file: str):
     ``handover_secret_file`` launch argument, or by default the user's own
     (``$ROS_HOME/salt_ros/handover.secret``, made on first use), which a node started later
     with ``ros2 run`` shares too.
-    The ``operator`` launch argument (one of :data:`OPERATORS`) says who answers suggestions.
+    The ``operator`` launch argument (one of :data:`OPERATORS`) says who answers suggestions,
+    and ``robot`` (one of :data:`ROBOTS`) whether the simulator or one's own robot is driven.
     """
     import os
 
@@ -53,7 +57,17 @@ def graph_launch_description(params_file: str):
     def when(value: str):
         return IfCondition(EqualsSubstitution(operator, value))
 
-    nodes = [node(name) for name in NODES if name != "human_interface"]
+    robot = LaunchConfiguration("robot")
+
+    def robot_is(value: str):
+        return IfCondition(EqualsSubstitution(robot, value))
+
+    nodes = [
+        node(name, robot_is("sim") if name == "sim_bridge" else None)
+        for name in NODES
+        if name != "human_interface"
+    ]
+    nodes.append(node(ADAPTER, robot_is("odometry")))
     nodes += [
         node("web_interface", when("web")),
         node("human_interface", when("accept"), {"mode": "accept"}),
@@ -81,6 +95,13 @@ def graph_launch_description(params_file: str):
                 default_value="terminal",
                 choices=list(OPERATORS),
                 description="who answers suggestions: " + ", ".join(OPERATORS),
+            ),
+            DeclareLaunchArgument(
+                "robot",
+                default_value="sim",
+                choices=list(ROBOTS),
+                description="sim: the task's simulator (sim_bridge); odometry: your robot, "
+                "through robot_adapter (odom in, cmd_vel out; docs/your_robot.md)",
             ),
             *nodes,
         ]

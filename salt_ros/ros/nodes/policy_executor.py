@@ -128,7 +128,7 @@ class PolicyExecutor(Node):
             self,
             dict(
                 [
-                    publisher_of(state_sub, "sim_bridge"),
+                    publisher_of(state_sub, "sim_bridge or robot_adapter"),
                     publisher_of(monitor_sub, "reach_avoid_monitor"),
                 ]
             ),

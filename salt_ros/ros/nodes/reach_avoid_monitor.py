@@ -128,7 +128,7 @@ class ReachAvoidMonitor(Node):
         self.create_timer(1.0, self.publish_diagnostics)
         Needs(
             self,
-            dict([publisher_of(state_sub, "sim_bridge")]),
+            dict([publisher_of(state_sub, "sim_bridge or robot_adapter")]),
             "every evaluation is answered 'no state received yet' (not ok)",
         )
 

@@ -195,7 +195,7 @@ class WebInterface(Node):
             self,
             dict(
                 [
-                    publisher_of(state_sub, "sim_bridge"),
+                    publisher_of(state_sub, "sim_bridge or robot_adapter"),
                     publisher_of(suggestion_sub, "goal_filter"),
                     *([server_of(self.map_cli, "reach_avoid_monitor")] if self.maps else []),
                 ]
