@@ -51,6 +51,7 @@ setup(
             "bag_recorder = salt_ros.ros.nodes.bag_recorder:main",
             "sim_bridge = salt_ros.ros.nodes.sim_bridge:main",
             "robot_adapter = salt_ros.ros.nodes.robot_adapter:main",
+            "scene_markers = salt_ros.ros.nodes.scene_markers:main",
             "reach_avoid_monitor = salt_ros.ros.nodes.reach_avoid_monitor:main",
             "policy_executor = salt_ros.ros.nodes.policy_executor:main",
             "goal_filter = salt_ros.ros.nodes.goal_filter:main",

@@ -39,6 +39,12 @@
     seed: 0
     similarity:
       measure: euclidean        # between object positions; or sirl / cosine / llm with an intent
+/**/scene_markers:               # visualization_msgs/MarkerArray on scene: RViz, Foxglove, bags
+  ros__parameters:
+    rate_hz: 5.0
+    trail_length: 2000
+    value_map_size: 0          # points per side of the value map (0: none)
+    value_map_period: 2.0
 /**/human_interface:
   ros__parameters:
     mode: interactive           # type `object red_mug drinking soup`; answer y / n

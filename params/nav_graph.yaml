@@ -44,6 +44,12 @@
       inset: 0.2                # m, as calibrated (params/nav_offline.yaml search.inset)
     similarity:
       measure: euclidean        # continuous goals: euclidean; object goals: also cosine, llm, sirl
+/**/scene_markers:               # visualization_msgs/MarkerArray on scene: RViz, Foxglove, bags
+  ros__parameters:
+    rate_hz: 5.0
+    trail_length: 2000
+    value_map_size: 31          # points per side of the value map (0: none)
+    value_map_period: 2.0
 /**/human_interface:
   ros__parameters:
     mode: interactive           # interactive | accept | reject | file

@@ -18,6 +18,7 @@ hash rclpy reports for the type, and to the one rosbags computes from the defini
 the latched value).
 """
 
+import json
 import math
 import os
 import signal
@@ -855,3 +856,120 @@ def test_replaying_the_session_gives_the_same_decisions(tmp_path):
     assert result["outcome_agreement"] == 1.0 and result["executed"] == 2, result["rows"]
     shifts = [r["proposal_shift_m"] for r in result["rows"] if "proposal_shift_m" in r]
     assert shifts and max(shifts) < 1e-6  # the seeded search proposes the same goal
+
+
+# ------------------------------------------------------------ the viewers' scene in the bags
+def _scene_and_states(path):
+    """(MarkerArrays, StateStampeds, GoalSuggestions) of a bag, decoded by rosbags."""
+    _, back, _ = _read_with_rosbags(path)
+    pick = {
+        topic: [m for t, _, m, _ in back if t == topic]
+        for topic in ("/salt/scene", "/salt/state", "/salt/suggestion")
+    }
+    return pick["/salt/scene"], pick["/salt/state"], pick["/salt/suggestion"]
+
+
+def test_the_navigation_bag_carries_markers_that_match_the_task():
+    """Walls where the task's margins put them, the car at recorded states with REP 103 yaw."""
+    import math
+
+    import torch
+
+    from salt_ros.envs import make_env
+
+    env = make_env("dubins")
+    scenes, states, suggestions = _scene_and_states(BAG)
+    assert len(scenes) > 20
+    every = [m for a in scenes for m in a.markers]
+    assert {m.header.frame_id for m in every} == {names.WORLD_FRAME}
+    walls = sorted(
+        (round(m.pose.position.x - m.scale.x / 2, 6), round(m.pose.position.y - m.scale.y / 2, 6))
+        for m in scenes[-1].markers
+        if m.ns == "walls"
+    )
+    want = sorted((round(x0, 6), round(y0, 6)) for x0, y0, _, _ in env.scene()["walls"])
+    assert walls == want
+    # Each car arrow sits at a recorded state, turned by yaw = pi/2 - phi (REP 103).
+    recorded = {(round(s.state[0], 6), round(s.state[1], 6)): s.state[2] for s in states}
+    cars = [m for a in scenes for m in a.markers if m.ns == "robot"]
+    assert cars and all(m.type == 0 for m in cars)  # ARROW
+    matched = 0
+    for m in cars:
+        phi = recorded.get((round(m.pose.position.x, 6), round(m.pose.position.y, 6)))
+        if phi is None:
+            continue  # a state the recorder missed (it is not lockstepped with the viewer)
+        matched += 1
+        yaw = 2 * math.atan2(m.pose.orientation.z, m.pose.orientation.w)
+        want_yaw = env.pose_of_state(torch.tensor([0.0, 0.0, phi]))[3]
+        assert math.isclose(math.cos(yaw), math.cos(want_yaw), abs_tol=1e-6)
+        assert math.isclose(math.sin(yaw), math.sin(want_yaw), abs_tol=1e-6)
+    assert matched >= len(cars) // 2
+    # The proposal of the session's ALTERNATIVE is drawn where the filter proposed it.
+    alt = next(s for s in suggestions if s.status == 1)
+    proposed = [m for a in scenes for m in a.markers if m.ns == "proposed"]
+    where = (alt.proposed.position.x, alt.proposed.position.y)
+    assert any((m.pose.position.x, m.pose.position.y) == where for m in proposed)
+    # The executed path and the monitor's value map are there too.
+    assert any(m.ns == "trail" and len(m.points) > 10 for a in scenes for m in a.markers)
+    maps = [m for a in scenes for m in a.markers if m.ns == "value_map"]
+    assert maps and len(maps[-1].points) == len(maps[-1].colors) == 31 * 31
+
+
+def test_the_tabletop_bag_carries_its_objects_at_recorded_states():
+    from salt_ros.envs import make_env
+
+    env = make_env("robosuite")
+    scenes, states, _ = _scene_and_states(MANIP_BAG)
+    assert scenes
+    objects = {o["id"]: o for o in env.scene()["objects"]}
+    ix = objects["red_mug"]["index"]
+    places = {(round(s.state[ix["x"]], 6), round(s.state[ix["y"]], 6)) for s in states}
+    seen = matched = 0
+    for a in scenes:
+        drawn = {m.text: m for m in a.markers if m.ns == "objects"}
+        if not drawn:
+            continue
+        seen += 1
+        assert set(drawn) == set(objects)
+        for oid, m in drawn.items():
+            assert m.header.frame_id == names.WORLD_FRAME
+            assert m.scale.x == pytest.approx(2 * objects[oid]["radius"])
+        mug = drawn["red_mug"].pose.position
+        matched += (round(mug.x, 6), round(mug.y, 6)) in places  # the mug where a state had it
+    assert seen > 3 and matched >= seen // 2
+
+
+def test_the_foxglove_layout_names_only_topics_and_fields_the_bags_carry():
+    """foxglove/salt_layout.json: panels that exist in its tree, topics of the shipped bags."""
+    layout = json.loads((BAG.parents[1] / "foxglove" / "salt_layout.json").read_text())
+    panels = layout["configById"]
+
+    def leaves(node):
+        if isinstance(node, str):
+            return [node]
+        assert node["direction"] in ("row", "column") and 0 < node["splitPercentage"] < 100
+        return leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)
+    want = {
+        "/salt/scene": "visualization_msgs/msg/MarkerArray",
+        "/salt/suggestion": "salt_msgs/msg/GoalSuggestion",
+        "/salt/outcome": "salt_msgs/msg/ExecutionOutcome",
+        "/salt/monitor": "salt_msgs/msg/MonitorStatus",
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    }
+    named = set()
+    for pid, cfg in panels.items():
+        kind = pid.split("!")[0]
+        named |= set(cfg.get("topics", {}))
+        named |= {cfg[k] for k in ("topicPath", "topicToRender") if k in cfg}
+        for path in cfg.get("paths", []):
+            topic, field = path["value"].split(".")
+            named.add(topic)
+            assert field in MonitorStatus.get_fields_and_field_types(), path
+        assert kind in ("3D", "RawMessages", "Plot", "DiagnosticSummary"), pid
+    assert named == set(want)
+    for bag in (BAG, MANIP_BAG):
+        topics = bag_topics(bag)
+        for topic, kind in want.items():
+            assert topics[topic]["type"] == kind, (bag.name, topic)

@@ -57,6 +57,7 @@ WAITS_FOR = {
     "goal_filter": "reach_avoid_monitor (service /salt/evaluate_goals), policy_executor "
     "(action /salt/execute_goal)",
     "human_interface": "goal_filter (publishing /salt/suggestion)",
+    "scene_markers": "a bridge (publishing /salt/state)",
     "web_interface": "sim_bridge or robot_adapter (publishing /salt/state), goal_filter",
 }
 

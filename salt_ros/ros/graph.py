@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED
+from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED, VIEWER
 from salt_ros.safety.handover import make_secret_file
 
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
@@ -208,6 +208,7 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(130 if stop["interrupted"] else 143)
     graph = Graph(params, nodes=(), overrides=over)
     nodes = [ADAPTER if n == "sim_bridge" and args.robot == "odometry" else n for n in NODES]
+    nodes.insert(-1, VIEWER)  # the markers for RViz and Foxglove, before the person's node
     for name in nodes:  # one at a time, so that a Ctrl-C during start-up starts no more
         if stop["now"]:
             break

@@ -16,6 +16,8 @@ NAMESPACE = "/salt"
 #: The nodes of a graph, in start order; the recorder is optional.
 NODES = ("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter", "human_interface")
 RECORDER = "bag_recorder"
+#: The viewers' scene (markers), started with the graph, the sessions and the launch.
+VIEWER = "scene_markers"
 #: What stands in for sim_bridge in front of a real robot (Odometry in, Twist out).
 ADAPTER = "robot_adapter"
 #: The nodes that share the hand-over secret (parameter ``handover_secret_file``).
@@ -35,6 +37,7 @@ SUGGESTION = "suggestion"  # salt_msgs/GoalSuggestion, goal_filter -> anyone
 ACTIVE_GOAL = "active_goal"  # salt_msgs/GoalRequest, latched, policy_executor -> monitor
 OUTCOME = "outcome"  # salt_msgs/ExecutionOutcome, policy_executor -> anyone
 MONITOR = "monitor"  # salt_msgs/MonitorStatus, reach_avoid_monitor -> anyone
+SCENE = "scene"  # visualization_msgs/MarkerArray, scene_markers -> RViz, Foxglove, bags
 ODOM = "odom"  # nav_msgs/Odometry, a robot -> robot_adapter (in place of sim_bridge)
 CMD_VEL = "cmd_vel"  # geometry_msgs/Twist, robot_adapter -> the robot's base
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, absolute on purpose

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED
+from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED, VIEWER
 
 #: How the launch serves the person: ``terminal`` starts no human_interface (a launched
 #: process cannot read the terminal: run ``ros2 run salt_ros human_interface`` in one), ``web``
@@ -68,6 +68,7 @@ def graph_launch_description(params_file: str):
         if name != "human_interface"
     ]
     nodes.append(node(ADAPTER, robot_is("odometry")))
+    nodes.append(node(VIEWER))  # markers for RViz and Foxglove: watches, never commands
     nodes += [
         node("web_interface", when("web")),
         node("human_interface", when("accept"), {"mode": "accept"}),

@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     from salt_ros.ros.bags import bag_summary
     from salt_ros.ros.client import GraphClient
     from salt_ros.ros.graph import Graph
-    from salt_ros.ros.interfaces import NODES, RECORDER
+    from salt_ros.ros.interfaces import NODES, RECORDER, VIEWER
 
     bag = Path(args.bag)
     if bag.exists():
@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.monotonic()
     graph = Graph(
         args.params,
-        nodes=(*NODES, RECORDER),
+        nodes=(*NODES, VIEWER, RECORDER),  # the recorder last: it records what it finds
         overrides={
             **lockstep_overrides(args.rtf),
             "human_interface": ["mode:=accept"],
