@@ -89,7 +89,7 @@ def main() -> None:
                 why = s.reason.split(" (")[0][:60]
                 unavailable[why] = unavailable.get(why, 0) + 1
         c.spin_until(lambda: False, 1.5)  # a fresh diagnostics message with the stage medians
-        f = c.diagnostics.get("salt_ros/goal_filter", {})
+        f = c.status("goal_filter")
         stages = {k: float(v) for k, v in f.items() if k.startswith("median_")}
         p50, p99 = percentiles(lat)
         return {
@@ -105,7 +105,7 @@ def main() -> None:
         """Publish n requests at `rate` per second; latency of each from its publication."""
         c.reset(SAFE_START)  # a fresh episode: goals are decided, not refused as "over"
         c.spin_until(lambda: False, 1.2)  # a fresh diagnostics message: the decision count
-        published0 = int(c.diagnostics.get("salt_ros/goal_filter", {}).get("decisions", 0))
+        published0 = int(c.status("goal_filter").get("decisions", 0))
         sent_at, k0 = {}, len(arrivals)
         t_start = time.perf_counter()
         for i in range(n):
@@ -128,7 +128,7 @@ def main() -> None:
         if os.environ.get("BENCH_DUMP"):
             Path(os.environ["BENCH_DUMP"] + f"{tag}.json").write_text(json.dumps(seen))
         c.spin_until(lambda: False, 1.2)
-        published = int(c.diagnostics.get("salt_ros/goal_filter", {}).get("decisions", 0))
+        published = int(c.status("goal_filter").get("decisions", 0))
         p50, p99 = percentiles(lat)
         return {
             "rate": rate,

@@ -63,15 +63,10 @@ def main() -> None:
         r["states_back_s"] = time.monotonic() - t_up
         r["moved_after_cut_m"] = c.states[-1].state[0] - x_cut
         c.spin_until(
-            lambda: (
-                "STOPPED"
-                in c.diagnostics.get("salt_ros/policy_executor", {}).get("last_outcome", "")
-            ),
+            lambda: "STOPPED" in c.status("policy_executor").get("last_outcome", ""),
             10,
         )
-        r["executor_last_outcome"] = c.diagnostics.get("salt_ros/policy_executor", {}).get(
-            "last_outcome", ""
-        )
+        r["executor_last_outcome"] = c.status("policy_executor").get("last_outcome", "")
         # Recovery: the next approval, then the goal reached.
         t_rec = time.monotonic()
         c.spin_until(lambda: c.reset(SAFE_START), 30)

@@ -155,11 +155,11 @@ def test_a_paused_executor_never_runs_the_goal_the_filter_gave_up_on(graph):
     # The executor's diagnostics (1 Hz) say so once it has taken the late goal: a message
     # published before that (right after SIGCONT) still reads 0.
     def refused() -> bool:
-        ex = c.diagnostics.get("salt_ros/policy_executor", {})
+        ex = c.status("policy_executor")
         return int(ex.get("refused_goals", 0)) >= 1
 
-    assert c.spin_until(refused, 15), c.diagnostics.get("salt_ros/policy_executor")
-    ex = c.diagnostics["salt_ros/policy_executor"]
+    assert c.spin_until(refused, 15), c.status("policy_executor")
+    ex = c.status("policy_executor")
     assert "deadline" in ex["last_refusal"], ex
     assert abs(c.states[-1].state[0] - SAFE_START[0]) < 1e-6  # the car never moved
     REPORT.append(
@@ -189,12 +189,10 @@ def test_goals_that_bypass_the_filter_are_refused(graph):
     c.spin_until(lambda: False, 1.0)
     assert c.moving_commands_since(t0) == 0
     assert c.spin_until(
-        lambda: (
-            int(c.diagnostics.get("salt_ros/policy_executor", {}).get("refused_goals", 0)) >= 3
-        ),
+        lambda: int(c.status("policy_executor").get("refused_goals", 0)) >= 3,
         5,
     )
-    assert "not signed" in c.diagnostics["salt_ros/policy_executor"]["last_refusal"]
+    assert "not signed" in c.status("policy_executor")["last_refusal"]
     client.destroy()
     REPORT.append({"fault": "3 unsigned or forged goals sent to the executor", "moved": False})
 

@@ -229,14 +229,15 @@ def test_monitor_and_filter_publish_diagnostics(graph):
             seen[st.name] = {kv.key: kv.value for kv in st.values}
 
     c.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    names = {f"salt_ros/{n}" for n in ("reach_avoid_monitor", "goal_filter", "policy_executor")}
+    # namespaced: two robots' graphs do not collide on the absolute /diagnostics
+    names = {f"/salt/{n}" for n in ("reach_avoid_monitor", "goal_filter", "policy_executor")}
     assert c.spin_until(lambda: names <= set(seen), 10), seen
-    mon = seen["salt_ros/reach_avoid_monitor"]
+    mon = seen["/salt/reach_avoid_monitor"]
     assert mon["model_loaded"] == "True" and math.isfinite(float(mon["state_age_s"]))
     assert "sha256:" in mon["model"] and "loop_ms" in mon
-    filt = seen["salt_ros/goal_filter"]
+    filt = seen["/salt/goal_filter"]
     assert filt["monitor_ready"] == "True" and filt["executor_ready"] == "True"
     assert int(filt["decisions"]) >= 1
     assert int(filt["late_handovers_cancelled"]) == 0
-    ex = seen["salt_ros/policy_executor"]
+    ex = seen["/salt/policy_executor"]
     assert int(ex["refused_goals"]) == 0 and ex["last_refusal"] == ""

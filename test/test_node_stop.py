@@ -45,7 +45,7 @@ def working_pair():
     try:
         # spinning: states flow and the monitor has them (its diagnostics say so)
         def monitor_fed():
-            diag = client.diagnostics.get("salt_ros/reach_avoid_monitor", {})
+            diag = client.status("reach_avoid_monitor")
             return float(diag.get("state_age_s", "inf")) < 1.0
 
         ready = client.spin_until(lambda: monitor_fed() and len(client.states) > 3, 90.0)

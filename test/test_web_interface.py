@@ -244,7 +244,7 @@ def test_operator_requests_a_refused_goal_accepts_the_suggestion_and_sees_it_rea
             driver,
             "diagnostics of every node",
             lambda d: (
-                {f"salt_ros/{n}" for n in nodes}
+                {f"/salt/{n}" for n in nodes}
                 <= {
                     r.get_attribute("data-name")
                     for r in d.find_elements(By.CSS_SELECTOR, "#diagnostics tr")

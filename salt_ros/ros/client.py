@@ -22,6 +22,7 @@ class GraphClient:
 
     def __init__(self, name: str = "salt_client", namespace: str = names.NAMESPACE):
         self.node = Node(name, namespace=namespace)
+        self.namespace = namespace
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.pub = self.node.create_publisher(GoalRequest, names.GOAL_REQUEST, names.REQUESTS)
@@ -39,6 +40,10 @@ class GraphClient:
         self.states_cli = self.node.create_client(EvaluateStates, names.EVALUATE_STATES)
         self.diagnostics: dict[str, dict[str, str]] = {}  # latest key/values per status name
         self.node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, 10)
+
+    def status(self, node: str) -> dict[str, str]:
+        """The latest diagnostic values of one of the graph's nodes ({} before the first)."""
+        return self.diagnostics.get(names.status_name(node, self.namespace), {})
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -68,9 +73,9 @@ class GraphClient:
             return max(0.0, deadline - time.monotonic())
 
         def filter_ready() -> bool:
-            d = self.diagnostics.get("salt_ros/goal_filter", {})
-            m = self.diagnostics.get("salt_ros/reach_avoid_monitor", {})
-            e = self.diagnostics.get("salt_ros/policy_executor", {})
+            d = self.status("goal_filter")
+            m = self.status("reach_avoid_monitor")
+            e = self.status("policy_executor")
             peers = d.get("monitor_ready") == "True" and d.get("executor_ready") == "True"
             # The monitor and the executor have states (the executor refuses goals until then),
             # and hear each other: discovery goes pair by pair, and a run whose values do not

@@ -199,10 +199,15 @@ def non_negative(value) -> str | None:
     return None if value >= 0 else "must be >= 0"
 
 
-def diagnostics(node: Node, name: str, level: int, message: str, values: dict) -> DiagnosticArray:
-    """A DiagnosticArray with one status for this node."""
+def diagnostics(node: Node, level: int, message: str, values: dict) -> DiagnosticArray:
+    """A DiagnosticArray with one status for this node, named by its fully qualified name.
+
+    /diagnostics is absolute (what aggregators read): the namespace in the name keeps two
+    robots' graphs (``/robot1/goal_filter``, ``/robot2/goal_filter``) apart there.
+    """
     arr = DiagnosticArray()
     arr.header.stamp = node.get_clock().now().to_msg()
+    name = node.get_fully_qualified_name()
     st = DiagnosticStatus(level=bytes([level]), name=name, message=message)
     st.hardware_id = "salt_ros"
     st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

@@ -28,6 +28,13 @@ SIGNED = ("goal_filter", "policy_executor")
 WORLD_FRAME = "world"
 BODY_FRAME = "base_link"
 
+
+
+def status_name(node: str, namespace: str = NAMESPACE) -> str:
+    """The /diagnostics status name of a graph's node: its fully qualified name."""
+    return f"{namespace.rstrip('/')}/{node}"
+
+
 # Topics.
 STATE = "state"  # salt_msgs/StateStamped, sim_bridge -> everyone, at the control rate
 ACTION = "action"  # salt_msgs/ActionStamped, policy_executor -> sim_bridge

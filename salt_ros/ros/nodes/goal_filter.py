@@ -600,7 +600,6 @@ class GoalFilterNode(Node):
         self.diag.publish(
             diagnostics(
                 self,
-                "salt_ros/goal_filter",
                 level,
                 f"{' and '.join(missing)} unavailable" if missing else "ok",
                 {

@@ -173,7 +173,6 @@ class PolicyExecutor(Node):
         self.diag.publish(
             diagnostics(
                 self,
-                "salt_ros/policy_executor",
                 level,
                 f"executing {run_.request_id!r}" if run_ is not None else "idle",
                 {

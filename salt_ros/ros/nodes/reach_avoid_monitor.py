@@ -250,7 +250,6 @@ class ReachAvoidMonitor(Node):
         self.diag.publish(
             diagnostics(
                 self,
-                "salt_ros/reach_avoid_monitor",
                 level,
                 msg,
                 {

@@ -76,7 +76,6 @@ PROTOCOL = 1
 #: s the page's value map waits for the monitor's answer before trying again.
 MAP_TIMEOUT_S = 5.0
 #: The monitor's diagnostics status, where its operating point is read.
-MONITOR_STATUS = "salt_ros/reach_avoid_monitor"
 
 
 def _level(st: DiagnosticStatus) -> int:
@@ -289,7 +288,7 @@ class WebInterface(Node):
         """Each node's newest diagnostic status; the monitor's operating point from its own."""
         for st in m.status:
             lv = _level(st)
-            if st.name == MONITOR_STATUS:
+            if st.name == names.status_name("reach_avoid_monitor", self.get_namespace()):
                 self.monitor_operating_point({kv.key: kv.value for kv in st.values})
             self.hub.post(
                 "diagnostics",
@@ -331,7 +330,6 @@ class WebInterface(Node):
         self.diag.publish(
             diagnostics(
                 self,
-                "salt_ros/web_interface",
                 DiagnosticStatus.WARN[0] if stale else DiagnosticStatus.OK[0],
                 "no fresh state" if stale else "ok",
                 {
