@@ -21,6 +21,7 @@ import socket
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
 from pathlib import Path
 
@@ -296,6 +297,69 @@ def test_a_port_it_cannot_serve_on_is_refused_at_start(busy):
     assert proc.returncode == 2, out
     assert "refusing to start" in out and "Traceback" not in out, out
     assert ("cannot serve on" if busy else "'port'") in out, out
+
+
+def raw_handshake(port: int, host: str, path: str = "/ws", origin: str | None = None) -> str:
+    """The status line a WebSocket handshake with these headers gets (a browser's request)."""
+    lines = [
+        f"GET {path} HTTP/1.1",
+        f"Host: {host}",
+        "Upgrade: websocket",
+        "Connection: Upgrade",
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+        "Sec-WebSocket-Version: 13",
+        *([f"Origin: {origin}"] if origin else []),
+    ]
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        return s.recv(4096).decode(errors="replace").split("\r\n", 1)[0]
+
+
+def http_status(url: str, host: str | None = None) -> tuple[int, str]:
+    req = urllib.request.Request(url, headers={"Host": host} if host else {})
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, r.read().decode()
+    except urllib.error.HTTPError as exc:
+        return exc.code, exc.read().decode()
+
+
+def test_a_rebinding_page_and_a_missing_token_are_refused(tmp_path):
+    """A foreign Host (DNS rebinding) is refused on the page and the WebSocket; beyond
+    loopback the page needs its token."""
+    port = free_port()
+    proc = start_alone(port, 30)
+    try:
+        wait_http(f"http://127.0.0.1:{port}/healthz", lambda: proc.poll() is None)
+        evil = f"evil.example:{port}"
+        code, body = http_status(f"http://127.0.0.1:{port}/", host=evil)
+        assert code == 403 and "'evil.example' is not allowed" in body, (code, body)
+        assert "101" not in raw_handshake(port, evil, origin=f"http://{evil}")
+        assert " 101 " in raw_handshake(
+            port, f"127.0.0.1:{port}", origin=f"http://127.0.0.1:{port}"
+        )
+        assert http_status(f"http://localhost:{port}/")[0] == 200
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)
+    token = tmp_path / "web.token"
+    token.write_text("0123456789abcdef0123456789abcdef\n")
+    token.chmod(0o600)
+    port = free_port()
+    proc = start_alone(port, 30, "-p", "bind_address:=0.0.0.0", "-p", f"token_file:={token}")
+    try:
+        wait_http(f"http://127.0.0.1:{port}/healthz", lambda: proc.poll() is None)
+        code, body = http_status(f"http://127.0.0.1:{port}/")
+        assert code == 403 and "token is required" in body, (code, body)
+        good = "?token=0123456789abcdef0123456789abcdef"
+        assert http_status(f"http://127.0.0.1:{port}/{good}")[0] == 200
+        local = f"127.0.0.1:{port}"
+        assert "101" not in raw_handshake(port, local, "/ws", f"http://{local}")
+        assert " 101 " in raw_handshake(port, local, f"/ws{good}", f"http://{local}")
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=30)
+    assert f"operator page: http://0.0.0.0:{port}/{good}" in out, out
 
 
 def test_other_sites_and_bad_commands_are_refused_and_sigterm_stops_it_cleanly():

@@ -29,7 +29,6 @@ WORLD_FRAME = "world"
 BODY_FRAME = "base_link"
 
 
-
 def status_name(node: str, namespace: str = NAMESPACE) -> str:
     """The /diagnostics status name of a graph's node: its fully qualified name."""
     return f"{namespace.rstrip('/')}/{node}"

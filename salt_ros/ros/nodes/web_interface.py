@@ -32,7 +32,6 @@ import uuid
 from collections import deque
 from importlib.resources import files
 from pathlib import Path
-from urllib.parse import urlsplit
 
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -49,6 +48,7 @@ from salt_msgs.srv import EvaluateStates, RespondToSuggestion
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
+from salt_ros.ros import web_access
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -64,6 +64,12 @@ from salt_ros.ros.common import (
 from salt_ros.ros.conversions import request_from_msg
 from salt_ros.ros.web_hub import Hub, Page, dumps, num
 from salt_ros.safety.goal_filter import goal_tensor, status_name
+from salt_ros.safety.handover import (
+    HandoverSecretError,
+    default_secret_path,
+    ensure_default_secret,
+    load_secret,
+)
 from salt_ros.tasks import get_task
 
 #: The page's static files (installed with the package: package_data in setup.py).
@@ -131,6 +137,30 @@ class WebInterface(Node):
             "command the robot: anyone who reaches it can)",
             lambda v: None if v.strip() else "must not be empty",
         )
+        hosts = declare(
+            self,
+            "allowed_hosts",
+            list(web_access.LOOPBACK_NAMES),
+            "names the page may be opened by (the Host header; loopback names and the bound "
+            "address are always allowed): a DNS-rebinding page's own name is refused",
+        )
+        self.allowed = web_access.allowed_hosts(list(hosts), self.bind_address)
+        token_file = declare(
+            self,
+            "token_file",
+            "",
+            "secret the page needs (?token=) when served beyond loopback (mode 0600); empty: "
+            "$ROS_HOME/salt_ros/web.token, made on first use",
+        )
+        self.token = None  # loopback only: the Host and Origin checks suffice
+        if not web_access.is_loopback(self.bind_address) and not describing():
+            try:
+                path = token_file or ensure_default_secret(
+                    default_secret_path().with_name("web.token")
+                )
+                self.token = load_secret(path).decode()
+            except HandoverSecretError as exc:
+                raise ParameterError(f"parameter 'token_file': {exc}") from exc
         self.grid = declare(
             self,
             "value_map_size",
@@ -533,7 +563,7 @@ class WebInterface(Node):
     def url(self) -> str:
         """Where the page is."""
         host = f"[{self.bind_address}]" if ":" in self.bind_address else self.bind_address
-        return f"http://{host}:{self.port}/"
+        return f"http://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
 
     def start_server(self, timeout: float = 30.0) -> None:
         """Bind the port (ParameterError if it cannot) and run uvicorn in its own thread."""
@@ -595,19 +625,6 @@ class WebInterface(Node):
             self.mapper.join(timeout=5.0)
 
 
-def _same_origin(headers) -> bool:
-    """A browser's WebSocket carries its page's Origin: refuse other sites' pages.
-
-    A page on another site, open in the operator's browser, could otherwise command the robot
-    through this address (WebSockets are not bound by the same-origin policy). Clients that
-    send no Origin (scripts) are let in.
-    """
-    origin = headers.get("origin")
-    if not origin:
-        return True
-    return urlsplit(origin).netloc.lower() == headers.get("host", "").lower()
-
-
 def make_app(node: WebInterface):
     """The Starlette app: the page, its static files and the WebSocket."""
     from starlette.applications import Starlette
@@ -615,6 +632,13 @@ def make_app(node: WebInterface):
     from starlette.routing import Mount, Route, WebSocketRoute
     from starlette.staticfiles import StaticFiles
     from starlette.websockets import WebSocket
+
+    def refused(scope, token: str | None) -> str | None:
+        from starlette.datastructures import Headers, QueryParams
+
+        return web_access.refusal(
+            Headers(scope=scope), QueryParams(scope["query_string"]), node.allowed, token
+        )
 
     async def index(request):
         return FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-store"})
@@ -634,7 +658,9 @@ def make_app(node: WebInterface):
                 await ws.send_text(text)
 
     async def socket_endpoint(ws: WebSocket) -> None:
-        if not _same_origin(ws.headers):
+        why = refused(ws.scope, node.token)
+        if why is not None:
+            node.get_logger().warn(f"page refused: {why}", throttle_duration_sec=5.0)
             await ws.close(code=1008)
             return
         await ws.accept()
@@ -655,13 +681,34 @@ def make_app(node: WebInterface):
             task.cancel()
             await asyncio.gather(task, return_exceptions=True)
 
-    return Starlette(
-        routes=[
-            Route("/", index),
-            Route("/healthz", health),
-            WebSocketRoute("/ws", socket_endpoint),
-            Mount("/static", StaticFiles(directory=WEB_DIR), name="static"),
-        ]
+    from starlette.responses import PlainTextResponse
+
+    class Checked:
+        """Every HTTP request checked too (Host everywhere; the token on the page itself)."""
+
+        def __init__(self, app):
+            self.app = app
+
+        async def __call__(self, scope, receive, send):
+            if scope["type"] == "http":
+                # the page's scripts and the health check need no token; the page does
+                public = scope["path"].startswith("/static/") or scope["path"] == "/healthz"
+                why = refused(scope, None if public else node.token)
+                if why is not None:
+                    response = PlainTextResponse(why + "\n", status_code=403)
+                    await response(scope, receive, send)
+                    return
+            await self.app(scope, receive, send)
+
+    return Checked(
+        Starlette(
+            routes=[
+                Route("/", index),
+                Route("/healthz", health),
+                WebSocketRoute("/ws", socket_endpoint),
+                Mount("/static", StaticFiles(directory=WEB_DIR), name="static"),
+            ]
+        )
     )
 
 

@@ -703,7 +703,10 @@ function send(obj) {
 
 function connect() {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
-  const ws = new WebSocket(`${proto}//${location.host}/ws`);
+  // the page's token (served beyond loopback, the page is opened with ?token=...) goes along
+  const token = new URLSearchParams(location.search).get("token");
+  const query = token ? `?token=${encodeURIComponent(token)}` : "";
+  const ws = new WebSocket(`${proto}//${location.host}/ws${query}`);
   socket = ws;
   $("conn").dataset.state = "connecting";
   $("conn").textContent = "connecting\u2026";
