@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import faulthandler
+import json
 import os
 import signal
 import sys
@@ -461,11 +462,11 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
     try:
         node = node_factory()
         if wants_help:  # the node's real declarations, then leave without spinning
-            print(
-                _help_text(
-                    name, sys.modules[node_factory.__module__].__doc__, parameter_reference(node)
-                )
-            )
+            rows = parameter_reference(node)
+            if "--json" in sys.argv:  # for the generated reference (docs/parameters.md)
+                print(json.dumps(rows, default=str))
+            else:
+                print(_help_text(name, sys.modules[node_factory.__module__].__doc__, rows))
         # Nodes that never block in a callback spin single-threaded: rclpy's multi-threaded
         # executor costs CPU and latency that the control loop cannot spare.
         executor = (
