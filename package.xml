@@ -26,6 +26,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>action_msgs</exec_depend>
   <exec_depend>unique_identifier_msgs</exec_depend>
@@ -47,7 +48,13 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-hypothesis</test_depend>
-  <!-- Tests, from PyPI: mcap-ros2-support (decodes the recorded bags independently). -->
+  <test_depend>python3-sklearn</test_depend>
+  <test_depend>builtin_interfaces</test_depend>
+  <!-- Tests, from PyPI with the pins of requirements.txt (rosdep keys for them were not
+       checked here, so none is claimed): mcap-ros2-support and rosbags (two independent
+       decoders of the recorded bags), selenium and websockets (the operator page's tests).
+       From Debian: chromium and chromium-driver (the page's browser test; .ci/run installs
+       them, and the test is skipped with the reason where they are missing). -->
 
   <export>
     <build_type>ament_python</build_type>
