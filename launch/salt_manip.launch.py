@@ -4,5 +4,5 @@ from salt_ros.ros.launching import graph_launch_description
 
 
 def generate_launch_description():
-    """The five nodes with params/manip_graph.yaml."""
+    """The graph with params/manip_graph.yaml (robot:=odometry: robot_adapter, no simulator)."""
     return graph_launch_description("manip_graph.yaml")
