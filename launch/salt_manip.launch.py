@@ -4,5 +4,5 @@ from salt_ros.ros.launching import graph_launch_description
 
 
 def generate_launch_description():
-    """The graph with params/manip_graph.yaml (robot:=odometry: robot_adapter, no simulator)."""
+    """The graph with params/manip_graph.yaml (the tabletop has no robot:=odometry path)."""
     return graph_launch_description("manip_graph.yaml")
