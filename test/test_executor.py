@@ -403,3 +403,26 @@ def test_a_monitor_silent_exactly_for_its_timeout_does_not_stop_a_run(env, clock
     clock.t += 0.25
     m.on_state(FREE, 2, False)
     assert m.watchdog().is_stop and "no word from the reach_avoid_monitor" in done[0].reason
+
+
+def test_a_run_whose_value_rises_above_the_watch_threshold_stops(env, clock):
+    m = ExecutionMachine(env, Policy(), 0.5, clock, watch_threshold=0.02)
+    done, on_finish = finished_list()
+    m.start(GOAL, "g", on_finish)
+    assert m.on_state(FREE, 1, False).action is not None
+    assert m.on_monitor("g", 0.02).action is None  # at the threshold: still safe
+    assert m.on_monitor("g", float("nan")).action is None  # no number, no verdict
+    assert m.on_monitor("another run", 5.0).action is None  # says nothing about this one
+    assert not done
+    cmd = m.on_monitor("g", 0.0201)
+    assert cmd.is_stop and done[0].outcome == Outcome.STOPPED
+    assert "rose to V = +0.0201 > +0.0200 (watch_threshold)" in done[0].reason
+    assert m.on_monitor("g", 1.0).action is None  # finished once
+
+
+def test_without_a_watch_threshold_no_value_stops_a_run(env, clock):
+    m = ExecutionMachine(env, Policy(), 0.5, clock)  # NaN: off
+    m.start(GOAL, "g")
+    assert m.on_monitor("g", 1e6).action is None and m.run is not None
+    with pytest.raises(ValueError, match="finite or NaN"):
+        ExecutionMachine(env, Policy(), 0.5, clock, watch_threshold=float("inf"))

@@ -96,12 +96,17 @@ class ExecutionMachine:
         state_timeout: float,
         clock: Callable[[], float] = time.monotonic,
         monitor_timeout: float = 0.0,
+        watch_threshold: float = math.nan,
     ):
         if not state_timeout > 0:
             raise ValueError(f"state_timeout must be > 0 s, got {state_timeout}")
         if not monitor_timeout >= 0:
             raise ValueError(f"monitor_timeout must be >= 0 s (0: off), got {monitor_timeout}")
+        if math.isinf(watch_threshold):
+            raise ValueError(f"watch_threshold must be finite or NaN (off), got {watch_threshold}")
         self.monitor_timeout = float(monitor_timeout)
+        #: Stop a run whose monitor value rises above this while it runs (NaN: never).
+        self.watch_threshold = float(watch_threshold)
         self.env = env
         self.policy = policy
         self.state_timeout = float(state_timeout)
@@ -233,12 +238,27 @@ class ExecutionMachine:
             return Command()  # finished meanwhile (preempted, cancelled): nothing to add
         return Command(None if outcome == Outcome.REACHED else self.zero(), run)
 
-    def on_monitor(self, request_id: str) -> None:
-        """The monitor published its value for ``request_id`` (the heartbeat of a run)."""
+    def on_monitor(self, request_id: str, value: float = math.nan) -> Command:
+        """The monitor's value of ``request_id`` at the latest state (the heartbeat of a run).
+
+        With a ``watch_threshold``, a value above it stops the run (STOPPED, the zero command):
+        the monitor watching the execution, as Table II's 'any step' rows score it. A value
+        that is not a number says nothing about safety and stops nothing (the heartbeat
+        still counts).
+        """
         with self._lock:
             run = self.run
-        if run is not None and run.request_id == request_id:
-            run.last_monitor_time = self.clock()
+        if run is None or run.request_id != request_id:
+            return Command()
+        run.last_monitor_time = self.clock()
+        if value > self.watch_threshold:  # False for NaN on either side
+            return self._end(
+                run,
+                Outcome.STOPPED,
+                f"the monitor's value of the running goal rose to V = {value:+.4f} > "
+                f"{self.watch_threshold:+.4f} (watch_threshold): stopped",
+            )
+        return Command()
 
     def watchdog(self) -> Command:
         """Stop the running goal if its state, or its monitor, has been silent too long."""

@@ -81,8 +81,20 @@ class PolicyExecutor(Node):
             lambda v: None if v >= 0 else "must be >= 0 s",
             bounds=(0.0, 60.0),
         )
+        watch = declare(
+            self,
+            "watch_threshold",
+            float("nan"),
+            "stop a run when the monitor's value of it rises above this while it runs "
+            "(Table II's 'any step' monitor); NaN: never",
+            lambda v: None if v != v or abs(v) < float("inf") else "must be finite or NaN",
+        )
         self.machine = ExecutionMachine(
-            self.env, self.policy, self.state_timeout, monitor_timeout=monitor_timeout
+            self.env,
+            self.policy,
+            self.state_timeout,
+            monitor_timeout=monitor_timeout,
+            watch_threshold=watch,
         )
         self.last_outcome = ""
         group = None  # one thread: execute() is a coroutine that awaits the run's outcome
@@ -95,7 +107,7 @@ class PolicyExecutor(Node):
         self.monitor_sub = monitor_sub = self.create_subscription(
             MonitorStatus,
             names.MONITOR,
-            lambda m: self.machine.on_monitor(m.goal.request_id),
+            lambda m: self.publish_command(self.machine.on_monitor(m.goal.request_id, m.value)),
             10,
             callback_group=group,
         )
