@@ -26,6 +26,11 @@
 /**/policy_executor:
   ros__parameters:
     monitor_timeout: 1.0        # s without the monitor's value for the running goal: stop
+    # The monitor watching the lift: stop when value_deploy.pt's V of the running goal rises
+    # above this (Table II's 'any step' threshold, chosen on the store's validation episodes:
+    # docs/manip/table2.json any_step_validation_thresholds.salt; F1 0.918, failure recall
+    # 0.837 on the held-out test episodes). Tied to value_deploy.pt: a new value needs its own.
+    watch_threshold: 4.1387
     # handover_secret_file: empty = the user's default, $ROS_HOME/salt_ros/handover.secret
     # (made on first use, mode 0600); salt_graph names a fresh one per graph (docs/faults.md)
     model_dir: ""

@@ -189,3 +189,19 @@ def test_a_silent_monitor_costs_one_timeout_per_decision_not_one_per_call():
         c.reset(SAFE_START)
         s = c.request("st-7", 0.0, timeout=30)
         assert s.status == GoalSuggestion.APPROVED, s.reason  # asked afresh once it answers
+
+
+def test_a_watching_executor_stops_a_run_whose_value_rises_above_its_threshold():
+    """watch_threshold over DDS: the monitor's value of the running goal stops the run."""
+    over = {
+        "sim_bridge": ["lockstep:=true", "real_time_factor:=4.0"],
+        # below every value the car's approved goals have while they run: the first value stops
+        "policy_executor": ["watch_threshold:=-100.0"],
+    }
+    with running_graph(95, over) as (g, c):
+        c.reset(SAFE_START)
+        s = c.request("watched", 0.0)
+        assert s.status == GoalSuggestion.APPROVED, s.reason
+        out = c.outcome("watched", 30)
+        assert out.outcome == 4, out.reason  # STOPPED
+        assert "(watch_threshold): stopped" in out.reason, out.reason

@@ -442,3 +442,16 @@ def test_watching_scores_split_back_per_episode_and_leads_count_steps_to_the_end
     summary = lead_summary([2, None, 1, 4], torch.tensor([False, False, True, False]))
     assert summary["n"] == 2 and summary["median"] == pytest.approx(3.0)
     assert lead_summary([None], torch.tensor([False]))["n"] == 0
+
+
+def test_the_manipulation_graph_watches_at_table2s_any_step_threshold():
+    """params/manip_graph.yaml's watch_threshold is the one Table II chose on validation."""
+    import yaml
+
+    graph = yaml.safe_load(open("params/manip_graph.yaml"))
+    watch = graph["/**/policy_executor"]["ros__parameters"]["watch_threshold"]
+    report = json.loads(open("docs/manip/table2.json").read())
+    chosen = report["any_step_validation_thresholds"]["salt"]
+    assert watch == pytest.approx(chosen, abs=1e-4)
+    value_file = graph["/**/reach_avoid_monitor"]["ros__parameters"]["model_file"]
+    assert report["distribution"]["value_file"] == value_file  # the value it was chosen for
