@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 manip-episodes manip-study manip-sensitivity manip-calibrate report similarity bench lock clean
+.PHONY: demo demo-manip demo-offline graph test test-fast test-cli mutate venv lint models manip-models manip-table1 manip-episodes manip-study manip-sensitivity manip-calibrate manip-watch report similarity bench lock clean
 
 # Main job on the shipped models (no training): the ROS 2 graph runs a scripted session and
 # records it to artifacts/demo/nav_session.mcap (the shipped bags/ are re-recorded on purpose
@@ -91,6 +91,11 @@ manip-sensitivity: $(STAMP)
 # store's calibration block, tested on its test block (docs/manip/calibration_deploy.md).
 manip-calibrate: $(STAMP)
 	$(PY) -m salt_ros.evaluation.calibrate --task manip --deployment
+
+# Whether the watching value's stop prevents the failures it flags: Table II's test episodes
+# replayed to the first flag, then the zero command (docs/manip/watch_stops.md; about 17 min).
+manip-watch: $(STAMP)
+	$(PY) -m salt_ros.evaluation.watch_stops --config params/manip_offline.yaml
 
 # Similarity: the SIRL settings study, the shipped seeds, the Fig. 5 report.
 similarity: $(STAMP)

@@ -36,7 +36,7 @@ def test_every_episode_flagged_at_its_start_is_stopped_there(tiny):
 
 
 def test_a_flag_mid_episode_is_reached_by_replaying_the_recorded_actions(tiny):
-    store_eps, n, _ = watch_stops.flagged_episodes(tiny, -1e9, 6)
+    store_eps, _, _ = watch_stops.flagged_episodes(tiny, -1e9, 6)
     r = store_eps[0][0]
     res = watch_stops.replay_with_stop(*_sim_and_actor(tiny), r, flag_at=10, hold=2)
     assert res["replay_gap"] < 1e-5  # the same seed and policy give the recorded scene

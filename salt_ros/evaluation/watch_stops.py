@@ -28,11 +28,10 @@ from tqdm import tqdm
 from salt_ros.core.outcome import Outcome, step_outcome
 
 
-def flagged_episodes(cfg: dict, threshold: float, n_test: int):
-    """(episode, first flag's acting index) of the test episodes the watching value flags."""
+def test_episodes(cfg: dict, n_test: int):
+    """The store's first ``n_test`` episodes (Table II's test set), the value, and the store."""
     from salt_ros.core.model_store import read_manifest
     from salt_ros.envs import env_of_model
-    from salt_ros.evaluation.table2 import episode_states, first_flag_lead, step_scores
     from salt_ros.rollouts.episode_store import store_of
     from salt_ros.safety.monitor import LearnedValueMonitor
 
@@ -45,6 +44,14 @@ def flagged_episodes(cfg: dict, threshold: float, n_test: int):
     episodes = store.recorded_prefix(n_test)[:n_test]
     if len(episodes) < n_test:
         raise SystemExit(f"the store holds {len(episodes)} episodes; {n_test} needed")
+    return episodes, value, venv, store
+
+
+def flagged_episodes(cfg: dict, threshold: float, n_test: int):
+    """(episode, first flag's acting index) of the test episodes the watching value flags."""
+    from salt_ros.evaluation.table2 import episode_states, first_flag_lead, step_scores
+
+    episodes, value, venv, store = test_episodes(cfg, n_test)
     acting = [episode_states(r, venv.state_space.dim > 30)[:-1] for r in episodes]
     goals = torch.tensor([[float(r.goal)] for r in episodes])
     steps = step_scores(value.values, acting, goals)
@@ -53,7 +60,7 @@ def flagged_episodes(cfg: dict, threshold: float, n_test: int):
     for r, a, lead in zip(episodes, acting, leads, strict=True):
         if lead is not None:
             out.append((r, int(a.shape[0]) - lead))
-    return out, len(episodes), store
+    return out, episodes, store
 
 
 def replay_with_stop(sim, act, env, r, flag_at: int, hold: int) -> dict:
@@ -95,7 +102,7 @@ def run(cfg: dict, threshold: float, n_test: int, hold: int, progress: bool = Tr
     from salt_ros.envs.tabletop_spec import TabletopTask
     from salt_ros.rollouts.pool import PolicySpec, make_actor
 
-    flagged, n, store = flagged_episodes(cfg, threshold, n_test)
+    flagged, episodes, store = flagged_episodes(cfg, threshold, n_test)
     policy, info = load_model(cfg["paths"]["models"], "policy.pt", kind="policy")
     act = make_actor(PolicySpec.of_module(policy, info["sha256"]), {})
     sim = TabletopSim(SimConfig(**cfg["sim"]))
@@ -105,15 +112,31 @@ def run(cfg: dict, threshold: float, n_test: int, hold: int, progress: bool = Tr
         replay_with_stop(sim, act, env, r, k, hold)
         for r, k in tqdm(flagged, desc="stopped replays", disable=not progress)
     ]
+    res = summary(rows, episodes, threshold, hold, str(store.folder))
+    res["seconds"] = round(time.perf_counter() - t0, 1)
+    return res
+
+
+def summary(rows: list[dict], episodes: list, threshold: float, hold: int, store: str) -> dict:
+    """The counts of the replays, and of the test episodes with and without the watch."""
     failing = [x for x in rows if x["recorded_outcome"] == Outcome.FAILED]
     timed_out = [x for x in rows if x["recorded_outcome"] == Outcome.TIMED_OUT]
     ok = [x for x in rows if x["recorded_outcome"] == Outcome.REACHED]
     failed_after = [x for x in failing if x["after_stop"] == Outcome.FAILED]
+    stopped = {x["seed"]: x for x in rows}
+    without = {o: sum(r.outcome == o for r in episodes) for o in Outcome}
+    failed_with = sum(
+        r.outcome == Outcome.FAILED
+        if r.seed not in stopped
+        else stopped[r.seed]["after_stop"] == Outcome.FAILED
+        for r in episodes
+    )
+    lifted_with = sum(r.outcome == Outcome.REACHED and r.seed not in stopped for r in episodes)
     return {
         "threshold": threshold,
         "hold_steps": hold,
-        "test_episodes": n,
-        "store": str(store.folder),
+        "test_episodes": len(episodes),
+        "store": store,
         "flagged": len(rows),
         "flagged_failing": len(failing),
         "failing_prevented": len(failing) - len(failed_after),
@@ -122,15 +145,24 @@ def run(cfg: dict, threshold: float, n_test: int, hold: int, progress: bool = Tr
         "timed_out_failed_after_stop": sum(x["after_stop"] == Outcome.FAILED for x in timed_out),
         "flagged_succeeding_stopped": len(ok),
         "succeeding_failed_after_stop": sum(x["after_stop"] == Outcome.FAILED for x in ok),
+        "without_watch": {
+            "lifted": without[Outcome.REACHED],
+            "failed": without[Outcome.FAILED],
+            "timed_out": without[Outcome.TIMED_OUT],
+        },
+        "with_watch": {
+            "lifted": lifted_with,
+            "failed": failed_with,
+            "stopped": len(rows) - sum(x["after_stop"] == Outcome.FAILED for x in rows),
+        },
         "max_replay_gap": max((x["replay_gap"] for x in rows), default=0.0),
         "rows": rows,
-        "seconds": round(time.perf_counter() - t0, 1),
     }
 
 
 def format_report(res: dict) -> str:
     """The Markdown report."""
-    f, p = res["flagged_failing"], res["failing_prevented"]
+    f, p, w = res["flagged_failing"], res["failing_prevented"], res["with_watch"]
     share = 100.0 * p / f if f else float("nan")
     return "\n".join(
         [
@@ -158,6 +190,16 @@ def format_report(res: dict) -> str:
             f"{res['flagged_succeeding_stopped']} |",
             f"| ... of which fail after the stop | {res['succeeding_failed_after_stop']} |",
             "",
+            "Over all the test episodes (goals as requested, no start-state check):",
+            "",
+            "| | lifted | entered the failure set | timed out or stopped |",
+            "|---|---|---|---|",
+            f"| the policy alone | {res['without_watch']['lifted']} | "
+            f"{res['without_watch']['failed']} | {res['without_watch']['timed_out']} |",
+            f"| the policy with the watch | {res['with_watch']['lifted']} | "
+            f"{res['with_watch']['failed']} | "
+            f"{res['test_episodes'] - w['lifted'] - w['failed']} |",
+            "",
             "A stop that holds still for the hold is counted as prevented; what happens after "
             "it (a person's next goal) is not simulated. The graph's executor stops this way "
             "when its `watch_threshold` is set ([graph](../graph.md)).",
@@ -174,6 +216,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--hold", type=int, default=50, help="steps of the zero command")
     ap.add_argument("--threshold", type=float, default=None, help="default: table2.json's")
     ap.add_argument("--episodes", type=int, default=None, help="default: study.test")
+    ap.add_argument(
+        "--report-only", action="store_true", help="rewrite the report from watch_stops.json"
+    )
     args = ap.parse_args(argv)
     cfg = deployment_config(load_stage_config(args))
     out = Path(cfg["paths"]["report"])
@@ -181,7 +226,14 @@ def main(argv: list[str] | None = None) -> None:
     if tau is None:
         t2 = json.loads((out / "table2.json").read_text())
         tau = float(t2["any_step_validation_thresholds"]["salt"])
-    res = run(cfg, tau, int(args.episodes or cfg["study"]["test"]), args.hold)
+    n = int(args.episodes or cfg["study"]["test"])
+    if args.report_only:  # the replays from the last run's JSON, the counts recomputed
+        last = json.loads((out / "watch_stops.json").read_text())
+        episodes, _, _, store = test_episodes(cfg, n)
+        res = summary(last["rows"], episodes, last["threshold"], last["hold_steps"], last["store"])
+        res["seconds"] = last.get("seconds")
+    else:
+        res = run(cfg, tau, n, args.hold)
     (out / "watch_stops.json").write_text(json.dumps(res, indent=2) + "\n")
     (out / "watch_stops.md").write_text(format_report(res))
     print(format_report(res))
