@@ -428,7 +428,9 @@ def test_ros2_launch_brings_the_graph_up_answers_and_stops_on_ctrl_c(
 
 def test_ros2_launch_without_the_simulator_drives_a_robot_that_speaks_odometry(ros2, tmp_path):
     """``robot:=odometry``: robot_adapter in place of sim_bridge, a stand-in robot behind it."""
-    domain = _domain(300)
+    # residue 15 of 40: apart from the nodes-alone test (0-10), run_graph (20, alive for the
+    # whole module) and the two launch tests (18, 20)
+    domain = _domain(335)
     log = tmp_path / "launch.log"
     robot_log = tmp_path / "robot.log"
     with open(robot_log, "w") as out:  # the robot: Odometry out, Twist in, nothing of SALT
