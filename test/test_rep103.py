@@ -83,3 +83,11 @@ def test_a_task_without_a_planar_robot_says_so():
         arm.pose_of_state(torch.zeros(arm.state_space.dim))
     with pytest.raises(NotImplementedError, match="velocities"):
         arm.twist_of_action(torch.zeros(arm.action_space.dim))
+
+
+def test_quaternions_and_yaw_convert_both_ways():
+    from salt_ros.ros.conversions import quaternion_of_yaw, yaw_of_quaternion
+
+    for yaw in (-3.0, -1.2, 0.0, 0.4, math.pi / 2, 3.1):
+        assert yaw_of_quaternion(*quaternion_of_yaw(yaw)) == pytest.approx(yaw, abs=1e-9)
+    assert yaw_of_quaternion(0.0, 0.0, 0.7071068, 0.7071068) == pytest.approx(math.pi / 2, 1e-6)

@@ -74,6 +74,16 @@ def decision_to_msg(d: Decision, stamp, frame_id: str = "world") -> GoalSuggesti
     return msg
 
 
+def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """The rotation about +z of a unit quaternion (REP 103: counter-clockwise from +x)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quaternion_of_yaw(yaw: float) -> tuple[float, float, float, float]:
+    """The unit quaternion (x, y, z, w) of a rotation by ``yaw`` about +z."""
+    return 0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)
+
+
 def state_tensor(values) -> torch.Tensor:
     """A state message's float64[] as a float32 tensor [state_dim]."""
     return torch.tensor(list(values), dtype=torch.float32)

@@ -16,6 +16,7 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from salt_ros.ros.conversions import quaternion_of_yaw
 from salt_ros.ros.interfaces import WORLD_FRAME
 
 WALL_HEIGHT = 0.5  # m: how tall the walls are drawn (the task is planar)
@@ -83,7 +84,7 @@ def robot_markers(env, scene: dict, state: list[float], stamp) -> list[Marker]:
         x, y, z, yaw = env.pose_of_state(torch.tensor(state))
         m = _marker("robot", 0, Marker.ARROW, stamp, (0.1, 0.1, 0.1, 1.0))
         m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, 0.05
-        m.pose.orientation.z, m.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        _, _, m.pose.orientation.z, m.pose.orientation.w = quaternion_of_yaw(yaw)
         size = float(robot.get("size", 0.3))
         m.scale.x, m.scale.y, m.scale.z = 2 * size, 0.6 * size, 0.6 * size
         out.append(m)

@@ -37,11 +37,7 @@ from salt_ros.ros.common import (
     publisher_of,
     run,
 )
-
-
-def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """The rotation about +z of a unit quaternion (REP 103: counter-clockwise from +x)."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+from salt_ros.ros.conversions import yaw_of_quaternion
 
 
 class RobotAdapter(Node):
