@@ -7,8 +7,9 @@ import math
 import torch
 from geometry_msgs.msg import PoseStamped
 from rclpy.time import Time
-from salt_msgs.msg import GoalRequest, GoalSuggestion
+from salt_msgs.msg import GoalRequest, GoalSuggestion, StateStamped
 
+from salt_ros.ros.interfaces import WORLD_FRAME
 from salt_ros.safety.goal_filter import Decision, Request
 
 
@@ -71,6 +72,19 @@ def decision_to_msg(d: Decision, stamp, frame_id: str = "world") -> GoalSuggesti
     msg.distance = float(d.distance)
     msg.candidates_evaluated = int(d.candidates_evaluated)
     msg.reason = d.reason
+    return msg
+
+
+def state_to_msg(env, state, stamp, step: int, done: bool = False) -> StateStamped:
+    """The StateStamped of a state [state_dim] of ``env`` (world frame, its layout's names)."""
+    msg = StateStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.env = env.name
+    msg.state = [float(v) for v in state]
+    msg.names = list(env.state_space.names)
+    msg.step = int(step)
+    msg.done = bool(done)
     return msg
 
 

@@ -37,7 +37,7 @@ from salt_ros.ros.common import (
     publisher_of,
     run,
 )
-from salt_ros.ros.conversions import yaw_of_quaternion
+from salt_ros.ros.conversions import state_to_msg, yaw_of_quaternion
 
 
 class RobotAdapter(Node):
@@ -104,17 +104,11 @@ class RobotAdapter(Node):
             return self.refuse(f"odometry that is not finite: {values}")
         yaw = yaw_of_quaternion(q.x, q.y, q.z, q.w)
         state = self.env.state_of_pose(p.x, p.y, yaw, msg.twist.twist.linear.x)
-        out = StateStamped()
-        out.header.stamp = msg.header.stamp
-        if out.header.stamp.sec == 0 and out.header.stamp.nanosec == 0:
-            out.header.stamp = self.get_clock().now().to_msg()
-        out.header.frame_id = names.WORLD_FRAME
-        out.env = self.env.name
-        out.state = [float(v) for v in state]
-        out.names = list(self.env.state_space.names)
-        out.step = self.steps
+        stamp = msg.header.stamp
+        if stamp.sec == 0 and stamp.nanosec == 0:  # an unstamped odometry: its arrival
+            stamp = self.get_clock().now().to_msg()
+        self.state_pub.publish(state_to_msg(self.env, state, stamp, self.steps))
         self.steps += 1
-        self.state_pub.publish(out)
         return None
 
     def refuse(self, why: str) -> None:

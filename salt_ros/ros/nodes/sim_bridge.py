@@ -34,6 +34,7 @@ from salt_ros.ros.common import (
     publisher_of,
     run,
 )
+from salt_ros.ros.conversions import state_to_msg
 from salt_ros.tasks import get_task
 
 
@@ -163,15 +164,9 @@ class SimBridge(Node):
         now = self.get_clock().now()
         if self.state_since == 0:
             self.state_since = now.nanoseconds
-        msg = StateStamped()
-        msg.header.stamp = now.to_msg()
-        msg.header.frame_id = names.WORLD_FRAME
-        msg.env = self.env_name
-        msg.state = [float(v) for v in self.state[0]]
-        msg.names = list(self.env.state_space.names)
-        msg.step = self.step_count
-        msg.done = self.done
-        self.pub.publish(msg)
+        self.pub.publish(
+            state_to_msg(self.env, self.state[0], now.to_msg(), self.step_count, self.done)
+        )
 
 
 def main() -> None:
