@@ -446,8 +446,11 @@ def test_ros2_launch_without_the_simulator_drives_a_robot_that_speaks_odometry(r
     )
     try:
         assert wait_for(log, r"\[goal_filter-\d+\].*ready: ", 180, [proc]), log.read_text()[-4000:]
-        listed = ros2.run("node", "list", "--no-daemon", "--spin-time", "2", domain=domain)
-        names = set(listed.stdout.split())
+        names: set[str] = set()  # a loaded machine's listing can miss nodes: list until seen
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and "/salt/robot_adapter" not in names:
+            listed = ros2.run("node", "list", "--no-daemon", "--spin-time", "2", domain=domain)
+            names |= set(listed.stdout.split())
         assert "/salt/robot_adapter" in names and "/salt/sim_bridge" not in names, names
         heard = publish_and_hear(
             ros2, domain, tmp_path, "{request_id: l-robot, kind: 0, position: {x: 3.0}}", "l-robot"

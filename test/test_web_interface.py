@@ -20,6 +20,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -347,6 +348,9 @@ def test_a_rebinding_page_and_a_missing_token_are_refused(tmp_path):
     token.chmod(0o600)
     port = free_port()
     proc = start_alone(port, 30, "-p", "bind_address:=0.0.0.0", "-p", f"token_file:={token}")
+    lines: list[str] = []  # read while it runs: what a terminated process left unread is lost
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
     try:
         wait_http(f"http://127.0.0.1:{port}/healthz", lambda: proc.poll() is None)
         code, body = http_status(f"http://127.0.0.1:{port}/")
@@ -356,10 +360,15 @@ def test_a_rebinding_page_and_a_missing_token_are_refused(tmp_path):
         local = f"127.0.0.1:{port}"
         assert "101" not in raw_handshake(port, local, "/ws", f"http://{local}")
         assert " 101 " in raw_handshake(port, local, f"/ws{good}", f"http://{local}")
+        want = f"operator page: http://0.0.0.0:{port}/{good}"
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not any(want in x for x in lines):
+            time.sleep(0.1)
     finally:
         proc.terminate()
-        out, _ = proc.communicate(timeout=30)
-    assert f"operator page: http://0.0.0.0:{port}/{good}" in out, out
+        proc.wait(timeout=30)
+        reader.join(timeout=10)
+    assert any(want in x for x in lines), "".join(lines)
 
 
 def test_other_sites_and_bad_commands_are_refused_and_sigterm_stops_it_cleanly():
