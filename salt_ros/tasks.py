@@ -24,6 +24,7 @@ from pathlib import Path
 from salt_ros.core.model_store import shipped_model_dir
 from salt_ros.envs import Environment, make_env
 from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator
+from salt_ros.rollouts.kinds import BATCHED, POOL, Rollouts
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,9 @@ class Task:
     env_name: str  # the environment's own name (envs.make_env, manifests, ROS ``env`` param)
     goals: str  # "continuous" (positions, Gaussian search) or "discrete" (objects, enumerated)
     table1: str  # Table I protocol: "dense_grid" or "near_boundary"
-    rollouts: str  # "batched" (tensor dynamics, many at once) or "pool" (simulator processes)
+    #: how the offline stages run its policy: ``BATCHED`` (tensor dynamics, many at once) or
+    #: ``POOL`` (simulator processes), from :mod:`salt_ros.rollouts.kinds`
+    rollouts: Rollouts
     stages: tuple[tuple[str, str], ...]  # (stage, module with a main(argv)), in pipeline order
     #: (env, initial_state, seed, distribution) -> the sim_bridge's simulator
     simulator: Callable[[Environment, list[float], int, str], object]
@@ -54,6 +57,13 @@ class Task:
     #: (``<name>_offline.yaml``, ``<name>_graph.yaml``); None: this package's.
     models: Path | None = None
     params: Path | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.rollouts, Rollouts):
+            raise TypeError(
+                f"task {self.name!r}: rollouts is {self.rollouts!r}; expected a Rollouts "
+                "(salt_ros.rollouts.kinds.BATCHED or POOL)"
+            )
 
     @property
     def model_dir(self) -> Path:
@@ -146,7 +156,7 @@ NAV = Task(
     env_name="dubins",
     goals="continuous",
     table1="dense_grid",
-    rollouts="batched",
+    rollouts=BATCHED,
     stages=(
         ("expert", "salt_ros.experts.grid_reach_avoid"),
         ("bc", "salt_ros.learning.bc"),
@@ -169,7 +179,7 @@ MANIP = Task(
     env_name="robosuite",
     goals="discrete",
     table1="near_boundary",
-    rollouts="pool",
+    rollouts=POOL,
     stages=(
         ("demos", "salt_ros.learning.tabletop_demos"),
         ("bc", "salt_ros.learning.tabletop_bc"),

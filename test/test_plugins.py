@@ -23,6 +23,7 @@ import torch
 
 from salt_ros.envs.base import Box, Environment
 from salt_ros.envs.simulators import VectorSimulator
+from salt_ros.rollouts.kinds import BATCHED
 from salt_ros.tasks import Task
 
 
@@ -81,7 +82,7 @@ TASK = Task(
     env_name="point2d",
     goals="continuous",
     table1="dense_grid",
-    rollouts="batched",
+    rollouts=BATCHED,
     stages=(),
     simulator=lambda env, init, seed, distribution: VectorSimulator(env, init),
     session_rtf=1.0,

@@ -102,3 +102,48 @@ def test_the_equivalent_mutants_file_names_mutated_modules_with_reasons():
     for name, reason in entries.items():
         assert any(name.startswith(m + ".") for m in modules), name
         assert "__mutmut_" in name and isinstance(reason, str) and len(reason) > 10, name
+
+
+def task_branches(path, names):
+    """(line, text) of every comparison with a task's or environment's name, or of a task's
+    ``rollouts`` (its kind is asked through ``dispatch``, never compared)."""
+    import ast
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Compare):
+            continue
+        sides = [node.left, *node.comparators]
+        consts = [
+            c.value
+            for side in sides
+            for c in (side.elts if isinstance(side, ast.Tuple | ast.List | ast.Set) else [side])
+            if isinstance(c, ast.Constant) and isinstance(c.value, str)
+        ]
+        attrs = [s.attr for s in sides if isinstance(s, ast.Attribute)]
+        if set(consts) & names or "rollouts" in attrs:
+            yield node.lineno, ast.unparse(node)
+
+
+def test_no_module_outside_the_task_definitions_branches_on_which_task_it_is():
+    from salt_ros.tasks import TASKS
+
+    names = set(TASKS) | {t.env_name for t in TASKS.values()}
+    found = [
+        f"salt_ros/{path.relative_to(ROOT / 'salt_ros')}:{line}: {text}"
+        for path in sorted((ROOT / "salt_ros").rglob("*.py"))
+        if path.name != "tasks.py"
+        for line, text in task_branches(path, names)
+    ]
+    assert found == []
+
+
+def test_the_task_branch_check_sees_a_branch(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text(
+        "if task.rollouts == 'pool':\n    pass\n"
+        "if args.task == 'manip':\n    pass\n"
+        "x = env.name in ('dubins', 'other')\n"
+        "y = cfg['episodes'] == 'store'\n"
+    )
+    lines = [line for line, _ in task_branches(bad, {"manip", "nav", "dubins", "robosuite"})]
+    assert lines == [1, 3, 5]

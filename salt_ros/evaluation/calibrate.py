@@ -45,6 +45,7 @@ from salt_ros.core.calibration import (
 from salt_ros.core.config import load_stage_config, stage_parser
 from salt_ros.core.model_store import load_model, set_calibration, sha256_of
 from salt_ros.core.seeds import CALIBRATION_DRAWS, block
+from salt_ros.rollouts.kinds import BATCHED
 from salt_ros.safety.goal_filter import (
     DISCRETE,
     Evaluation,
@@ -111,10 +112,10 @@ class BatchedTask:
 
     SEEDS = NAV_SEEDS
 
-    def __init__(self, cfg: dict, progress: bool):
+    def __init__(self, cfg: dict, progress: bool, rollouts=BATCHED):
         task = get_task(cfg["env"]["name"])
         self.env = task.make_env()
-        self.cfg, self.progress = cfg, progress
+        self.cfg, self.progress, self.runner = cfg, progress, rollouts
         models = Path(cfg["paths"]["models"])
         self.policy, _ = load_model(
             models, "policy.pt", kind="policy", env_description=self.env.describe()
@@ -128,10 +129,8 @@ class BatchedTask:
 
     def outcomes(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         """Failed [N] (not reached safely) of the policy's rollouts."""
-        from salt_ros.rollouts.batched import rollout_outcomes
-
         self.rollouts += s.shape[0]
-        return ~rollout_outcomes(self.env, self.policy, s, g).success
+        return ~self.runner.outcomes(self.env, self.policy, s, g).success
 
     def requests(self, n: int, which: str):
         """``n`` uniform requests (free starts, goals) of a seed set, their V and failures."""
@@ -509,26 +508,27 @@ def main(argv: list[str] | None = None) -> None:
     if args.task:
         args.config = get_task(args.task).offline_config
     cfg = load_stage_config(args)
-    task = get_task(cfg["env"]["name"])
     models = Path(cfg["paths"]["models"])
-    name = "calibration"
-    if args.deployment and task.rollouts == "batched":
-        raise SystemExit("--deployment is the simulated task's (manip) store protocol")
-    if task.rollouts == "batched":
-        draws = BatchedTask(cfg, progress=True)
-        result = calibrate_task(draws, cfg)
-    else:
-        from salt_ros.rollouts.pool import RolloutPool
 
+    def batched(rollouts):
         if args.deployment:
-            cfg, episodes, split = deployment_draws(cfg)
+            raise SystemExit("--deployment is a simulated task's (manip) store protocol")
+        return calibrate_task(BatchedTask(cfg, True, rollouts), cfg), cfg, "calibration"
+
+    def pool(rollouts):
+        run_cfg, name = cfg, "calibration"
+        if args.deployment:
+            run_cfg, episodes, split = deployment_draws(cfg)
             name = "calibration_deploy"
-        with RolloutPool.of_config(cfg) as pool:
+        with rollouts.open(run_cfg) as workers:
             if args.deployment:
-                draws = StoreTask(cfg, True, pool, episodes, split)
+                draws = StoreTask(run_cfg, True, workers, episodes, split)
             else:
-                draws = PoolTask(cfg, True, pool)
-            result = calibrate_task(draws, cfg)
+                draws = PoolTask(run_cfg, True, workers)
+            return calibrate_task(draws, run_cfg), run_cfg, name
+
+    task = get_task(cfg["env"]["name"])
+    result, cfg, name = task.rollouts.dispatch(batched=batched, pool=pool)
     out = save(result, cfg, name)
     from salt_ros.evaluation.calibration_report import format_report
 

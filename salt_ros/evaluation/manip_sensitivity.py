@@ -112,7 +112,8 @@ def run(cfg: dict, progress: bool = True) -> dict:
     from salt_ros.core.model_store import load_model
     from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
     from salt_ros.envs.tabletop_spec import TabletopTask
-    from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool, run_episode
+    from salt_ros.rollouts.kinds import POOL
+    from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, run_episode
 
     sc = cfg["sensitivity"]
     scales, draws = [float(e) for e in sc["scales"]], int(sc["draws"])
@@ -171,7 +172,7 @@ def run(cfg: dict, progress: bool = True) -> dict:
             "cached",
             flush=True,
         )
-    pool = RolloutPool.of_config(cfg, workers) if todo and workers > 0 else None
+    pool = POOL.open(cfg, workers) if todo and workers > 0 else None
 
     def act(x: torch.Tensor):
         with torch.inference_mode():

@@ -399,7 +399,8 @@ def probe(cfg: dict, progress: bool = True) -> dict:
     """Outcomes of the same 20D start with other elbow postures (see the module doc)."""
     from salt_ros.core.model_store import load_model
     from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
-    from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
+    from salt_ros.rollouts.kinds import POOL
+    from salt_ros.rollouts.pool import EpisodeTask, PolicySpec
 
     st = cfg["study"]
     amps = [float(a) for a in st["probe_amplitudes"]]
@@ -495,7 +496,7 @@ def probe(cfg: dict, progress: bool = True) -> dict:
     if run_tasks and workers > 0:
         sim.close()
         spec = PolicySpec.of_module(policy, info["sha256"])
-        with RolloutPool.of_config(cfg, workers) as pool:
+        with POOL.open(cfg, workers) as pool:
             pool.run(
                 [tasks[j] for _, j in run_tasks],
                 spec,

@@ -192,7 +192,8 @@ def near_boundary_starts(sim, value, n_candidates: int, n_pairs: int, seed: int,
 def near_boundary_table(cfg: dict, progress: bool = True) -> dict:
     """The manipulation protocol for ``table1.value_file``, every configured seed."""
     from salt_ros.envs.robosuite_tabletop import SimConfig, TabletopSim
-    from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
+    from salt_ros.rollouts.kinds import POOL
+    from salt_ros.rollouts.pool import EpisodeTask, PolicySpec
 
     env = get_task(cfg["env"]["name"]).make_env()
     folder = Path(cfg["paths"]["models"])
@@ -204,7 +205,7 @@ def near_boundary_table(cfg: dict, progress: bool = True) -> dict:
     policy, _ = load_model(folder, "policy.pt", kind="policy", env_description=env.describe())
     sim = TabletopSim(SimConfig(**cfg["sim"]))
     rows = []
-    with RolloutPool.of_config(cfg) as pool:
+    with POOL.open(cfg) as pool:
         spec = PolicySpec.of_module(policy, "table1")
         first = int(t.get("first_seed", 0))
         for seed in range(first, first + int(t["seeds"])):

@@ -29,7 +29,7 @@ from salt_ros.core.metrics import flag_rates
 from salt_ros.core.model_store import load_model, read_manifest
 from salt_ros.core.seeds import block
 from salt_ros.learning.ensemble import MEMBERS
-from salt_ros.rollouts.batched import rollout_outcomes
+from salt_ros.rollouts.kinds import BATCHED, POOL
 from salt_ros.safety.monitor import EnsembleMonitor, LearnedValueMonitor, RewardSumMonitor
 from salt_ros.tasks import get_task
 
@@ -70,7 +70,16 @@ def seed_rows(s, g, success, peak, value, threshold: float, ensemble, sweep, rew
 
 
 def evaluate_seed(
-    env, policy, value, threshold: float, ensemble, sweep, n: int, seed: int, rewardsum=None
+    env,
+    policy,
+    value,
+    threshold: float,
+    ensemble,
+    sweep,
+    n: int,
+    seed: int,
+    rewardsum=None,
+    rollouts=BATCHED,
 ):
     """One seed: every monitor's rates, and the Ensemble's rates over the epsilon sweep.
 
@@ -82,7 +91,7 @@ def evaluate_seed(
     def observe(rows: torch.Tensor, aug: torch.Tensor) -> None:
         peak[rows] = torch.maximum(peak[rows], ensemble.variance(aug))
 
-    success = rollout_outcomes(env, policy, s, g, observe=observe).success
+    success = rollouts.outcomes(env, policy, s, g, observe=observe).success
     return seed_rows(s, g, success, peak, value, threshold, ensemble, sweep, rewardsum)
 
 
@@ -109,14 +118,23 @@ def sweep_summary(sweeps: list[dict], sweep: list[float]) -> tuple[dict, float |
 
 def evaluate(cfg: dict, progress: bool = True) -> dict:
     """Table II for the config's task, by its rollouts (batched tensors or the simulator pool)."""
-    task = get_task(cfg["env"]["name"])
-    if task.rollouts == "pool":
+
+    def pool(rollouts):
         episodes = cfg.get("table2", {}).get("episodes", "pool")
         if episodes not in ("store", "pool"):
             raise ValueError(f"table2.episodes is {episodes!r}; expected 'store' or 'pool'")
         if episodes == "store":
             return evaluate_store(cfg, progress)
-        return evaluate_pool(cfg, progress)
+        return evaluate_pool(cfg, progress, rollouts)
+
+    return get_task(cfg["env"]["name"]).rollouts.dispatch(
+        batched=lambda rollouts: evaluate_batched(cfg, progress, rollouts), pool=pool
+    )
+
+
+def evaluate_batched(cfg: dict, progress: bool = True, rollouts=BATCHED) -> dict:
+    """Table II of a task with tensor dynamics: ``table2.seeds`` x ``pairs`` uniform pairs."""
+    task = get_task(cfg["env"]["name"])
     env = task.make_env()
     t2 = cfg.get("table2", {})
     models = Path(cfg["paths"]["models"])
@@ -140,7 +158,7 @@ def evaluate(cfg: dict, progress: bool = True) -> dict:
     per_seed, sweeps, failed = [], [], []
     for seed in tqdm(range(seeds), desc="Table II seeds", disable=not progress):
         rows, swept, fail_pct = evaluate_seed(
-            env, policy, value, threshold, ensemble, sweep, n, seed, rewardsum
+            env, policy, value, threshold, ensemble, sweep, n, seed, rewardsum, rollouts
         )
         per_seed.append(rows)
         sweeps.append(swept)
@@ -488,14 +506,14 @@ def lead_summary(leads: list[int | None], success: torch.Tensor) -> dict:
     return {"n": len(caught), "q1": float(q[0]), "median": float(q[1]), "q3": float(q[2])}
 
 
-def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
+def evaluate_pool(cfg: dict, progress: bool = True, rollouts=POOL) -> dict:
     """Table II in the simulator, on the config's deployment distribution.
 
     Seeds ``table2.first_seed`` .. + ``table2.seeds`` are simulated (or read from their cache);
     every cached seed of the same settings is reported beside them.
     """
     from salt_ros.core.config import deployment_config
-    from salt_ros.rollouts.pool import PolicySpec, RolloutPool
+    from salt_ros.rollouts.pool import PolicySpec
 
     cfg = deployment_config(cfg)
     task = get_task(cfg["env"]["name"])
@@ -526,7 +544,7 @@ def evaluate_pool(cfg: dict, progress: bool = True) -> dict:
     wanted = set(range(first, first + count))
     cached = {int(p.stem.removeprefix("table2_seed")) for p in art.glob("table2_seed*.pt")}
     per_seed, sweeps, failed, seeds_done = [], [], [], []
-    with RolloutPool.of_config(cfg) as pool:
+    with rollouts.open(cfg) as pool:
         for seed in sorted(wanted | cached):
             if seed in wanted:
                 data = pool_seed_episodes(cfg, pool, spec, seed, progress)

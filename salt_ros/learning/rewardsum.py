@@ -28,7 +28,7 @@ from salt_ros.core.seeds import block
 from salt_ros.envs.base import Environment
 from salt_ros.learning.networks import build_value
 from salt_ros.learning.trajectories import TrajectoryBatch
-from salt_ros.rollouts.batched import rollout_outcomes, rollout_trajectories
+from salt_ros.rollouts.kinds import BATCHED
 from salt_ros.tasks import get_task
 
 
@@ -103,14 +103,16 @@ def fit_rewardsum(env: Environment, x, y, cfg: RewardSumConfig, gen, progress: b
     return net, sum(losses[-100:]) / max(1, len(losses[-100:]))
 
 
-def train_rewardsum(env: Environment, policy, cfg: RewardSumConfig, progress: bool = True):
+def train_rewardsum(
+    env: Environment, policy, cfg: RewardSumConfig, progress: bool = True, rollouts=BATCHED
+):
     """Train the RewardSum network on uniform rollouts of ``policy``; returns (net, record)."""
     t0 = time.perf_counter()
     gen = torch.Generator().manual_seed(block("rewardsum_draws").at(0, cfg.seed))
     sample = getattr(env, "sample_free_states", env.sample_states)
     s, g = sample(cfg.trajectories, gen), env.sample_goals(cfg.trajectories, gen)
-    out = rollout_outcomes(env, policy, s, g, progress=progress)
-    traj = rollout_trajectories(env, policy, s, g, progress=progress)
+    out = rollouts.outcomes(env, policy, s, g, progress=progress)
+    traj = rollouts.trajectories(env, policy, s, g, progress=progress)
     ret, keep = returns_of(out.outcome, out.end_step, traj.states.shape[0] - 1, cfg.gamma)
     goals = g.unsqueeze(0).expand(traj.states.shape[0], -1, -1)
     x = torch.cat([traj.states, goals], dim=2)[keep]
@@ -160,17 +162,20 @@ def main(argv: list[str] | None = None) -> None:
     env = make_env(cfg["env"])
     rs = RewardSumConfig.from_dict(cfg.get("rewardsum", {}))
     models = Path(cfg["paths"]["models"])
-    if get_task(env.name).rollouts == "pool":
+
+    def pool(rollouts):
         # Simulator tasks: the episodes the deployment value stage recorded (Table II's
         # distribution), so that RewardSum and SALT learn from the same rollouts.
         data = Path(cfg["paths"]["artifacts"]) / "value_train_deploy.pt"
         if not data.is_file():
             raise SystemExit(f"{data} not found: run the value stage with --deployment first")
-        batch = TrajectoryBatch(**torch.load(data))
-        net, record = train_rewardsum_on_batch(env, batch, rs)
-    else:
+        return train_rewardsum_on_batch(env, TrajectoryBatch(**torch.load(data)), rs)
+
+    def batched(rollouts):
         policy, _ = load_model(models, "policy.pt", kind="policy", env_description=env.describe())
-        net, record = train_rewardsum(env, policy, rs)
+        return train_rewardsum(env, policy, rs, rollouts=rollouts)
+
+    net, record = get_task(env.name).rollouts.dispatch(batched=batched, pool=pool)
     path = save_model(
         net,
         models,

@@ -19,7 +19,8 @@ from pathlib import Path
 from salt_ros.core.outcome import Outcome
 from salt_ros.envs.tabletop_spec import OBJECT_IDS, TabletopTask
 from salt_ros.learning.bc import BCConfig, export_policy, load_demonstrations, train_bc
-from salt_ros.rollouts.pool import EpisodeResult, EpisodeTask, PolicySpec, RolloutPool
+from salt_ros.rollouts.kinds import POOL
+from salt_ros.rollouts.pool import EpisodeResult, EpisodeTask, PolicySpec
 
 
 def eval_tasks(n: int, seed_base: int, max_steps: int) -> list[EpisodeTask]:
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> None:
     bc_cfg = BCConfig.from_dict(cfg["bc"])
     ev = cfg["bc_eval"]
     selection = eval_tasks(int(ev["rollouts"]), int(ev["seed_base"]), int(ev["max_steps"]))
-    with RolloutPool.of_config(cfg) as pool:
+    with POOL.open(cfg) as pool:
         count = [0]
 
         def evaluate(policy) -> float:

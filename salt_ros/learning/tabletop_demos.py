@@ -16,6 +16,7 @@ import numpy as np
 
 from salt_ros.envs.tabletop_spec import OBJECT_IDS
 from salt_ros.experts.tabletop_expert import ScriptedExpertConfig
+from salt_ros.rollouts.kinds import POOL
 from salt_ros.rollouts.pool import EpisodeTask, PolicySpec, RolloutPool
 
 
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.set_defaults(config="params/manip_offline.yaml")
     args = ap.parse_args(argv)
     cfg = load_stage_config(args)
-    with RolloutPool.of_config(cfg) as pool:
+    with POOL.open(cfg) as pool:
         arrays, info = collect_expert_demos(cfg, pool)
     path = Path(cfg["paths"]["demos"])
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -36,6 +36,7 @@ from tqdm import tqdm
 from salt_ros.core.backup import discounted_backup
 from salt_ros.learning.networks import SymLog, ValueNet, build_value
 from salt_ros.learning.trajectories import TrajectoryBatch, ValidationSet
+from salt_ros.rollouts.kinds import BATCHED, POOL
 
 SOLVERS = ("rollout", "rarl")
 OPTIMIZERS = ("adamw", "adam")
@@ -388,12 +389,13 @@ def focus_starts(env, cfg: ValueConfig, gen: torch.Generator, models: Path | Non
     return s[keep], g[keep]
 
 
-def rollout_source(env, policy, cfg: ValueConfig, progress: bool = True, models=None):
-    """Navigation: roll the policy out from uniform (s, g) drawn with the run's generator.
+def rollout_source(
+    env, policy, cfg: ValueConfig, progress: bool = True, models=None, rollouts=BATCHED
+):
+    """A batched task: roll the policy out from uniform (s, g) drawn with the run's generator.
 
     With ``focus_model``, also from the (s, g) where that value is unsure (``focus_starts``).
     """
-    from salt_ros.rollouts.batched import rollout_trajectories
 
     def make(gen: torch.Generator) -> TrajectoryBatch:
         s0 = env.sample_states(cfg.trajectories, gen)
@@ -401,7 +403,7 @@ def rollout_source(env, policy, cfg: ValueConfig, progress: bool = True, models=
         if cfg.focus_model and cfg.focus_trajectories > 0:
             fs, fg = focus_starts(env, cfg, gen, models)
             s0, g0 = torch.cat([s0, fs]), torch.cat([g0, fg])
-        traj = rollout_trajectories(env, policy, s0, g0, horizon=cfg.length, progress=progress)
+        traj = rollouts.trajectories(env, policy, s0, g0, horizon=cfg.length, progress=progress)
         return TrajectoryBatch.from_rollouts(traj, truncate=cfg.truncate)
 
     return make
@@ -422,14 +424,16 @@ def final_scene(r) -> object:
     return r.final_scene
 
 
-def recorded_batches(env, policy, cfg: ValueConfig, offline: dict, progress: bool = True):
-    """Tabletop: record training and validation episodes in the simulator pool."""
-    from salt_ros.rollouts.pool import PolicySpec, RolloutPool
+def recorded_batches(
+    env, policy, cfg: ValueConfig, offline: dict, progress: bool = True, rollouts=POOL
+):
+    """A simulator task: record training and validation episodes in its rollouts' pool."""
+    from salt_ros.rollouts.pool import PolicySpec
 
     if cfg.trajectories < 1 or cfg.validation < 1:
         raise ValueError("value.trajectories and value.validation must both be >= 1")
     horizon = int(cfg.length or offline["sim"]["horizon"])
-    with RolloutPool.of_config(offline) as pool:
+    with rollouts.open(offline) as pool:
         spec = PolicySpec.of_module(policy, "shipped")
         results = record_policy_episodes(
             pool, spec, cfg.trajectories + cfg.validation, cfg.seed_base, horizon, progress
@@ -481,7 +485,8 @@ def main(argv: list[str] | None = None) -> None:
         solvers = ["rollout"]
     for solver in solvers:
         vcfg = shared.for_uniform() if args.uniform else shared.for_solver(solver)
-        if task.rollouts == "batched":
+
+        def batched(rollouts, vcfg=vcfg, solver=solver):
             focus = Path(vcfg.focus_model) if vcfg.focus_model else None
             if focus is not None and vcfg.focus_trajectories > 0:
                 where = focus if focus.is_absolute() else models / focus
@@ -490,16 +495,19 @@ def main(argv: list[str] | None = None) -> None:
                         f"value.{solver}.focus_model {where} not found: train it first "
                         "(python -m salt_ros.learning.value --uniform; make models does)"
                     )
-            data = rollout_source(env, policy, vcfg, models=models)
-            val = ValidationSet.make(env, policy, vcfg.validation, vcfg.seed)
-        else:  # one recording serves every solver with the same data settings
+            data = rollout_source(env, policy, vcfg, models=models, rollouts=rollouts)
+            return data, ValidationSet.make(env, policy, vcfg.validation, vcfg.seed)
+
+        def pool(rollouts, vcfg=vcfg):  # one recording serves every solver with these settings
             key = (vcfg.trajectories, vcfg.validation, vcfg.seed_base, vcfg.length)
             if key not in recorded:
-                recorded[key] = recorded_batches(env, policy, vcfg, cfg)
+                recorded[key] = recorded_batches(env, policy, vcfg, cfg, rollouts=rollouts)
                 # The RewardSum baseline trains on these same episodes.
                 tag = "_deploy" if args.deployment else ""
                 torch.save(dataclasses.asdict(recorded[key][0]), art / f"value_train{tag}.pt")
-            data, val = recorded[key]
+            return recorded[key]
+
+        data, val = task.rollouts.dispatch(batched=batched, pool=pool)
         fit = train_value(env, vcfg, data, val)
         name = "value_uniform.pt" if args.uniform else value_filename(solver, shared.chosen)
         if args.deployment:

@@ -244,7 +244,8 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: record (or complete) the config's deployment episodes."""
     from salt_ros.core.config import deployment_config, load_stage_config, stage_parser
     from salt_ros.core.model_store import load_model
-    from salt_ros.rollouts.pool import PolicySpec, RolloutPool
+    from salt_ros.rollouts.kinds import POOL
+    from salt_ros.rollouts.pool import PolicySpec
 
     ap = stage_parser(__doc__)
     ap.add_argument("--episodes", type=int, default=None, help="default: episodes.count")
@@ -255,7 +256,7 @@ def main(argv: list[str] | None = None) -> None:
     store = store_of(cfg, info["sha256"])
     n = int(args.episodes or cfg["episodes"]["count"])
     workers = int(cfg.get("workers", 2))
-    results = store.episodes(n, lambda: RolloutPool.of_config(cfg, workers), spec, progress=True)
+    results = store.episodes(n, lambda: POOL.open(cfg, workers), spec, progress=True)
     counts = np.bincount([r.outcome for r in results], minlength=3)
     steps = sum(r.steps for r in results)
     print(

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from salt_ros.envs.simulators import VectorSimulator
+from salt_ros.rollouts.kinds import BATCHED
 from salt_ros.tasks import Task
 
 PARAMS = Path(__file__).resolve().parent / "params"
@@ -14,7 +15,7 @@ TASK = Task(
     env_name="point2d",
     goals="continuous",
     table1="dense_grid",  # salt_ros's protocol, on this environment's evaluation_grid
-    rollouts="batched",
+    rollouts=BATCHED,
     stages=(
         ("expert", "salt_point_robot.expert"),
         ("bc", "salt_ros.learning.bc"),
