@@ -50,7 +50,7 @@ def small_run(tmp_path_factory):
 def test_the_approval_threshold_is_the_fixed_sequence_choice_on_the_same_draws(small_run):
     cfg, models, draws, result = small_run
     c = cfg["calibration"]
-    gen = torch.Generator().manual_seed(stage.NAV_SEEDS["approve"])
+    gen = torch.Generator().manual_seed(stage.BATCHED_SEEDS["approve"])
     s = draws.env.sample_free_states(int(c["approve_requests"]), gen)
     g = draws.env.sample_goals(s.shape[0], gen)
     failed = ~rollout_outcomes(draws.env, draws.policy, s, g).success

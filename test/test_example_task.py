@@ -56,7 +56,7 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
     from salt_ros import pipeline
     from salt_ros.core.config import load_config
     from salt_ros.core.model_store import read_manifest
-    from salt_ros.evaluation import table1
+    from salt_ros.evaluation import calibrate, table1
 
     task = tasks.get_task("point")
     assert tasks.get_task("point2d") is task and task.make_env().name == "point2d"
@@ -76,6 +76,15 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
     print(table1.format_table(result))
     # the value, against rollouts of the cloned policy on the 35,721-point grid
     assert row["f1"] >= 0.95 and row["fsr"] <= 2.0, row
+    # Calibration through salt_ros's stage (the task's batched rollouts): a certified
+    # operating point in the manifest, and on fresh seeds approvals that fail < 1 % while
+    # most feasible requests are approved. The graph below runs at that point.
+    calibrate.main(["--task", "point", "--set", *sets])
+    point = read_manifest(tmp_path / "models")["models"]["value.pt"]["calibration"]
+    assert point["approve_threshold"] <= 0 and point["approve_bound"] <= 0.01, point
+    test = json.loads((tmp_path / "report" / "calibration.json").read_text())["test"]
+    assert test["approve"]["ci"][1] <= 0.01 and test["approve"]["approved_of_feasible"] >= 0.8
+    assert test["suggest"]["n"] > 0 and test["suggest"]["rate"] <= 0.01, test["suggest"]
 
     env = {
         **os.environ,
@@ -105,6 +114,7 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
         assert c.reset([-2.0, 0.0])
         ok = c.request("p-clear", (-0.5, 1.6), timeout=30)  # a clear straight line
         assert ok.status == GoalSuggestion.APPROVED, ok.reason
+        assert "calibrated: failure <= 1 %" in ok.reason, ok.reason  # the point written above
         out = c.outcome("p-clear", timeout=60)
         assert out is not None and out.outcome == 0, out  # REACHED
         assert c.reset([-2.0, 0.0])

@@ -59,7 +59,7 @@ def test_the_stages_use_the_registry():
 
     assert table2.POOL_SEED_BASE == seeds.block("table2").start
     assert table2.SEED_OFFSET == seeds.block("table2_draws").start
-    assert set(calibrate.NAV_SEEDS.values()) == set(
+    assert set(calibrate.BATCHED_SEEDS.values()) == set(
         range(seeds.block("calibration_draws").start, seeds.block("calibration_draws").stop)
     )
     assert calibrate.POOL_SEEDS["test"] == seeds.block("calibration_episodes").at(2, 0)

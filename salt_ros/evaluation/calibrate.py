@@ -56,11 +56,13 @@ from salt_ros.safety.goal_filter import (
 )
 from salt_ros.safety.goal_search import ContinuousSearchConfig, alternatives_at_thresholds
 from salt_ros.safety.monitor import LearnedValueMonitor
-from salt_ros.tasks import get_task
+from salt_ros.tasks import TASKS, get_task
 
 #: Generator seeds of the batched task's calibration and test draws (apart from Table II's
 #: 20,000 + k and every training seed).
-NAV_SEEDS = {name: block("calibration_draws").at(0, k) for k, name in enumerate(CALIBRATION_DRAWS)}
+BATCHED_SEEDS = {
+    name: block("calibration_draws").at(0, k) for k, name in enumerate(CALIBRATION_DRAWS)
+}
 #: Episode seeds of the simulated task: calibration and test starts (apart from Table II's
 #: 200,000,000 + 1,000,000 k and every other stage's).
 POOL_SEEDS = {
@@ -106,11 +108,20 @@ def or_never(t: float | None) -> float:
     return -math.inf if t is None else float(t)
 
 
+def goal_grid(env, k: int) -> torch.Tensor:
+    """About ``k`` goals on a regular grid over the goal space, [M, goal_dim]."""
+    lo, hi = env.goal_space.low_tensor(), env.goal_space.high_tensor()
+    d = lo.shape[0]
+    per_axis = k if d == 1 else max(2, round(k ** (1.0 / d)))
+    axes = [lo[i] + (hi[i] - lo[i]) * torch.linspace(0, 1, per_axis) for i in range(d)]
+    return torch.cartesian_prod(*axes).reshape(-1, d)
+
+
 # ----------------------------------------------------------------------------- batched task
 class BatchedTask:
     """Calibration draws of a task with tensor dynamics (navigation): rollouts are cheap."""
 
-    SEEDS = NAV_SEEDS
+    SEEDS = BATCHED_SEEDS
 
     def __init__(self, cfg: dict, progress: bool, rollouts=BATCHED):
         task = get_task(cfg["env"]["name"])
@@ -178,9 +189,13 @@ class BatchedTask:
             yield Suggestions(made, failed, dist)
 
     def feasible_somewhere(self, s: torch.Tensor, ids, k: int = 401) -> torch.Tensor:
-        """Whether some goal of a k-point grid over the goal space succeeds from each start."""
-        lo, hi = self.env.goal_space.low_tensor(), self.env.goal_space.high_tensor()
-        goals = lo + (hi - lo) * torch.linspace(0, 1, k).unsqueeze(1)
+        """Whether some goal of a grid over the goal space succeeds from each start.
+
+        About ``k`` goals: k points on a 1-D goal space, round(k ** (1 / d)) per axis on a d-D
+        one (a 2-D space: 20 x 20).
+        """
+        goals = goal_grid(self.env, k)
+        k = goals.shape[0]
         ss = s.repeat_interleave(k, 0)
         gg = goals.repeat(s.shape[0], 1)
         return (~self.outcomes(ss, gg)).reshape(s.shape[0], k).any(1)
@@ -497,7 +512,7 @@ def save(result: dict, cfg: dict, name: str = "calibration") -> Path:
 def main(argv: list[str] | None = None) -> None:
     """Entry point: calibrate a task's value and record the operating point in its manifest."""
     ap = stage_parser(__doc__)
-    ap.add_argument("--task", choices=["nav", "manip"], help="the task (its offline config)")
+    ap.add_argument("--task", choices=sorted(TASKS), help="the task (its offline config)")
     ap.add_argument(
         "--deployment",
         action="store_true",

@@ -4,7 +4,9 @@
   ros__parameters:
     env: point2d
     state_timeout: 0.5
-    threshold: -0.05            # no calibration here: a margin below V = 0, said in every reason
+    # threshold: unset, so the graph runs at the operating point that
+    # `python -m salt_ros.evaluation.calibrate --task point` writes into the models' manifest
+    # (uncalibrated, V <= 0, and said in every reason, until it has run)
 /**/sim_bridge:
   ros__parameters:
     rate_hz: 10.0

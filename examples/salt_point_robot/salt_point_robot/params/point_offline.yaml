@@ -71,3 +71,17 @@ search:
   sigma2: 0.1
   max_rounds: 6
   threshold: 0.0
+
+calibration:                          # salt_ros.evaluation.calibrate --task point
+  value_file: value.pt
+  alpha: 0.01                         # failure rate bound among executed goals
+  delta: 0.05                         # 1 - confidence
+  split: true                         # approvals and suggestions each at delta / 2
+  method: fixed_sequence
+  approve_grid: {start: -0.30, stop: 0.05, step: 0.01}
+  suggest_grid: {start: -0.30, stop: 0.05, step: 0.02}
+  approve_requests: 5000              # uniform (free start, goal) rollouts
+  suggest_requests: 1000              # requests rejected at tau_a
+  test_requests: 5000
+  test_suggest_requests: 500
+  seed: 0
