@@ -56,7 +56,8 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
     from salt_ros import pipeline
     from salt_ros.core.config import load_config
     from salt_ros.core.model_store import read_manifest
-    from salt_ros.evaluation import calibrate, table1
+    from salt_ros.evaluation import calibrate, table1, table2
+    from salt_ros.learning import ensemble, rewardsum
 
     task = tasks.get_task("point")
     assert tasks.get_task("point2d") is task and task.make_env().name == "point2d"
@@ -85,6 +86,16 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
     test = json.loads((tmp_path / "report" / "calibration.json").read_text())["test"]
     assert test["approve"]["ci"][1] <= 0.01 and test["approve"]["approved_of_feasible"] >= 0.8
     assert test["suggest"]["n"] > 0 and test["suggest"]["rate"] <= 0.01, test["suggest"]
+    # Table II through the same batched stages: the Ensemble (5 BC members, same data, seeds
+    # 1-5) and RewardSum trained on this task, every monitor scored on 10 x 1,000 fresh pairs.
+    for stage in (ensemble, rewardsum):
+        stage.main(["--config", task.offline_config, "--set", *sets])
+    t2 = table2.evaluate(cfg, progress=False)
+    table2.save(t2, cfg)
+    f1 = {name: row["f1"]["mean"] for name, row in t2["table"].items()}
+    print(table2.format_table(t2))
+    assert {"salt", "ensemble", "rewardsum", "never flag"} <= set(f1), f1
+    assert f1["salt"] >= 0.95 and f1["salt"] > f1["never flag"] + 0.1, f1
 
     env = {
         **os.environ,

@@ -85,3 +85,25 @@ calibration:                          # salt_ros.evaluation.calibrate --task poi
   test_requests: 5000
   test_suggest_requests: 500
   seed: 0
+
+ensemble:                             # salt_ros.learning.ensemble: Table II's Ensemble baseline
+  members: 5
+  bootstrap: false                    # as the paper trains them: same data, seeds 1-5
+  seed_base: 1
+
+rewardsum:                            # salt_ros.learning.rewardsum: Table II's RewardSum
+  gamma: 0.99
+  threshold: 0.05                     # flag when the discounted return is below this
+  trajectories: 8000
+  steps: 1500
+  batch_size: 1000
+  lr: 1.0e-3
+  seed: 0
+
+table2:                               # salt_ros.evaluation.table2 (the paper's protocol)
+  pairs: 1000                         # uniform (free start, goal) pairs per seed
+  seeds: 10
+  salt_threshold: 0.0
+  ensemble:
+    epsilon: 0.1                      # the task's ensemble_epsilon (action variance, (m/s)^2)
+    sweep: [0.001, 0.003, 0.01, 0.03, 0.1, 0.3]
