@@ -58,8 +58,13 @@ setup(
             "human_interface = salt_ros.ros.nodes.human_interface:main",
             "web_interface = salt_ros.ros.nodes.web_interface:main",
         ],
-        # Tasks and environments are plugins; the built-in ones register like any other.
+        # Tasks, environments and monitors are plugins; the built-in ones register the same way.
         "salt_ros.tasks": ["nav = salt_ros.tasks:NAV", "manip = salt_ros.tasks:MANIP"],
         "salt_ros.envs": ["dubins = salt_ros.envs:dubins", "robosuite = salt_ros.envs:tabletop"],
+        "salt_ros.monitors": [
+            "salt = salt_ros.safety.monitor:salt_monitor",
+            "ensemble = salt_ros.safety.monitor:ensemble_monitor",
+            "rewardsum = salt_ros.safety.monitor:rewardsum_monitor",
+        ],
     },
 )

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
+import torch
 from salt_msgs.msg import GoalSuggestion
 
 from salt_ros import tasks
@@ -145,6 +146,56 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
         c.node.destroy_node()
         rclpy.shutdown()
         codes = g.stop(timeout=15.0)
+    assert all(code in (0, -2, 130) for code in codes.values()), codes
+    plugin_monitor_session(task, env, models)
+
+
+def plugin_monitor_session(task, env: dict, models: str) -> None:
+    """The graph with the package's own monitor, found by its entry-point name alone."""
+    from salt_ros.rollouts.kinds import BATCHED
+    from salt_ros.safety.monitor import load_monitor, monitor_names
+
+    assert "straight_line" in monitor_names()
+    point_env = task.make_env()
+    mon = load_monitor("straight_line", point_env)
+    # Judged against rollouts of the cloned policy, as Table II judges a monitor (its flags:
+    # score > 0), on 2,000 uniform pairs from free starts.
+    gen = torch.Generator().manual_seed(7)
+    s, g = point_env.sample_free_states(2000, gen), point_env.sample_goals(2000, gen)
+    from salt_ros.core.model_store import load_model
+
+    policy, _ = load_model(Path(models.split(":=")[1]), "policy.pt", kind="policy")
+    failed = ~BATCHED.outcomes(point_env, policy, s, g).success
+    flags = mon.values(s, g) > 0
+    tp = int((flags & failed).sum())
+    f1 = 2 * tp / (int(flags.sum()) + int(failed.sum()))
+    # 0.81 measured; always flagging scores 0.46: the straight line explains most failures
+    assert f1 >= 0.7, f1
+    g2 = Graph(
+        task.graph_config,
+        nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
+        overrides={
+            "sim_bridge": ["real_time_factor:=4.0", "lockstep:=true"],
+            "reach_avoid_monitor": ["monitor:=straight_line"],
+            "policy_executor": [models],
+        },
+        env=env,
+    )
+    rclpy.init()
+    c = GraphClient("salt_example_monitor_client")
+    try:
+        assert c.wait_ready(90), g2.alive()
+        assert c.reset([-2.0, 0.0])
+        s = c.request("m-behind", (2.0, 0.0), timeout=30)  # through the obstacle's centre
+        assert s.status == GoalSuggestion.ALTERNATIVE, s.reason
+        assert s.requested_value == pytest.approx(0.6, abs=1e-4), s  # radius - 0 m
+        assert "straight_line baseline" in s.reason, s.reason
+        ok = c.request("m-clear", (-0.5, 1.6), timeout=30)
+        assert ok.status == GoalSuggestion.APPROVED, ok.reason  # its segment clears by 0.86 m
+    finally:
+        c.node.destroy_node()
+        rclpy.shutdown()
+        codes = g2.stop(timeout=15.0)
     assert all(code in (0, -2, 130) for code in codes.values()), codes
 
 

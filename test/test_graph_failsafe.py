@@ -60,7 +60,7 @@ def test_killed_monitor_gives_unavailable(graph):
         ("goal_filter", "similarity.measure:=sirl", "continuous goals only"),
         ("sim_bridge", "env:=moon", "unknown environment"),
         ("sim_bridge", "initial_state:=[0.0]", "initial_state"),
-        ("reach_avoid_monitor", "model_file:=missing.pt", "cannot load the value model"),
+        ("reach_avoid_monitor", "model_file:=missing.pt", "cannot load the salt monitor's models"),
         ("policy_executor", "state_timeout:=0.0", "out of range Min: 0.001"),
         ("human_interface", "mode:=telepathy", "must be one of"),
     ],

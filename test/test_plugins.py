@@ -16,6 +16,7 @@ import pytest
 import torch
 
 from salt_ros import envs, tasks
+from salt_ros.safety import monitor as monitors
 
 PLUGIN = '''
 """A holonomic point robot among one round obstacle, goals anywhere in a square."""
@@ -24,6 +25,7 @@ import torch
 from salt_ros.envs.base import Box, Environment
 from salt_ros.envs.simulators import VectorSimulator
 from salt_ros.rollouts.kinds import BATCHED
+from salt_ros.safety.monitor import Monitor
 from salt_ros.tasks import Task
 
 
@@ -91,6 +93,19 @@ TASK = Task(
     params="PARAMS",
 )
 NOT_A_TASK = 3
+
+
+class Blocked(Monitor):
+    """A monitor of the plugin's own: straight lines from (-2, 0) hit the obstacle."""
+
+    name = "blocked"
+
+    def _values(self, aug):
+        return torch.where(aug[:, 3].abs() < 0.6, 1.0, -1.0)
+
+
+def make_monitor(env, folder, options):
+    return Blocked(env)
 '''
 
 
@@ -117,14 +132,18 @@ def plugin(tmp_path, monkeypatch):
         point2d = toy_plugin:make
         [salt_ros.tasks]
         toy = toy_plugin:TASK
+        [salt_ros.monitors]
+        blocked = toy_plugin:make_monitor
         """,
         code,
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     tasks.refresh()
+    monitors.refresh()
     yield tmp_path
     monkeypatch.undo()
     tasks.refresh()
+    monitors.refresh()
     import sys
 
     sys.modules.pop("toy_plugin", None)
@@ -155,11 +174,16 @@ def test_a_plugin_task_and_its_environment_are_found_like_the_built_in_ones(plug
     sim = task.make_simulator(env, [-2.0, 0.0])
     assert sim.step(torch.tensor([[1.0, 0.0]]))[0].tolist() == pytest.approx([-1.9, 0.0])
 
+    # the plugin's monitor is found by name, as the reach_avoid_monitor node finds one
+    assert monitors.monitor_names() == ["salt", "ensemble", "rewardsum", "blocked"]
+    blocked = monitors.load_monitor("blocked", env)
+    assert blocked.name == "blocked" and blocked.operating_point().approve == 0.0
+    start = torch.tensor([-2.0, 0.0])
+
     # the filter's continuous search runs on it: behind the obstacle is refused, and the
-    # proposed goal is one the (analytic) monitor calls safe
+    # proposed goal is one the plugin's monitor calls safe
     def monitor(goals):
-        blocked = goals[:, 1].abs() < 0.6  # straight lines from (-2, 0) hit the obstacle
-        return Evaluation(torch.where(blocked, 1.0, -1.0), 0.01, 0, "salt", 0.0, 0.0, "toy")
+        return Evaluation(blocked.values_at(start, goals), 0.01, 0, "blocked", 0.0, 0.0, "toy")
 
     f = GoalFilter(env, FilterConfig())
     ok = f.decide(Request("a", CONTINUOUS, (2.0, 1.5, 0.0)), monitor)
@@ -179,6 +203,11 @@ def test_a_name_registered_twice_or_a_wrong_entry_point_is_refused(plugin, monke
         tasks.get_task("nav")
     with pytest.raises(ValueError, match="'dubins' is registered twice"):
         envs.make_env("dubins")
+    install(other / "mon", "clash_monitor", "[salt_ros.monitors]\nsalt = toy_plugin:TASK\n")
+    monkeypatch.syspath_prepend(str(other / "mon"))
+    monitors.refresh()
+    with pytest.raises(ValueError, match="monitor 'salt' is registered twice"):
+        monitors.monitor_names()
     monkeypatch.undo()
     bad = plugin / "bad"
     install(bad, "bad_task", "[salt_ros.tasks]\nthree = toy_plugin:NOT_A_TASK\n")
@@ -195,4 +224,7 @@ def test_this_package_registers_its_built_in_tasks_and_environments_as_entry_poi
     assert registered["manip"] == "salt_ros.tasks:MANIP"
     envs_ = {ep.name: ep.value for ep in entry_points(group=envs.ENTRY_POINTS)}
     assert envs_ == {"dubins": "salt_ros.envs:dubins", "robosuite": "salt_ros.envs:tabletop"}
+    mons = {ep.name: ep.value for ep in entry_points(group=monitors.ENTRY_POINTS)}
+    assert mons == {k: f"salt_ros.safety.monitor:{k}_monitor" for k in monitors.BUILT_IN}
+    assert monitors.monitor_names() == ["salt", "ensemble", "rewardsum"]
     assert tasks.get_task("nav") is tasks.NAV and sorted(tasks.TASKS) == ["manip", "nav"]

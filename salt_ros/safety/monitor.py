@@ -11,13 +11,20 @@ plug in beside it with the threshold folded into the score, so that theirs flag 
 - ``RewardSumMonitor``: score = threshold - R, with R the discounted sparse-reward return.
 
 :func:`load_monitor` builds any of them by name (the ``monitor`` parameter of the
-reach_avoid_monitor node).
+reach_avoid_monitor node). Monitors are plugins: a factory registered under the entry-point
+group ``salt_ros.monitors`` (``name = module:factory``, called ``factory(env, folder,
+options)`` with a :class:`MonitorOptions`, returning a :class:`Monitor`) is found like the
+three built-in ones, which this package registers the same way (``setup.py``).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import torch
@@ -48,6 +55,8 @@ class Monitor(ABC):
     #: True when the monitor cannot look ahead and must check every step of an execution.
     open_loop: bool = False
     flag_threshold: float = 0.0
+    #: The model files it runs on, for messages and diagnostics ("" if none).
+    source: str = ""
 
     def __init__(self, env: Environment):
         self.env = env
@@ -122,7 +131,9 @@ class LearnedValueMonitor(Monitor):
         """Load ``filename`` from ``folder`` (default: the models shipped for ``env``)."""
         folder = Path(folder) if folder is not None else get_task(env.name).model_dir
         module, entry = load_model(folder, filename, kind="value", env_description=env.describe())
-        return cls(env, module, entry)
+        mon = cls(env, module, entry)
+        mon.source = filename
+        return mon
 
     def operating_point(self, override: float = math.nan) -> OperatingPoint:
         """V's operating point: the calibration in the value's manifest entry, or ``override``.
@@ -177,7 +188,9 @@ class EnsembleMonitor(Monitor):
             for k in range(1, members + 1)
         ]
         info = {"sha256": loaded[0][1].get("sha256", "?")}
-        return cls(env, [m for m, _ in loaded], epsilon, info)
+        mon = cls(env, [m for m, _ in loaded], epsilon, info)
+        mon.source = f"ensemble_1..{members}.pt"
+        return mon
 
     def describe(self) -> str:
         """Name, member count and epsilon."""
@@ -227,7 +240,9 @@ class RewardSumMonitor(Monitor):
             folder, "rewardsum.pt", kind="rewardsum", env_description=env.describe()
         )
         tau = float(entry["config"]["threshold"]) if threshold is None else float(threshold)
-        return cls(env, module, tau, entry)
+        mon = cls(env, module, tau, entry)
+        mon.source = "rewardsum.pt"
+        return mon
 
     def describe(self) -> str:
         """Name and threshold."""
@@ -244,7 +259,76 @@ class RewardSumMonitor(Monitor):
         return out
 
 
-MONITORS = ("salt", "ensemble", "rewardsum")
+@dataclass(frozen=True)
+class MonitorOptions:
+    """What the reach_avoid_monitor node's parameters say to a monitor's factory.
+
+    A factory takes what it needs and ignores the rest.
+    """
+
+    value_file: str = "value.pt"  # the value network's file in the model folder
+    threshold: float = 0.0  # the score above which it flags (SALT's; baselines fold theirs in)
+    epsilon: float | None = None  # the Ensemble's; None: the task's (the paper's value)
+    members: int = 5  # the Ensemble's members
+    rewardsum_threshold: float | None = None  # RewardSum's; None: its manifest's
+
+
+#: ``factory(env, folder, options) -> Monitor``: what a monitor registers.
+MonitorFactory = Callable[[Environment, "Path | None", MonitorOptions], Monitor]
+
+
+def salt_monitor(env: Environment, folder: Path | None, o: MonitorOptions) -> Monitor:
+    """SALT's learned reach-avoid value (``o.value_file``)."""
+    mon = LearnedValueMonitor.from_folder(env, folder, o.value_file)
+    mon.flag_threshold = float(o.threshold)
+    return mon
+
+
+def ensemble_monitor(env: Environment, folder: Path | None, o: MonitorOptions) -> Monitor:
+    """The Ensemble baseline (``ensemble_<k>.pt``; the task's epsilon unless given)."""
+    eps = get_task(env.name).ensemble_epsilon if o.epsilon is None else o.epsilon
+    return EnsembleMonitor.from_folder(env, eps, folder, o.members)
+
+
+def rewardsum_monitor(env: Environment, folder: Path | None, o: MonitorOptions) -> Monitor:
+    """The RewardSum baseline (``rewardsum.pt``)."""
+    return RewardSumMonitor.from_folder(env, folder, o.rewardsum_threshold)
+
+
+#: The entry-point group monitors register under.
+ENTRY_POINTS = "salt_ros.monitors"
+#: The built-in monitors, also registered as entry points; kept here so that a source
+#: checkout that was never installed still has them.
+BUILT_IN: dict[str, MonitorFactory] = {
+    "salt": salt_monitor,
+    "ensemble": ensemble_monitor,
+    "rewardsum": rewardsum_monitor,
+}
+
+
+@functools.cache
+def _registered() -> dict[str, MonitorFactory]:
+    out = dict(BUILT_IN)
+    for ep in entry_points(group=ENTRY_POINTS):
+        if ep.name in BUILT_IN and ep.value == f"{__name__}:{BUILT_IN[ep.name].__name__}":
+            continue  # this package's own registration of a built-in
+        if ep.name in out:
+            raise ValueError(f"monitor {ep.name!r} is registered twice: rename one ({ep.value})")
+        factory = ep.load()
+        if not callable(factory):
+            raise ValueError(f"entry point {ep.name} = {ep.value} is not a monitor factory")
+        out[ep.name] = factory
+    return out
+
+
+def monitor_names() -> list[str]:
+    """The registered monitors' names, built-in ones first."""
+    return list(_registered())
+
+
+def refresh() -> None:
+    """Read the monitors' entry points again at the next lookup."""
+    _registered.cache_clear()
 
 
 def load_monitor(
@@ -263,13 +347,11 @@ def load_monitor(
     ``epsilon`` None takes the task's (2.5 navigation, 0.0175 manipulation, as in the paper);
     ``rewardsum_threshold`` None takes the one in the RewardSum manifest entry.
     """
-    if kind == "salt":
-        mon = LearnedValueMonitor.from_folder(env, folder, value_file)
-        mon.flag_threshold = float(threshold)
-        return mon
-    if kind == "ensemble":
-        eps = get_task(env.name).ensemble_epsilon if epsilon is None else epsilon
-        return EnsembleMonitor.from_folder(env, eps, folder, members)
-    if kind == "rewardsum":
-        return RewardSumMonitor.from_folder(env, folder, rewardsum_threshold)
-    raise InvalidInputError(f"unknown monitor {kind!r}; known: {', '.join(MONITORS)}")
+    factories = _registered()
+    if kind not in factories:
+        raise InvalidInputError(f"unknown monitor {kind!r}; known: {', '.join(factories)}")
+    options = MonitorOptions(value_file, threshold, epsilon, members, rewardsum_threshold)
+    mon = factories[kind](env, folder, options)
+    if not isinstance(mon, Monitor):
+        raise InvalidInputError(f"monitor {kind!r}'s factory returned {type(mon).__name__}")
+    return mon

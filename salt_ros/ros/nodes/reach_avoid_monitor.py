@@ -41,7 +41,7 @@ from salt_ros.ros.common import (
 )
 from salt_ros.ros.conversions import age_seconds, request_from_msg, state_tensor
 from salt_ros.safety.goal_filter import goal_tensor
-from salt_ros.safety.monitor import MONITORS, MonitorError, load_monitor
+from salt_ros.safety.monitor import MonitorError, load_monitor, monitor_names
 
 
 class ReachAvoidMonitor(Node):
@@ -53,8 +53,13 @@ class ReachAvoidMonitor(Node):
             self,
             "monitor",
             "salt",
-            "monitor implementation: salt, or a Table II baseline (ensemble, rewardsum)",
-            lambda v: None if v in MONITORS else f"unknown monitor; known: {', '.join(MONITORS)}",
+            "monitor implementation: salt, a Table II baseline (ensemble, rewardsum), or one "
+            "registered under the entry points salt_ros.monitors",
+            lambda v: (
+                None
+                if v in monitor_names()
+                else f"unknown monitor; known: {', '.join(monitor_names())}"
+            ),
         )
         model_dir = declare(self, "model_dir", "", "model folder; empty: the shipped models")
         model_file = declare(self, "model_file", "value.pt", "value network file in model_dir")
@@ -93,8 +98,7 @@ class ReachAvoidMonitor(Node):
                 rewardsum_threshold=None if math.isnan(rs_threshold) else rs_threshold,
             )
         except (ModelError, InvalidInputError, KeyError) as exc:
-            what = {"salt": "value model", "ensemble": "ensemble members"}.get(kind, "model")
-            raise ParameterError(f"cannot load the {what} of the {kind} monitor: {exc}") from exc
+            raise ParameterError(f"cannot load the {kind} monitor's models: {exc}") from exc
         try:  # the monitor states it: a value's calibration, a baseline's 0
             self.op = self.monitor.operating_point(threshold)
         except ValueError as exc:
@@ -103,13 +107,8 @@ class ReachAvoidMonitor(Node):
         self.get_logger().info(f"operating point: {self.op.text}")
         for n in (1, 100, 1, 100):  # TorchScript optimises on first calls: not on a request
             self.monitor.values(self.env.sample_states(n), self.env.sample_goals(n))
-        file = (
-            model_file
-            if kind == "salt"
-            else {"ensemble": "ensemble_*.pt"}.get(kind, "rewardsum.pt")
-        )
-        sha = self.monitor.info.get("sha256", "?")[:12]
-        self.model = f"{self.monitor.describe()}: {file} sha256:{sha}"
+        sha = getattr(self.monitor, "info", {}).get("sha256", "?")[:12]
+        self.model = f"{self.monitor.describe()}: {self.monitor.source or kind} sha256:{sha}"
         self.lock = threading.Lock()
         self.state: torch.Tensor | None = None
         self.state_stamp = None
