@@ -725,7 +725,7 @@ def baseline(scores_of, monitor="ensemble", age=0.01):
     """A baseline monitor's answer: its own scores (flagged above 0), named."""
 
     def evaluate(goals):
-        return Evaluation(values=scores_of(goals), state_age=age, monitor=monitor)
+        return Evaluation(values=scores_of(goals), state_age=age, monitor=monitor, baseline=True)
 
     return evaluate
 
@@ -962,7 +962,9 @@ def test_a_monitor_that_changes_kind_within_a_decision_gives_no_requested_v():
     def switching(goals):
         calls.append(goals.shape[0])
         if len(calls) == 1:
-            return Evaluation(torch.full((goals.shape[0],), 0.7), 0.01, monitor="ensemble")
+            return Evaluation(
+                torch.full((goals.shape[0],), 0.7), 0.01, monitor="ensemble", baseline=True
+            )
         return salt(goals)
 
     d = f.decide(req(2.0, "sw"), switching)
@@ -1034,3 +1036,19 @@ def test_a_candidate_exactly_at_the_suggestion_threshold_is_proposed():
 
     d = GoalFilter(make_env("dubins"), own_threshold_none()).decide(req(1.0, "eq"), monitor)
     assert d.status == Status.ALTERNATIVE and d.proposed_value == -0.25, d
+
+
+def test_the_filter_judges_by_what_the_monitor_states_not_by_its_name():
+    # A value of a plugin's (any name) with its thresholds is judged as V; scores said to be a
+    # baseline's flag above 0 whatever the monitor is called, and no threshold applies.
+    env = make_env("dubins")
+
+    def stated(name, is_baseline):
+        return lambda g: Evaluation(
+            torch.full((g.shape[0],), -0.05), 0.01, 0, name, -0.1, -0.1, "op", is_baseline
+        )
+
+    v = GoalFilter(env, own_threshold_none()).decide(req(1.0, "v"), stated("my_value", False))
+    assert v.status == Status.NO_SAFE_GOAL and "V = -0.0500 > -0.1" in v.reason, v.reason
+    b = GoalFilter(env, own_threshold_none()).decide(req(1.0, "b"), stated("salt", True))
+    assert b.status == Status.APPROVED and "not flagged by the salt baseline" in b.reason, b

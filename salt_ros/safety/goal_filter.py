@@ -97,8 +97,7 @@ class Evaluation:
     values: torch.Tensor
     state_age: float
     state_stamp_ns: int = 0  # the state's own stamp (the sim_bridge's clock)
-    #: Which monitor computed ``values``: "salt" (V, judged against the thresholds) or a
-    #: Table II baseline ("ensemble", "rewardsum"), whose scores flag above 0.
+    #: Which monitor computed ``values`` (its name, for the reasons).
     monitor: str = "salt"
     #: The monitor's operating point (from the value's calibration): a requested goal is
     #: approved when V <= approve_threshold, a goal is suggested when V <= suggest_threshold
@@ -107,6 +106,9 @@ class Evaluation:
     approve_threshold: float = math.nan
     suggest_threshold: float = math.nan
     operating_point: str = ""  # what the thresholds rest on, quoted in every reason
+    #: A baseline's scores (they fold its threshold in and flag above 0: no threshold of the
+    #: filter's applies); False: a reach-avoid value V, judged against the thresholds.
+    baseline: bool = False
 
 
 #: evaluate(goals [M, goal_dim]) -> Evaluation, for the robot's current state.
@@ -191,14 +193,15 @@ class _Judge:
     def __init__(self, evaluate: Evaluator | None, state_timeout: float, own_threshold: float):
         self.evaluate, self.state_timeout, self.own = evaluate, state_timeout, own_threshold
         self.monitor = ""  # which monitor judged ("" before the first evaluation)
+        self.is_baseline = False  # whether its scores are a baseline's (flag above 0)
         self.approve = self.suggest = math.nan
         self.op = ""  # what the thresholds rest on, quoted in the reason
         self.stamp = 0  # the first evaluation's state stamp
 
     @property
     def baseline(self) -> bool:
-        """Whether a Table II baseline judged (its score flags above 0), not SALT's V."""
-        return self.monitor != "salt"
+        """Whether a baseline judged (its score flags above 0), not a reach-avoid value V."""
+        return self.is_baseline
 
     def values(self, goals: torch.Tensor) -> torch.Tensor:
         """The monitor's values of ``goals`` (float64), checked; EvaluatorUnavailableError."""
@@ -222,21 +225,21 @@ class _Judge:
             raise EvaluatorUnavailableError(
                 f"monitor returned {v.shape[0]} values for {goals.shape[0]} goals, or non-finite"
             )
-        point = (ev.monitor, *self._thresholds(ev))
+        point = (ev.monitor, bool(ev.baseline), *self._thresholds(ev))
         if not self.monitor:
-            self.monitor, self.approve, self.suggest, self.op = point
+            self.monitor, self.is_baseline, self.approve, self.suggest, self.op = point
             self.stamp = int(ev.state_stamp_ns)
-        elif point != (self.monitor, self.approve, self.suggest, self.op):
+        elif point != (self.monitor, self.is_baseline, self.approve, self.suggest, self.op):
             raise EvaluatorUnavailableError(
                 f"the monitor changed within one decision ({self.monitor} at "
                 f"{self.approve:g} / {self.suggest:g}, then {point[0]} at "
-                f"{point[1]:g} / {point[2]:g}): nothing can be judged"
+                f"{point[2]:g} / {point[3]:g}): nothing can be judged"
             )
         return v
 
     def _thresholds(self, ev: Evaluation) -> tuple[float, float, str]:
         """(approve, suggest, basis): a baseline's 0, the filter's own threshold, the monitor's."""
-        if ev.monitor != "salt":
+        if ev.baseline:
             b = baseline_operating_point(ev.monitor)
             return b.approve, b.suggest, b.text
         own = self.own

@@ -57,6 +57,9 @@ class Monitor(ABC):
     flag_threshold: float = 0.0
     #: The model files it runs on, for messages and diagnostics ("" if none).
     source: str = ""
+    #: A baseline's scores fold its threshold in and flag above 0 (its operating point says
+    #: so); False for a reach-avoid value, judged against the thresholds it states.
+    baseline: bool = True
 
     def __init__(self, env: Environment):
         self.env = env
@@ -105,6 +108,7 @@ class LearnedValueMonitor(Monitor):
     """SALT's monitor: a TorchScript reach-avoid value network verified against its manifest."""
 
     name = "salt"
+    baseline = False
 
     def __init__(
         self,

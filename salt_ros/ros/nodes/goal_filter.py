@@ -399,6 +399,7 @@ class GoalFilterNode(Node):
             resp.approve_threshold,
             resp.suggest_threshold,
             resp.operating_point,
+            bool(resp.baseline),
         )
 
     def on_request(self, msg: GoalRequest) -> None:

@@ -173,6 +173,7 @@ class ReachAvoidMonitor(Node):
         with self.lock:
             state, stamp, step, done = self.state, self.state_stamp, self.step, self.done
         resp.ok, resp.values, resp.monitor = False, [], self.monitor.name
+        resp.baseline = bool(self.monitor.baseline)
         resp.approve_threshold, resp.suggest_threshold = self.op.approve, self.op.suggest
         resp.operating_point = self.op.text
         if state is None:
