@@ -57,7 +57,7 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
     from salt_ros import pipeline
     from salt_ros.core.config import load_config
     from salt_ros.core.model_store import read_manifest
-    from salt_ros.evaluation import calibrate, table1, table2
+    from salt_ros.evaluation import calibrate, table1, table2, table2_report
     from salt_ros.learning import ensemble, rewardsum
 
     task = tasks.get_task("point")
@@ -92,9 +92,9 @@ def test_the_example_task_trains_evaluates_and_runs_a_graph(installed, tmp_path)
     for stage in (ensemble, rewardsum):
         stage.main(["--config", task.offline_config, "--set", *sets])
     t2 = table2.evaluate(cfg, progress=False)
-    table2.save(t2, cfg)
+    table2_report.save(t2, cfg)
     f1 = {name: row["f1"]["mean"] for name, row in t2["table"].items()}
-    print(table2.format_table(t2))
+    print(table2_report.format_table(t2))
     assert {"salt", "ensemble", "rewardsum", "never flag"} <= set(f1), f1
     assert f1["salt"] >= 0.95 and f1["salt"] > f1["never flag"] + 0.1, f1
 

@@ -144,7 +144,7 @@ def test_the_rollout_observer_sees_each_acting_state_of_live_rollouts_only():
 
 @pytest.mark.sim
 def test_table2_small_run_counts_match_an_independent_evaluation(tmp_path):
-    from salt_ros.evaluation import table2
+    from salt_ros.evaluation import table2, table2_report
 
     env = make_env("dubins")
     shipped = get_task("nav").model_dir
@@ -212,7 +212,7 @@ def test_table2_small_run_counts_match_an_independent_evaluation(tmp_path):
         r = result["table"][name]
         total = sum(r[k]["mean"] for k in ("tnr", "tpr", "fpr", "fnr"))
         assert total == pytest.approx(100.0)
-    path = table2.save(result, cfg)
+    path = table2_report.save(result, cfg)
     text = path.read_text()
     assert "| salt |" in text and "epsilon sweep" in text
     assert (path.parent / "table2.png").stat().st_size > 10_000
