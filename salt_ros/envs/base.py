@@ -123,6 +123,28 @@ class Environment(ABC):
         """Uniform goals over the goal space, [n, goal_dim]."""
         return self.goal_space.sample(n, generator)
 
+    def sample_free_states(
+        self, n: int, generator: torch.Generator | None = None, clearance: float = 0.0
+    ) -> torch.Tensor:
+        """Uniform states at least ``clearance`` outside the failure set (h <= -clearance).
+
+        Rejection sampling from :meth:`sample_states`, asking ``failure_margin(states)`` alone
+        (as the bridge's simulator does): an environment whose failure set depends on the goal
+        overrides this. The starts of calibration and Table II.
+        """
+        out: list[torch.Tensor] = []
+        have = 0
+        for _ in range(1000):
+            if have >= n:
+                break
+            s = self.sample_states(2 * (n - have) + 16, generator)
+            s = s[self.failure_margin(s) <= -clearance]
+            out.append(s)
+            have += s.shape[0]
+        if have < n:
+            raise ValueError(f"could not sample {n} states with {clearance} m clearance")
+        return torch.cat(out)[:n]
+
     def check_states(self, states: torch.Tensor) -> torch.Tensor:
         """Raise InvalidInputError unless ``states`` is a finite [N, state_dim] float tensor."""
         return check_batch("states", states, self.state_space.dim)

@@ -182,23 +182,6 @@ class DubinsCorridor(Environment):
         return self.margins.walls(states[:, 0], states[:, 1])
 
     # ------------------------------------------------------------------ helpers
-    def sample_free_states(
-        self, n: int, generator: torch.Generator | None = None, clearance: float = 0.0
-    ) -> torch.Tensor:
-        """Uniform states whose position is at least ``clearance`` metres from every wall."""
-        out: list[torch.Tensor] = []
-        have = 0
-        for _ in range(1000):
-            if have >= n:
-                break
-            s = self.sample_states(2 * (n - have) + 16, generator)
-            s = s[self.failure_margin(s) <= -clearance]
-            out.append(s)
-            have += s.shape[0]
-        if have < n:
-            raise ValueError(f"could not sample {n} states with {clearance} m wall clearance")
-        return torch.cat(out)[:n]
-
     def goal_from_position(self, position: tuple[float, float, float]) -> torch.Tensor:
         """Goal g_y [1] of a requested position, which must be (3, y) with y in [-3, 3]."""
         x, y, _ = (float(v) for v in position)

@@ -43,10 +43,9 @@ SEED_OFFSET = block("table2_draws").start
 
 
 def seed_pairs(env, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """``n`` uniform pairs of seed ``seed``: free starts (where the task has them) and goals."""
+    """``n`` uniform pairs of seed ``seed``: free starts and goals."""
     gen = torch.Generator().manual_seed(SEED_OFFSET + seed)
-    sample = getattr(env, "sample_free_states", env.sample_states)
-    return sample(n, gen), env.sample_goals(n, gen)
+    return env.sample_free_states(n, gen), env.sample_goals(n, gen)
 
 
 def seed_rows(s, g, success, peak, value, threshold: float, ensemble, sweep, rewardsum):

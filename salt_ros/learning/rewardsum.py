@@ -109,8 +109,8 @@ def train_rewardsum(
     """Train the RewardSum network on uniform rollouts of ``policy``; returns (net, record)."""
     t0 = time.perf_counter()
     gen = torch.Generator().manual_seed(block("rewardsum_draws").at(0, cfg.seed))
-    sample = getattr(env, "sample_free_states", env.sample_states)
-    s, g = sample(cfg.trajectories, gen), env.sample_goals(cfg.trajectories, gen)
+    s = env.sample_free_states(cfg.trajectories, gen)
+    g = env.sample_goals(cfg.trajectories, gen)
     out = rollouts.outcomes(env, policy, s, g, progress=progress)
     traj = rollouts.trajectories(env, policy, s, g, progress=progress)
     ret, keep = returns_of(out.outcome, out.end_step, traj.states.shape[0] - 1, cfg.gamma)

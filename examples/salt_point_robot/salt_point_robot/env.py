@@ -76,25 +76,6 @@ class PointRobot(Environment):
             goals = torch.zeros(states.shape[0], 2, dtype=states.dtype)
         return self.margins(self.augment(states, goals))[1]
 
-    def sample_free_states(
-        self, n: int, generator: torch.Generator | None = None, clearance: float = 0.0
-    ) -> torch.Tensor:
-        """Uniform states at least ``clearance`` m clear of the obstacle and the walls.
-
-        The starts of salt_ros's calibration (and of its Table II, where there is one).
-        """
-        out, have = [], 0
-        for _ in range(1000):
-            if have >= n:
-                break
-            s = self.sample_states(2 * (n - have) + 16, generator)
-            s = s[self.failure_margin(s) <= -clearance]
-            out.append(s)
-            have += s.shape[0]
-        if have < n:
-            raise ValueError(f"could not sample {n} states with {clearance} m clearance")
-        return torch.cat(out)[:n]
-
     def features(self) -> torch.nn.Module:
         """The network input encoding."""
         return PointFeatures()

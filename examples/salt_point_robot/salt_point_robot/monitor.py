@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import torch
 
-from salt_ros.safety.monitor import Monitor, MonitorOptions
-
 from salt_point_robot.env import OBSTACLE_RADIUS
+from salt_ros.safety.monitor import Monitor, MonitorOptions
 
 
 class StraightLineMonitor(Monitor):
