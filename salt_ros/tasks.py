@@ -18,10 +18,10 @@ import functools
 import importlib
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from pathlib import Path
 
 from salt_ros.core.model_store import shipped_model_dir
+from salt_ros.core.plugins import loaded, scan
 from salt_ros.envs import Environment, make_env
 from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator
 from salt_ros.rollouts.kinds import BATCHED, POOL, Rollouts
@@ -205,18 +205,16 @@ BUILT_IN = {"nav": NAV, "manip": MANIP}
 
 @functools.cache
 def _registered() -> dict[str, Task]:
-    out = dict(BUILT_IN)
-    for ep in entry_points(group=ENTRY_POINTS):
-        if ep.name in BUILT_IN and ep.value == f"{__name__}:{ep.name.upper()}":
-            continue  # this package's own registration of a built-in
-        task = ep.load()
+    out = {}
+    for name, entry in scan(
+        ENTRY_POINTS, BUILT_IN, lambda n: f"{__name__}:{n.upper()}", "task"
+    ).items():
+        task = loaded(entry)
         if not isinstance(task, Task):
-            raise ValueError(f"entry point {ep.name} = {ep.value} is not a salt_ros Task")
-        if task.name != ep.name:
-            raise ValueError(f"entry point {ep.name!r} names a task called {task.name!r}")
-        if ep.name in out:
-            raise ValueError(f"task {ep.name!r} is registered twice: rename one ({ep.value})")
-        out[ep.name] = task
+            raise ValueError(f"entry point {name} = {entry.value} is not a salt_ros Task")
+        if task.name != name:
+            raise ValueError(f"entry point {name!r} names a task called {task.name!r}")
+        out[name] = task
     return out
 
 

@@ -199,7 +199,7 @@ def test_a_name_registered_twice_or_a_wrong_entry_point_is_refused(plugin, monke
     monkeypatch.syspath_prepend(str(other))
     monkeypatch.syspath_prepend(str(other / "more"))
     tasks.refresh()
-    with pytest.raises(ValueError, match="names a task called 'toy'"):
+    with pytest.raises(ValueError, match=r"task 'nav' is registered twice \(toy_plugin:TASK"):
         tasks.get_task("nav")
     with pytest.raises(ValueError, match="'dubins' is registered twice"):
         envs.make_env("dubins")
@@ -216,6 +216,14 @@ def test_a_name_registered_twice_or_a_wrong_entry_point_is_refused(plugin, monke
     tasks.refresh()
     with pytest.raises(ValueError, match="is not a salt_ros Task"):
         sorted(tasks.TASKS)
+    monkeypatch.undo()
+    renamed = plugin / "renamed"
+    install(renamed, "renamed_task", "[salt_ros.tasks]\nother = toy_plugin:TASK\n")
+    monkeypatch.syspath_prepend(str(plugin))
+    monkeypatch.syspath_prepend(str(renamed))
+    tasks.refresh()
+    with pytest.raises(ValueError, match="'other' names a task called 'toy'"):
+        tasks.get_task("other")
 
 
 def test_this_package_registers_its_built_in_tasks_and_environments_as_entry_points():

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from importlib.metadata import EntryPoint, entry_points
+from importlib.metadata import EntryPoint
 
+from salt_ros.core.plugins import loaded, scan
 from salt_ros.envs.base import Box, Environment, check_batch
 from salt_ros.envs.dubins import DubinsCorridor, DubinsParams
 
@@ -63,17 +64,9 @@ def env_factories() -> dict[str, Callable[..., Environment] | EntryPoint]:
     ValueError if two distributions register the same name. :func:`refresh` forgets the scan
     (after installing a plugin into a running interpreter).
     """
-    out: dict[str, Callable[..., Environment] | EntryPoint] = dict(BUILT_IN)
-    for ep in entry_points(group=ENTRY_POINTS):
-        if ep.name in BUILT_IN and ep.value == f"{__name__}:{BUILT_IN[ep.name].__name__}":
-            continue  # this package's own registration of a built-in
-        if ep.name in out:
-            raise ValueError(
-                f"environment {ep.name!r} is registered twice ({ep.value} and "
-                f"{getattr(out[ep.name], 'value', 'built in')}): rename one"
-            )
-        out[ep.name] = ep
-    return out
+    return scan(
+        ENTRY_POINTS, BUILT_IN, lambda n: f"{__name__}:{BUILT_IN[n].__name__}", "environment"
+    )
 
 
 def refresh() -> None:
@@ -85,8 +78,7 @@ def _factory(name) -> Callable[..., Environment]:
     known = env_factories()
     if name not in known:
         raise ValueError(f"unknown environment {name!r}; known: {sorted(known)}")
-    f = known[name]
-    return f.load() if isinstance(f, EntryPoint) else f
+    return loaded(known[name])
 
 
 def make_env(cfg: dict | str) -> Environment:

@@ -24,7 +24,6 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from pathlib import Path
 
 import torch
@@ -33,6 +32,7 @@ from salt_ros.core.batching import batched_forward
 from salt_ros.core.calibration import OperatingPoint, operating_point
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import load_model
+from salt_ros.core.plugins import loaded, scan
 from salt_ros.envs.base import Environment
 from salt_ros.tasks import get_task
 
@@ -312,16 +312,13 @@ BUILT_IN: dict[str, MonitorFactory] = {
 
 @functools.cache
 def _registered() -> dict[str, MonitorFactory]:
-    out = dict(BUILT_IN)
-    for ep in entry_points(group=ENTRY_POINTS):
-        if ep.name in BUILT_IN and ep.value == f"{__name__}:{BUILT_IN[ep.name].__name__}":
-            continue  # this package's own registration of a built-in
-        if ep.name in out:
-            raise ValueError(f"monitor {ep.name!r} is registered twice: rename one ({ep.value})")
-        factory = ep.load()
+    own = lambda n: f"{__name__}:{BUILT_IN[n].__name__}"  # noqa: E731
+    out = {}
+    for name, entry in scan(ENTRY_POINTS, BUILT_IN, own, "monitor").items():
+        factory = loaded(entry)
         if not callable(factory):
-            raise ValueError(f"entry point {ep.name} = {ep.value} is not a monitor factory")
-        out[ep.name] = factory
+            raise ValueError(f"entry point {name} = {entry.value} is not a monitor factory")
+        out[name] = factory
     return out
 
 
