@@ -14,14 +14,14 @@ same way (``setup.py``); its environment registers under ``salt_ros.envs``
 
 from __future__ import annotations
 
-import functools
 import importlib
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from salt_ros.core import plugins
 from salt_ros.core.model_store import shipped_model_dir
-from salt_ros.core.plugins import loaded, scan
+from salt_ros.core.plugins import cached, loaded, scan
 from salt_ros.envs import Environment, make_env
 from salt_ros.envs.simulators import RobosuiteSimulator, VectorSimulator
 from salt_ros.rollouts.kinds import BATCHED, POOL, Rollouts
@@ -203,7 +203,7 @@ ENTRY_POINTS = "salt_ros.tasks"
 BUILT_IN = {"nav": NAV, "manip": MANIP}
 
 
-@functools.cache
+@cached
 def _registered() -> dict[str, Task]:
     out = {}
     for name, entry in scan(
@@ -235,11 +235,8 @@ TASKS: Mapping[str, Task] = _Registry()
 
 
 def refresh() -> None:
-    """Read the entry points again at the next lookup (tasks and environments)."""
-    from salt_ros.envs import refresh as refresh_envs
-
-    _registered.cache_clear()
-    refresh_envs()
+    """Read the entry points again at the next lookup (tasks, environments and monitors)."""
+    plugins.refresh()
 
 
 def get_task(name: str) -> Task:

@@ -236,3 +236,29 @@ def test_this_package_registers_its_built_in_tasks_and_environments_as_entry_poi
     assert mons == {k: f"salt_ros.safety.monitor:{k}_monitor" for k in monitors.BUILT_IN}
     assert monitors.monitor_names() == ["salt", "ensemble", "rewardsum"]
     assert tasks.get_task("nav") is tasks.NAV and sorted(tasks.TASKS) == ["manip", "nav"]
+
+
+def test_one_refresh_reads_every_registry_again(tmp_path, monkeypatch):
+    # A distribution installed into a running interpreter brings a task, its environment and
+    # a monitor: the documented tasks.refresh() must make all three visible, though each
+    # registry was read (and cached) before.
+    assert "blocked" not in monitors.monitor_names() and "toy" not in tasks.TASKS
+    install(
+        tmp_path,
+        "late_plugin",
+        "[salt_ros.envs]\npoint2d = toy_plugin:make\n[salt_ros.tasks]\ntoy = toy_plugin:TASK\n"
+        "[salt_ros.monitors]\nblocked = toy_plugin:make_monitor\n",
+        PLUGIN.replace("MODELS", str(tmp_path)).replace("PARAMS", str(tmp_path)),
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        tasks.refresh()
+        assert "toy" in tasks.TASKS and "point2d" in envs.env_factories()
+        assert "blocked" in monitors.monitor_names()
+    finally:
+        monkeypatch.undo()
+        tasks.refresh()
+        import sys
+
+        sys.modules.pop("toy_plugin", None)
+    assert "blocked" not in monitors.monitor_names()

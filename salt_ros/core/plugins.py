@@ -8,8 +8,28 @@ never installed still has them. A name registered twice is an error that names b
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from importlib.metadata import EntryPoint, entry_points
+
+_CACHES: list = []
+
+
+def cached(scanner: Callable) -> Callable:
+    """``functools.cache`` for a registry's scan, forgotten by :func:`refresh` with the rest."""
+    out = functools.cache(scanner)
+    _CACHES.append(out)
+    return out
+
+
+def refresh() -> None:
+    """Scan every registry's entry points again at its next lookup.
+
+    All of them at once (tasks, environments, monitors): a distribution installed into a
+    running interpreter may bring all three.
+    """
+    for cache in _CACHES:
+        cache.cache_clear()
 
 
 def scan(

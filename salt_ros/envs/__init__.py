@@ -9,11 +9,11 @@ with a manifest's ``describe()`` record (it keeps the keys it knows).
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from importlib.metadata import EntryPoint
 
-from salt_ros.core.plugins import loaded, scan
+from salt_ros.core import plugins
+from salt_ros.core.plugins import cached, loaded, scan
 from salt_ros.envs.base import Box, Environment, check_batch
 from salt_ros.envs.dubins import DubinsCorridor, DubinsParams
 
@@ -57,7 +57,7 @@ def tabletop(cfg: dict, strict: bool = True) -> Environment:
 BUILT_IN: dict[str, Callable[..., Environment]] = {"dubins": dubins, "robosuite": tabletop}
 
 
-@functools.cache
+@cached
 def env_factories() -> dict[str, Callable[..., Environment] | EntryPoint]:
     """Every registered environment's factory by name (plugins load when first used).
 
@@ -70,8 +70,8 @@ def env_factories() -> dict[str, Callable[..., Environment] | EntryPoint]:
 
 
 def refresh() -> None:
-    """Scan the entry points again at the next lookup."""
-    env_factories.cache_clear()
+    """Scan the entry points again at the next lookup (every registry's: core.plugins)."""
+    plugins.refresh()
 
 
 def _factory(name) -> Callable[..., Environment]:

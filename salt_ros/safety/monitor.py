@@ -19,7 +19,6 @@ three built-in ones, which this package registers the same way (``setup.py``).
 
 from __future__ import annotations
 
-import functools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -28,11 +27,12 @@ from pathlib import Path
 
 import torch
 
+from salt_ros.core import plugins
 from salt_ros.core.batching import batched_forward
 from salt_ros.core.calibration import OperatingPoint, operating_point
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import load_model
-from salt_ros.core.plugins import loaded, scan
+from salt_ros.core.plugins import cached, loaded, scan
 from salt_ros.envs.base import Environment
 from salt_ros.tasks import get_task
 
@@ -310,7 +310,7 @@ BUILT_IN: dict[str, MonitorFactory] = {
 }
 
 
-@functools.cache
+@cached
 def _registered() -> dict[str, MonitorFactory]:
     own = lambda n: f"{__name__}:{BUILT_IN[n].__name__}"  # noqa: E731
     out = {}
@@ -328,8 +328,8 @@ def monitor_names() -> list[str]:
 
 
 def refresh() -> None:
-    """Read the monitors' entry points again at the next lookup."""
-    _registered.cache_clear()
+    """Read the entry points again at the next lookup (every registry's: core.plugins)."""
+    plugins.refresh()
 
 
 def load_monitor(
