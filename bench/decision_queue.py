@@ -8,7 +8,7 @@ monitor is called in-process (``LearnedValueMonitor.values_at``) and the hand-ov
 executor thread that confirms it, so the thread hops stay and only the transport goes.
 
 Baseline, measured in the same run: a bare round trip from this thread to another thread and
-back (a ``threading.Condition`` per direction), the in-process analogue of the DDS ping-pong.
+back (a ``queue.Queue`` per direction), the in-process analogue of the DDS ping-pong.
 Each phase prints its p50 and p99, their ratio to that round trip, and the core's
 ``GoalFilter.decide`` alone (no queue, no threads) for the same requests.
 
@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 from salt_ros.envs import make_env
 from salt_ros.safety.goal_filter import (
@@ -40,6 +41,7 @@ from salt_ros.safety.goal_filter import (
 from salt_ros.safety.goal_search import ContinuousSearchConfig
 from salt_ros.safety.monitor import LearnedValueMonitor
 from salt_ros.safety.scheduler import DecisionQueue, Opened
+from salt_ros.tasks import shipped_params
 
 SAFE_START = [-3.0, 0.0, 1.5707963]  # bench/graph_latency.py's: approvals
 OOD_START = [-1.604, 0.639, 5.718]  # its unsafe start: searches (ALTERNATIVE or NO_SAFE_GOAL)
@@ -54,8 +56,11 @@ class InProcessHandler:
     """The node's Handler with the transport removed: same core, same order of work."""
 
     def __init__(self, env, monitor, op, state):
-        search = ContinuousSearchConfig(samples=100, sigma2=0.1, max_rounds=6, inset=0.2)
-        self.core = GoalFilter(env, FilterConfig(search=search, seed=0))
+        # the graph's own search settings (params/nav_graph.yaml), as graph_latency runs them
+        params = yaml.safe_load(shipped_params("nav_graph.yaml").read_text())
+        node = params["/**/goal_filter"]["ros__parameters"]
+        search = ContinuousSearchConfig(**node["search"])
+        self.core = GoalFilter(env, FilterConfig(search=search, seed=int(node["seed"])))
         self.monitor, self.op, self.state = monitor, op, state
         self.answers: queue.Queue = queue.Queue()
         self.handovers: queue.Queue = queue.Queue()
