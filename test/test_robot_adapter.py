@@ -95,6 +95,8 @@ def test_a_safe_goal_is_approved_and_the_robot_driven_there_then_held_still(grap
         out = c.outcome("robot-safe", 40)
         assert out is not None and out.outcome == Outcome.REACHED, out
         # It moved through the gap on the commands it was sent, turning neither way much...
+        # (states of its last steps first: the outcome can overtake them on another topic)
+        assert fresh_states(c)
         xs = [m.state[0] for m in c.states[-200:]]
         assert max(xs) > 2.5 and min(xs) < -2.0
         moving = [t for t in c.twists if t.linear.x > 0]
