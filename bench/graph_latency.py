@@ -14,6 +14,7 @@ With the bridge, monitor, executor and filter in their own processes (real time,
 Prints each figure beside the ping-pong (goal: p99 < 10 ms, p50 within 3x of the ping-pong).
 
     .venv/bin/python bench/graph_latency.py [--n 1000] [--out artifacts/graph_latency.json]
+        [--trace]  # also each hop's median across the processes (salt_ros.ros.trace)
 """
 
 import argparse
@@ -21,6 +22,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -54,15 +56,26 @@ def main() -> None:
     ap.add_argument(
         "--phases", default="idle,executing,rates,bursts", help="comma-separated subset"
     )
+    ap.add_argument(
+        "--trace",
+        action="store_true",
+        help="also time each hop of the one-at-a-time phases across the processes "
+        "(salt_ros.ros.trace; the trace points add about 5 us each)",
+    )
     args = ap.parse_args()
+    if args.trace:  # before salt_ros.ros.trace is imported here or in a node
+        os.environ["SALT_TRACE_DIR"] = tempfile.mkdtemp(prefix="salt_trace_")
     phases = set(args.phases.split(","))
     os.environ["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
     import rclpy
     from salt_msgs.msg import GoalRequest
     from tqdm import tqdm
 
+    from salt_ros.ros import trace
     from salt_ros.ros.client import GraphClient
     from salt_ros.ros.graph import Graph
+
+    trace_dir = os.environ.get(trace.ENV)
 
     echo = subprocess.Popen([sys.executable, "-c", ECHO])
     graph = Graph(
@@ -76,6 +89,7 @@ def main() -> None:
 
     def one_at_a_time(tag, start, ys, n):
         lat, statuses, unavailable = [], {}, {}
+        began = time.monotonic_ns()
         for i in tqdm(range(n + 20), desc=tag):
             if i % 50 == 0:
                 c.reset(start)
@@ -92,6 +106,11 @@ def main() -> None:
         f = c.status("goal_filter")
         stages = {k: float(v) for k, v in f.items() if k.startswith("median_")}
         p50, p99 = percentiles(lat)
+        hops = None
+        if args.trace:
+            ended = time.monotonic_ns()
+            points = [p for p in trace.read(trace_dir) if began <= p[0] <= ended]
+            hops = trace.hops(points, skip=20)
         return {
             "n": len(lat),
             "p50_ms": p50,
@@ -99,6 +118,7 @@ def main() -> None:
             "statuses": statuses,
             "unavailable": unavailable,
             **stages,
+            "hops": hops,
         }
 
     def at_rate(tag, rate, n):
@@ -199,6 +219,11 @@ def main() -> None:
         print(f"          filter's median per stage (ms): {stages}")
         if r["unavailable"]:
             print(f"          UNAVAILABLE: {r['unavailable']}")
+        if r.get("hops"):
+            h = r["hops"]
+            print(f"          hops (median ms over {h['n']} requests; span {h['total_ms']:.3f}):")
+            for a, b, ms, share in h["hops"]:
+                print(f"            {a:>24s} -> {b:<24s} {ms:6.3f}  ({100 * share:.0f} %)")
     ok = [
         r["rate"]
         for r in out.get("rates", [])

@@ -131,6 +131,12 @@ class FastControl:
         self.m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.ref_id = model.site_name2id(arm.ref_name)
         self.base_id = model.site_name2id(f"{arm.naming_prefix}{arm.part_name}_center")
+        # The arm's base welded to the world (a fixed-base Panda): its pose is the same at
+        # every substep, so it and the step's goal in the world are computed once per step,
+        # and its Jacobian is zero, so the errors' base velocities are exactly 0.
+        self.base_fixed = bool(self.m.body_weldid[self.m.site_bodyid[self.base_id]] == 0)
+        self.goal = None  # (origin_pos, origin_ori, desired_world_pos, desired columns)
+        self.d = self.views = self.grip_cmd = None  # set by new_goal, for the step's substeps
         # Index lists as slices where contiguous (the same elements, without fancy indexing)
         self.arm_qpos, self.arm_qvel = _index(arm.qpos_index), _index(arm.qvel_index)
         q = self.arm_qvel  # the arm's block of the mass matrix
@@ -190,6 +196,15 @@ class FastControl:
         robot = self.robot
         robot.composite_controller.update_state()
         robot.composite_controller.set_goal(action)
+        # What stays the same at all substeps of this step: MuJoCo's arrays (views of its own
+        # MjData: robosuite's wrapper costs a call each), the base's pose and the goal in the
+        # world (fixed base), and the gripper's command (its goal is the step's)
+        d = self.d = self.sim.data._data
+        self.views = (d.site_xpos, d.site_xmat, d.qpos, d.qvel, d.qM, d.qfrc_bias, d.ctrl)
+        self.goal = self._goal(d) if self.base_fixed else None
+        g = self.grip
+        vels = self.grip_bias + self.grip_weight * np.array(g.goal_qvel)
+        self.grip_cmd = (vels, _clip(vels, self.grip_low, self.grip_high))
         self.substep()
         # the proprioceptive history robosuite's observables read (kept as it keeps it)
         robot.recent_qpos.push(robot._joint_positions)
@@ -198,69 +213,91 @@ class FastControl:
 
     def substep(self) -> None:
         """``robot.control(action, policy_step=False)`` for this configuration."""
-        m, arm, grip = self.m, self.arm, self.grip
-        d = self.sim.data._data  # MuJoCo's own MjData (robosuite's wrapper costs a call each)
+        m, d, arm, grip = self.m, self.d, self.arm, self.grip
+        site_xpos, site_xmat, qpos, qvel, mass, qfrc_bias, ctrl = self.views
         jacp, jacr = self.jacp, self.jacr
         # CompositeController.update_state: the controller's origin, the arm base's pose
-        origin_pos = arm.origin_pos = np.array(d.site_xpos[self.base_id])
-        origin_ori = arm.origin_ori = np.array(d.site_xmat[self.base_id].reshape([3, 3]))
-        qvel = d.qvel
+        goal = self.goal if self.goal is not None else self._goal(d)
+        arm.origin_pos, arm.origin_ori, desired_world_pos, desired = goal
         # OperationalSpaceController.run_controller -> Controller.update (lite physics: no
         # forward): the reference site's pose, velocities and Jacobians, joints, mass matrix
         if arm.new_update:
             mujoco.mj_jacSite(m, d, jacp, jacr, self.ref_id)
-            arm.ref_pos[:] = d.site_xpos[self.ref_id]
-            arm.ref_ori_mat[:, :] = d.site_xmat[self.ref_id].reshape([3, 3])
+            arm.ref_pos[:] = site_xpos[self.ref_id]
+            arm.ref_ori_mat[:, :] = site_xmat[self.ref_id].reshape([3, 3])
             arm.ref_pos_vel[:] = np.dot(jacp, qvel)
             arm.ref_ori_vel[:] = np.dot(jacr, qvel)
             arm.J_pos[:, :] = jacp[:, self.arm_qvel]
             arm.J_ori[:, :] = jacr[:, self.arm_qvel]
             arm.J_full[:3] = arm.J_pos
             arm.J_full[3:] = arm.J_ori
-            arm.joint_pos = d.qpos[self.arm_qpos].copy()
+            arm.joint_pos = qpos[self.arm_qpos].copy()
             arm.joint_vel = qvel[self.arm_qvel].copy()
-            mujoco.mj_fullM(m, self.full_mass, d.qM)
+            mujoco.mj_fullM(m, self.full_mass, mass)
             # Fortran-ordered, as robosuite's fancy indexing leaves it: numba compiles
             # opspace_matrices and nullspace_torques per layout, each with its own roundings
             arm.mass_matrix = np.asfortranarray(self.full_mass[self.arm_block])
             arm.new_update = False
-        desired_world_pos = origin_pos + np.dot(origin_ori, arm.goal_pos)
-        desired = np.dot(origin_ori, arm.goal_ori).T.tolist()  # its columns
-        current = arm.ref_ori_mat.T.tolist()
+        cu0, cu1, cu2 = arm.ref_ori_mat.T.tolist()
+        de0, de1, de2 = desired
         # control_utils.orientation_error: 0.5 (rc1 x rd1 + rc2 x rd2 + rc3 x rd3), each cross
         # product as np.cross computes it (a1 b2 - a2 b1, ...), in plain floats: no FMA, the
         # same roundings, a tenth of np.cross's time
-        c = [_cross(current[k], desired[k]) for k in range(3)]
-        ori_error = np.array([0.5 * (c[0][i] + c[1][i] + c[2][i]) for i in range(3)])
+        c0, c1, c2 = _cross(cu0, de0), _cross(cu1, de1), _cross(cu2, de2)
+        ori_error = np.array(
+            (
+                0.5 * (c0[0] + c1[0] + c2[0]),
+                0.5 * (c0[1] + c1[1] + c2[1]),
+                0.5 * (c0[2] + c1[2] + c2[2]),
+            )
+        )
         position_error = desired_world_pos - arm.ref_pos
-        mujoco.mj_jacSite(m, d, jacp, jacr, self.base_id)
-        vel_pos_error = -(arm.ref_pos_vel - np.dot(jacp, qvel))
+        if self.base_fixed:  # the base's velocity is exactly 0: v - 0 is v
+            vel_pos_error = -arm.ref_pos_vel
+            vel_ori_error = -arm.ref_ori_vel
+        else:
+            mujoco.mj_jacSite(m, d, jacp, jacr, self.base_id)
+            vel_pos_error = -(arm.ref_pos_vel - np.dot(jacp, qvel))
+            vel_ori_error = -(arm.ref_ori_vel - np.dot(jacr, qvel))
         desired_force = position_error * self.kp_pos + vel_pos_error * self.kd_pos
-        vel_ori_error = -(arm.ref_ori_vel - np.dot(jacr, qvel))
         desired_torque = ori_error * self.kp_ori + vel_ori_error * self.kd_ori
-        _, lambda_pos, lambda_ori, nullspace_matrix = self.opspace(
+        # the machine code itself once known (a Python call less, 100 times per step)
+        opspace, nullspace = (
+            self.opspace.call or self.opspace,
+            self.nullspace.call or self.nullspace,
+        )
+        _, lambda_pos, lambda_ori, nullspace_matrix = opspace(
             arm.mass_matrix, arm.J_full, arm.J_pos, arm.J_ori
         )
         decoupled_wrench = np.concatenate(
             [np.dot(lambda_pos, desired_force), np.dot(lambda_ori, desired_torque)]
         )
-        torques = np.dot(arm.J_full.T, decoupled_wrench) + d.qfrc_bias[self.arm_qvel]
-        torques += self.nullspace(
+        torques = np.dot(arm.J_full.T, decoupled_wrench) + qfrc_bias[self.arm_qvel]
+        torques += nullspace(
             arm.mass_matrix, nullspace_matrix, arm.initial_joint, arm.joint_pos, arm.joint_vel
         )
         arm.torques = torques
         arm.new_update = True
         # SimpleGripController.run_controller
         if grip.new_update:
-            grip.joint_pos = d.qpos[self.grip_qpos].copy()
+            grip.joint_pos = qpos[self.grip_qpos].copy()
             grip.joint_vel = qvel[self.grip_qvel].copy()
             grip.new_update = False
-        grip.vels = self.grip_bias + self.grip_weight * np.array(grip.goal_qvel)
+        grip.vels, grip_ctrl = self.grip_cmd
         grip.new_update = True
         # FixedBaseRobot.control: clip to the actuators' ranges (np.clip's ufunc, without its
         # argument checks)
-        d.ctrl[self.arm_act] = _clip(torques, self.arm_low, self.arm_high)
-        d.ctrl[self.grip_act] = _clip(grip.vels, self.grip_low, self.grip_high)
+        ctrl[self.arm_act] = _clip(torques, self.arm_low, self.arm_high)
+        ctrl[self.grip_act] = grip_ctrl
+
+    def _goal(self, d) -> tuple:
+        """The base's pose and the arm's goal in the world: (pos, ori, goal pos, goal columns)."""
+        arm = self.arm
+        origin_pos = np.array(d.site_xpos[self.base_id])
+        origin_ori = np.array(d.site_xmat[self.base_id].reshape([3, 3]))
+        desired_world_pos = origin_pos + np.dot(origin_ori, arm.goal_pos)
+        desired = np.dot(origin_ori, arm.goal_ori).T.tolist()  # its columns
+        return origin_pos, origin_ori, desired_world_pos, desired
 
 
 class _Compiled:

@@ -15,6 +15,7 @@ from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateSt
 from salt_msgs.srv import EvaluateGoals, EvaluateStates, ResetState, RespondToSuggestion
 
 from salt_ros.ros import interfaces as names
+from salt_ros.ros import trace
 
 
 class GraphClient:
@@ -30,7 +31,7 @@ class GraphClient:
         self.outcomes: list[ExecutionOutcome] = []
         self.states: list[StateStamped] = []
         self.node.create_subscription(
-            GoalSuggestion, names.SUGGESTION, self.suggestions.append, names.SUGGESTIONS
+            GoalSuggestion, names.SUGGESTION, self._on_suggestion, names.SUGGESTIONS
         )
         self.node.create_subscription(ExecutionOutcome, names.OUTCOME, self.outcomes.append, 10)
         self.node.create_subscription(StateStamped, names.STATE, self.states.append, 10)
@@ -175,10 +176,15 @@ class GraphClient:
 
     def publish_and_wait(self, msg: GoalRequest, timeout: float = 10.0):
         """Publish a request message and wait for the suggestion with its id."""
+        trace.point("client_publish")
         self.pub.publish(msg)
         if not self.spin_until(lambda: self.suggestion(msg.request_id) is not None, timeout):
             return None
         return self.suggestion(msg.request_id)
+
+    def _on_suggestion(self, msg: GoalSuggestion) -> None:
+        trace.point("client_receive")
+        self.suggestions.append(msg)
 
     def suggestion(self, rid: str):
         """The latest suggestion received for a request id."""

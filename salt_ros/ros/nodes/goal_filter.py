@@ -36,6 +36,7 @@ from unique_identifier_msgs.msg import UUID
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
+from salt_ros.ros import trace
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -373,14 +374,16 @@ class GoalFilterNode(Node):
             max_state_age=self.core.config.state_timeout,
         )
         done = threading.Event()
+        trace.point("filter_monitor_call")
         future = self.eval_client.call_async(req)
-        future.add_done_callback(lambda _: done.set())
+        future.add_done_callback(lambda _: (trace.point("filter_monitor_answer"), done.set()))
         if not done.wait(self.wait_left()):
             self.eval_client.remove_pending_request(future)
             # Silent for a whole timeout: not asked again in this batch (one wait, not one
             # per request), asked afresh in the next.
             self.silent = f"reach_avoid_monitor did not answer within {self.service_timeout} s"
             raise EvaluatorUnavailableError(self.silent)
+        trace.point("filter_monitor_resume")
         resp = future.result()
         if self.wait_until is not None:  # it answered: only silence is budgeted, not work
             self.begin_wait()
@@ -404,6 +407,7 @@ class GoalFilterNode(Node):
 
     def on_request(self, msg: GoalRequest) -> None:
         """Queue a request for the decision thread, or answer at once that there is no room."""
+        trace.point("filter_take")
         stamp = Time.from_msg(msg.header.stamp).nanoseconds
         if stamp > 0:  # the client's stamp: transport and intake delay, same-clock hosts only
             self.intake.append(1e-6 * (self.get_clock().now().nanoseconds - stamp))
@@ -441,6 +445,7 @@ class GoalFilterNode(Node):
 
         Returns what ``finish`` needs to confirm and publish the answer.
         """
+        trace.point("filter_decide")
         t0 = time.perf_counter()
         request = request_from_msg(msg)
         self.monitor_ms = 0.0
@@ -454,6 +459,7 @@ class GoalFilterNode(Node):
                 decision = self.core.unavailable(request, missing)
             else:
                 decision = self.core.decide(request, self.evaluate)
+        trace.point("filter_decided")
         t1 = time.perf_counter()
         handover = None
         if decision.status == Status.APPROVED:
@@ -508,6 +514,7 @@ class GoalFilterNode(Node):
         msg = decision_to_msg(d, self.get_clock().now().to_msg(), frame)
         with self.pub_lock:
             self.decisions += 1
+            trace.point("filter_publish")
             self.pub.publish(msg)
         # repr: an id or reason with a newline cannot forge a log line
         self.get_logger().info(f"{d.request_id!r}: {Status(d.status).name} ({d.reason!r})")
@@ -537,8 +544,9 @@ class GoalFilterNode(Node):
             goal_id=UUID(uuid=list(uuid.uuid4().bytes)), goal=goal
         )
         done = threading.Event()
+        trace.point("filter_handover_call")
         future = self.exec_client.call_async(req)
-        future.add_done_callback(lambda _: done.set())
+        future.add_done_callback(lambda _: (trace.point("filter_handover_answer"), done.set()))
         # The executor decides before the deadline; its answer gets HANDOVER_SLACK to arrive.
         give_up = time.monotonic() + self.handover_timeout + HANDOVER_SLACK
         return _Handover(future, req.goal_id, done, give_up)
@@ -553,6 +561,7 @@ class GoalFilterNode(Node):
                 "(it refuses the goal after that deadline; a later confirmation is cancelled)"
             )
             return self.core.handover_failed(d, why)
+        trace.point("filter_handover_resume")
         resp = h.future.result()
         if resp is None or not resp.accepted:
             why = (

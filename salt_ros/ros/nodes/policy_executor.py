@@ -28,6 +28,7 @@ from salt_msgs.msg import (
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError, load_model
 from salt_ros.ros import interfaces as names
+from salt_ros.ros import trace
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -149,6 +150,7 @@ class PolicyExecutor(Node):
 
     def on_goal(self, goal) -> GoalResponse:
         """Admit a handed-over goal only if the filter signed it and it is still current."""
+        trace.point("executor_goal")
         g = goal.goal
         p = g.position
         ticket = Ticket(
@@ -172,6 +174,7 @@ class PolicyExecutor(Node):
             except InvalidInputError as exc:
                 why = f"bad goal: {exc}"
         if why is None:
+            trace.point("executor_accept")
             return GoalResponse.ACCEPT
         self.refused += 1
         self.last_refusal = f"{g.request_id!r}: {why}"

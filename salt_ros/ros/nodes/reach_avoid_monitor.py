@@ -28,6 +28,7 @@ from salt_msgs.srv import EvaluateGoals, EvaluateStates
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
 from salt_ros.ros import interfaces as names
+from salt_ros.ros import trace
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -170,6 +171,7 @@ class ReachAvoidMonitor(Node):
 
     def on_evaluate(self, req: EvaluateGoals.Request, resp: EvaluateGoals.Response):
         """Values of candidate goals for the latest state; ok=False with a reason otherwise."""
+        trace.point("monitor_request")
         with self.lock:
             state, stamp, step, done = self.state, self.state_stamp, self.step, self.done
         resp.ok, resp.values, resp.monitor = False, [], self.monitor.name
@@ -199,11 +201,13 @@ class ReachAvoidMonitor(Node):
             return resp
         goals = torch.tensor(list(req.goals), dtype=torch.float32).reshape(-1, dim)
         try:
+            trace.point("monitor_values")
             resp.values = [float(v) for v in self.monitor.values_at(state, goals)]
         except (InvalidInputError, MonitorError) as exc:
             resp.message = str(exc)
             return resp
         resp.ok, resp.message = True, ""
+        trace.point("monitor_answer")
         return resp
 
     def on_evaluate_states(self, req: EvaluateStates.Request, resp: EvaluateStates.Response):
