@@ -204,3 +204,75 @@ def test_margin_module_matches_env_margins_and_scripts(env):
     lm, h = mod(torch.tensor([[0.0, 0.0, 0.0, 0.0], [0.0, 2.0, 1.0, 0.0]]))
     torch.testing.assert_close(lm, torch.tensor([8.75, 12.75]))
     torch.testing.assert_close(h, torch.tensor([-0.5, 0.5]))
+
+
+@pytest.mark.parametrize("name", ["dubins", "robosuite"])
+def test_small_batches_are_checked_as_the_tensor_ops_check_them(monkeypatch, name):
+    """The Python-float path for small batches gives the same answer and message as torch's."""
+    from salt_ros.envs import base
+
+    e = make_env(name)
+    gen = torch.Generator().manual_seed(0)
+    low, high = e.goal_space.low_tensor(), e.goal_space.high_tensor()
+    d = e.goal_space.dim
+    cases = []
+    for dtype in (torch.float32, torch.float64):
+        for n in (1, 2, 5):
+            for _ in range(40):
+                g = (low + (high - low) * torch.rand(n, d, generator=gen)).to(dtype)
+                k = int(torch.randint(0, 8, (1,), generator=gen))
+                r, c = int(torch.randint(0, n, (1,), generator=gen)), k % d
+                # the widened bounds in this dtype, and the values next to them: which side
+                # these fall on depends on the rounding in this dtype
+                lo = e.goal_space.low_tensor(dtype)[c] - 1e-6
+                hi = e.goal_space.high_tensor(dtype)[c] + 1e-6
+                inf = torch.tensor(math.inf, dtype=dtype)
+                edge = [lo, hi, torch.nextafter(lo, -inf), torch.nextafter(hi, inf)]
+                edge += [torch.nextafter(lo, inf), torch.nextafter(hi, -inf)]
+                if k < 6:
+                    g[r, c] = edge[k]
+                elif k == 6:
+                    g[r, c] = float("nan") if r % 2 else float("inf")
+                cases.append(g)
+
+    def outcome(fn, g):
+        try:
+            return ("ok", fn(g) is g)
+        except InvalidInputError as exc:
+            return ("error", str(exc))
+
+    def check(g):  # the base class's check (an environment may add its own rules)
+        return base.Environment.check_goals(e, g)
+
+    fast = [outcome(check, g) for g in cases]
+    monkeypatch.setattr(base, "SMALL_BATCH", 0)
+    tensor = [outcome(check, g) for g in cases]
+    assert fast == tensor
+    assert {f[0] for f in fast} == {"ok", "error"}
+    assert sum("non-finite" in str(f[1]) for f in fast) > 10
+    assert sum("outside" in str(f[1]) for f in fast) > 10
+
+
+def test_small_state_batches_are_checked_as_the_tensor_ops_check_them(monkeypatch):
+    from salt_ros.envs import base
+
+    gen = torch.Generator().manual_seed(1)
+    cases = []
+    for n in (1, 3, 7):
+        for _ in range(30):
+            x = torch.randn(n, 3, generator=gen)
+            for _ in range(int(torch.randint(0, 3, (1,), generator=gen))):  # 0-2 bad entries
+                r, c = (int(v) for v in torch.randint(0, 3, (2,), generator=gen))
+                x[r % n, c] = (float("nan"), float("inf"), -float("inf"))[(r + c) % 3]
+            cases.append(x)
+
+    def outcome(x):
+        try:
+            return ("ok", base.check_batch("states", x, 3) is x)
+        except InvalidInputError as exc:
+            return ("error", str(exc))
+
+    fast = [outcome(x) for x in cases]
+    monkeypatch.setattr(base, "SMALL_BATCH", 0)
+    assert fast == [outcome(x) for x in cases]
+    assert {f[0] for f in fast} == {"ok", "error"}

@@ -8,6 +8,8 @@ concatenates the two into one augmented state when it needs to.
 
 from __future__ import annotations
 
+import functools
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -43,6 +45,18 @@ class Box:
         return self.low_tensor() + u * (self.high_tensor() - self.low_tensor())
 
 
+#: Batches of at most this many elements are checked in Python floats, with the same results
+#: as the tensor ops (``test/test_envs.py`` compares both): a request's one goal then takes a
+#: few microseconds instead of 30-70 us, and the decision path checks it four times.
+SMALL_BATCH = 64
+
+
+@functools.lru_cache(maxsize=64)
+def _slack_bounds(box: Box, dtype: torch.dtype) -> tuple[list[float], list[float]]:
+    """``box``'s bounds widened by 1e-6, computed in ``dtype`` as the tensor check does."""
+    return (box.low_tensor(dtype) - 1e-6).tolist(), (box.high_tensor(dtype) + 1e-6).tolist()
+
+
 def check_batch(name: str, x: torch.Tensor, dim: int) -> torch.Tensor:
     """Validate that ``x`` is a finite float tensor of shape [N, dim] and return it.
 
@@ -54,6 +68,14 @@ def check_batch(name: str, x: torch.Tensor, dim: int) -> torch.Tensor:
         raise InvalidInputError(f"{name} must have shape [N, {dim}], got {list(x.shape)}")
     if not torch.is_floating_point(x):
         raise InvalidInputError(f"{name} must be a floating-point tensor, got {x.dtype}")
+    if x.numel() <= SMALL_BATCH:
+        rows = [i for i, row in enumerate(x.tolist()) if not all(map(math.isfinite, row))]
+        if rows:
+            raise InvalidInputError(
+                f"{name} holds {len(rows)} non-finite row(s) (NaN or inf), first at index "
+                f"{rows[0]}"
+            )
+        return x
     bad = ~torch.isfinite(x).all(dim=1)
     if bool(bad.any()):
         first = int(torch.nonzero(bad)[0, 0])
@@ -152,6 +174,15 @@ class Environment(ABC):
     def check_goals(self, goals: torch.Tensor) -> torch.Tensor:
         """Raise InvalidInputError unless goals are finite, [N, goal_dim] and inside bounds."""
         check_batch("goals", goals, self.goal_space.dim)
+        if goals.numel() <= SMALL_BATCH:
+            lo, hi = _slack_bounds(self.goal_space, goals.dtype)
+            for row, g in enumerate(goals.tolist()):
+                if any(v < a or v > b for v, a, b in zip(g, lo, hi, strict=True)):
+                    raise InvalidInputError(
+                        f"goal {g} at index {row} is outside the goal space "
+                        f"[{list(self.goal_space.low)}, {list(self.goal_space.high)}]"
+                    )
+            return goals
         low = self.goal_space.low_tensor(goals.dtype)
         high = self.goal_space.high_tensor(goals.dtype)
         out = (goals < low - 1e-6) | (goals > high + 1e-6)
