@@ -220,3 +220,60 @@ def test_an_answer_completed_elsewhere_is_not_completed_twice(rec, queue):
 def test_bad_sizes_are_refused():
     with pytest.raises(ValueError, match="queue_size and batch"):
         DecisionQueue(Recorder(), queue_size=0)
+
+
+def test_run_decides_on_the_calling_thread_what_its_idle_step_took_in(rec):
+    """The node's mode: the thread that spins (here: ``idle``) takes requests and decides."""
+    q = DecisionQueue(rec, queue_size=3, batch=8).start(decisions=False)
+    deciders: set[int] = set()
+    decide = rec.decide
+
+    def noting_decide(request, queued):
+        deciders.add(threading.get_ident())
+        return decide(request, queued)
+
+    rec.decide = noting_decide
+    arrivals = [["a", "b"], [], ["c", "d", "e", "f", "g"], [], ["ans"]]
+    done = concurrent.futures.Future()
+    calls = []
+
+    def idle():  # what one spin of an executor would take in
+        calls.append(len(rec.published))
+        if arrivals:
+            for rid in arrivals.pop(0):
+                if rid == "ans":
+                    q.submit_answer("ans", done)
+                else:
+                    q.submit(rid)
+            return True
+        time.sleep(0.01)
+        return not (done.done() and wait_for(lambda: len(rec.published) == 7, 0.0))
+
+    try:
+        q.run(idle)  # returns once idle says so
+        assert deciders == {threading.get_ident()}
+        # a..e decided (3 fit the queue at once: f, g answered busy by the busy thread)
+        assert wait_for(lambda: len(rec.published) == 7)
+        decided = [p for p in rec.published if p.startswith("answer-")]
+        assert decided == ["answer-a", "answer-b", "answer-c", "answer-d", "answer-e"]
+        assert sorted(p for p in rec.published if p.startswith("busy-")) == [
+            "busy-f (3 waiting)",
+            "busy-g (3 waiting)",
+        ]
+        assert done.result(1) == (True, "done ans")
+        assert calls[0] == 0 and len(calls) >= 5  # idle only while nothing waited
+    finally:
+        q.close()
+
+
+def test_run_ends_when_the_queue_is_closed(rec):
+    q = DecisionQueue(rec, queue_size=3).start(decisions=False)
+
+    def idle():
+        q.close()
+        return True
+
+    t = threading.Thread(target=q.run, args=(idle,))
+    t.start()
+    t.join(5)
+    assert not t.is_alive()

@@ -274,7 +274,7 @@ def server_of(client, who: str, kind: str = "service") -> tuple[str, Callable]:
 #: every thread's stack (to say where it hung) and exits 1 rather than hang on.
 TEARDOWN_LIMIT_S = 10.0
 #: How often the spin loop wakes to see a stop request, s (the request's latency).
-_STOP_POLL_S = 0.1
+STOP_POLL_S = 0.1
 
 
 class StopRequest:
@@ -284,7 +284,7 @@ class StopRequest:
     may be inside a callback, a take or the node's teardown, and Python then raises
     KeyboardInterrupt wherever that thread is: a ``take_message`` RuntimeError now and then, or
     a teardown that never finishes. Here a signal only sets a flag; the loop sees it within
-    ``_STOP_POLL_S`` and the main thread then tears down in order, alone. While the node is
+    ``STOP_POLL_S`` and the main thread then tears down in order, alone. While the node is
     still being built there is no loop: the signal raises KeyboardInterrupt there, as Python's
     default handler does, so that a slow start can be interrupted.
     """
@@ -330,7 +330,7 @@ def spin(executor, stop: StopRequest) -> None:
     stop.phase = "spinning"
     try:
         while not stop.requested and executor.context.ok():
-            executor.spin_once(timeout_sec=_STOP_POLL_S)
+            executor.spin_once(timeout_sec=STOP_POLL_S)
     finally:
         stop.phase = "stopping"
 
@@ -476,7 +476,12 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
         )
         executor.add_node(node)
         if not wants_help:
-            spin(executor, stop)
+            # A node that decides on the spinning thread (goal_filter) drives the spin itself.
+            spin_in = getattr(node, "spin_in", None)
+            if spin_in is not None:
+                spin_in(executor, stop)
+            else:
+                spin(executor, stop)
     except ParameterError as exc:
         print(f"[{name}] refusing to start: {exc}", file=sys.stderr)
         code = 2

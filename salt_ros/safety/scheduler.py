@@ -8,6 +8,11 @@ in order. An answer to a suggestion is handled in its turn: the decisions opened
 finished first, so a person's accept never overtakes a request sent before it. A request that
 finds ``queue_size`` requests waiting is answered at once, by a thread of its own, as busy.
 
+The decisions run on a thread of the queue's own (:meth:`start`), or on the caller's
+(:meth:`run`) with an ``idle`` step called whenever nothing waits: the node passes one that
+spins its rclpy executor, so the thread that takes a request or a peer's answer is the one that
+decides on it, and no decision waits for another thread to hand it the interpreter.
+
 Every request gets exactly one answer, whatever the handler raises: a decision that fails
 becomes the handler's ``failed`` answer, a hand-over whose confirmation fails is cancelled and
 answered as failed, and an answer to a suggestion always completes its future. The node
@@ -20,6 +25,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -104,16 +110,26 @@ class DecisionQueue:
         self._busy: collections.deque = collections.deque()
         self._busy_wake = threading.Condition()
         self._closed = False
+        self._idle: Callable[[], bool] | None = None
         self._threads = [
             threading.Thread(target=self._decide_loop, name="decisions", daemon=True),
             threading.Thread(target=self._busy_loop, name="busy", daemon=True),
         ]
 
-    def start(self) -> DecisionQueue:
-        """Start both threads."""
-        for t in self._threads:
+    def start(self, decisions: bool = True) -> DecisionQueue:
+        """Start the busy thread, and the decision thread unless :meth:`run` will decide."""
+        for t in self._threads if decisions else self._threads[1:]:
             t.start()
         return self
+
+    def run(self, idle: Callable[[], bool]) -> None:
+        """Decide in the calling thread until ``idle`` returns False or the queue is closed.
+
+        ``idle`` is called whenever nothing waits; it should block briefly for new work (what
+        it runs may submit requests and answers) and return whether to go on.
+        """
+        self._idle = idle
+        self._decide_loop()
 
     def close(self, timeout: float = 5.0) -> None:
         """Stop taking work; the threads end after what they are doing (for tests)."""
@@ -156,6 +172,16 @@ class DecisionQueue:
 
     # ---------------------------------------------------------------- the decision thread
     def _take(self) -> list[_Item] | None:
+        if self._idle is not None:
+            while True:
+                with self._wake:
+                    if self._closed:
+                        return None
+                    if self._waiting:
+                        n = min(self.batch, len(self._waiting))
+                        return [self._waiting.popleft() for _ in range(n)]
+                if not self._idle():  # outside the lock: what it runs may submit
+                    return None
         with self._wake:
             while not self._waiting and not self._closed:
                 self._wake.wait()

@@ -38,6 +38,7 @@ from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
 from salt_ros.ros import trace
 from salt_ros.ros.common import (
+    STOP_POLL_S,
     Needs,
     ParameterError,
     declare,
@@ -283,8 +284,45 @@ class GoalFilterNode(Node):
         self.nudge = self.create_guard_condition(lambda: None)
         self.prefetched = None  # (values by goal, evaluation, time) of the batch's one call
         # The queue, batches, busy answers and hand-over order (salt_ros.safety.scheduler):
-        # this node only converts messages and talks to its peers.
-        self.queue = DecisionQueue(self, self.queue_size).start()
+        # this node only converts messages and talks to its peers. Its decisions run on the
+        # thread that spins the executor (spin_in), and their waits for a peer spin it too: a
+        # request or an answer is taken and decided on by one thread, with no hand-off
+        # between threads (each cost 0.3-0.8 ms while the other thread still held the GIL).
+        self.queue = DecisionQueue(self, self.queue_size).start(decisions=False)
+        self._executor = None  # set by spin_in
+        self._stop = None
+
+    def spin_in(self, executor, stop) -> None:
+        """Spin ``executor`` and decide, in this thread, until a stop is requested."""
+        self._executor, self._stop = executor, stop
+        stop.phase = "spinning"
+
+        def idle() -> bool:
+            executor.spin_once(timeout_sec=STOP_POLL_S)
+            return not stop.requested and executor.context.ok()
+
+        try:
+            self.queue.run(idle)
+        finally:
+            stop.phase = "stopping"
+
+    def stopping(self) -> bool:
+        """Whether the node was asked to stop (a wait for a peer then ends)."""
+        return self._stop is not None and self._stop.requested
+
+    def _wait(self, ready, timeout: float, poll: float | None = None) -> bool:
+        """Spin the executor until ``ready()``, ``timeout`` s pass or a stop; True if ready.
+
+        ``poll`` bounds each spin for a condition that no callback signals (discovery).
+        """
+        end = time.monotonic() + timeout
+        while not ready():
+            left = end - time.monotonic()
+            if left <= 0 or self.stopping():
+                return False
+            # bounded, so that a stop request is seen within STOP_POLL_S as in the idle spin
+            self._executor.spin_once(timeout_sec=min(left, poll or STOP_POLL_S))
+        return True
 
     def begin_wait(self) -> None:
         """Start a decision's budget for waiting on peers: one ``service_timeout`` in all."""
@@ -304,7 +342,7 @@ class GoalFilterNode(Node):
             # Discovery of a peer can lag its start by a moment: wait that long, once, out of
             # the decision's budget (a peer never found leaves no budget for another wait;
             # one found ended its silence, as an answer does).
-            up = bool(client.wait_for_service(timeout_sec=self.wait_left()))
+            up = self._wait(client.service_is_ready, self.wait_left(), poll=0.05)
             if up and self.wait_until is not None:
                 self.begin_wait()
         if up:
@@ -369,7 +407,7 @@ class GoalFilterNode(Node):
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
         t0 = time.perf_counter()
         req = EvaluateGoals.Request(
-            goals=[float(v) for v in goals.reshape(-1)],
+            goals=goals.reshape(-1).tolist(),  # floats at once (iterating makes a tensor each)
             goal_dim=self.goal_dim,
             max_state_age=self.core.config.state_timeout,
         )
@@ -377,8 +415,10 @@ class GoalFilterNode(Node):
         trace.point("filter_monitor_call")
         future = self.eval_client.call_async(req)
         future.add_done_callback(lambda _: (trace.point("filter_monitor_answer"), done.set()))
-        if not done.wait(self.wait_left()):
+        if not self._wait(done.is_set, self.wait_left()):
             self.eval_client.remove_pending_request(future)
+            if self.stopping():
+                raise EvaluatorUnavailableError("goal_filter is stopping")
             # Silent for a whole timeout: not asked again in this batch (one wait, not one
             # per request), asked afresh in the next.
             self.silent = f"reach_avoid_monitor did not answer within {self.service_timeout} s"
@@ -406,7 +446,7 @@ class GoalFilterNode(Node):
         )
 
     def on_request(self, msg: GoalRequest) -> None:
-        """Queue a request for the decision thread, or answer at once that there is no room."""
+        """Queue a request for a decision, or answer at once that there is no room."""
         trace.point("filter_take")
         stamp = Time.from_msg(msg.header.stamp).nanoseconds
         if stamp > 0:  # the client's stamp: transport and intake delay, same-clock hosts only
@@ -418,7 +458,7 @@ class GoalFilterNode(Node):
         self.poses += 1
         self.on_request(request_from_pose(msg, f"goal_pose-{self.poses}"))
 
-    # ------------------------------------------------ the scheduler's Handler (decision thread)
+    # ------------------------------------- the scheduler's Handler (on the thread that spins)
     def failed(self, msg: GoalRequest, why: str) -> Decision:
         """The answer to a request whose decision could not be made."""
         return self.core.failed(request_from_msg(msg), why)
@@ -490,7 +530,7 @@ class GoalFilterNode(Node):
         )
 
     async def on_respond(self, req, resp):
-        """The person's answer, decided in turn by the decision thread (this awaits it)."""
+        """The person's answer, decided in its turn (this coroutine awaits it)."""
         done = Future()
         self.queue.submit_answer(req, done)
         resp.ok, resp.message = await done
@@ -554,12 +594,14 @@ class GoalFilterNode(Node):
     def confirm(self, d: Decision, h: _Handover) -> Decision:
         """Wait for the executor's answer to a hand-over; returns the decision to publish."""
         # A common deadline per goal, so the waits of a batch's hand-overs overlap.
-        if not h.done.wait(max(0.0, h.give_up - time.monotonic())):
+        if not self._wait(h.done.is_set, max(0.0, h.give_up - time.monotonic())):
             h.future.add_done_callback(lambda f: self._cancel_late(f, h.goal_id))
             why = (
                 f"policy_executor did not confirm the goal within {self.handover_timeout} s "
                 "(it refuses the goal after that deadline; a later confirmation is cancelled)"
             )
+            if self.stopping():
+                why = "goal_filter is stopping (a later confirmation is cancelled)"
             return self.core.handover_failed(d, why)
         trace.point("filter_handover_resume")
         resp = h.future.result()
@@ -637,7 +679,7 @@ def _median_ms(rows, i: int) -> str:
 
 def main() -> None:
     """Entry point: ``ros2 run salt_ros goal_filter``."""
-    # One executor thread: callbacks only queue work for the decision thread, and a waiting
+    # One thread spins and decides (spin_in): callbacks only queue work, and a waiting
     # answer on /salt/respond is a coroutine, so nothing blocks it.
     run(GoalFilterNode, threads=1)
 

@@ -202,7 +202,7 @@ class ReachAvoidMonitor(Node):
         goals = torch.tensor(list(req.goals), dtype=torch.float32).reshape(-1, dim)
         try:
             trace.point("monitor_values")
-            resp.values = [float(v) for v in self.monitor.values_at(state, goals)]
+            resp.values = self.monitor.values_at(state, goals).tolist()  # floats at once
         except (InvalidInputError, MonitorError) as exc:
             resp.message = str(exc)
             return resp
