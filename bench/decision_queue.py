@@ -10,7 +10,9 @@ executor thread that confirms it, so the thread hops stay and only the transport
 Baseline, measured in the same run: a bare round trip from this thread to another thread and
 back (a ``queue.Queue`` per direction), the in-process analogue of the DDS ping-pong.
 Each phase prints its p50 and p99, their ratio to that round trip, and the core's
-``GoalFilter.decide`` alone (no queue, no threads) for the same requests.
+``GoalFilter.decide`` alone (no queue, no threads) for the same requests. The queue decides
+on its own thread here (``DecisionQueue.start()``); the node decides on the thread that spins
+its executor (``DecisionQueue.run``), which needs an executor to spin.
 
     .venv/bin/python bench/decision_queue.py [--n 1000] [--out artifacts/decision_queue.json]
 """
