@@ -115,8 +115,18 @@ class HumanInterface(Node):
             "no request can be decided and no suggestion answered",
             group=io,
         )
+        self.closing = False  # set before the node's entities go (destroy_node)
         if self.mode == "interactive" and not describing():  # --help reads no terminal
             threading.Thread(target=self.read_terminal, daemon=True).start()
+
+    def destroy_node(self):
+        """Destroy the node, telling the terminal thread first.
+
+        Its next look at the graph would find a destroyed publisher or client (rclpy's
+        InvalidHandle) and print a traceback at a Ctrl-C.
+        """
+        self.closing = True
+        return super().destroy_node()
 
     def filter_listening(self) -> bool:
         """Whether the goal filter takes requests and answers (so nothing typed is lost)."""
@@ -203,7 +213,7 @@ class HumanInterface(Node):
             if not told:
                 self.say("waiting for goal_filter (requests typed now would be lost) ...")
                 told = True
-            if not self.context.ok():
+            if self.closing or not self.context.ok():
                 return False
             time.sleep(0.2)
         hint = f"; try `reset`: {self.task.try_hint}" if self.task.try_hint else ""
@@ -212,6 +222,13 @@ class HumanInterface(Node):
 
     def read_terminal(self) -> None:
         """Interactive mode: goals, answers and commands from stdin, once the filter listens."""
+        try:
+            self._read_terminal()
+        except Exception:  # noqa: BLE001 - only while stopping; a bug otherwise, raised
+            if not self.closing:
+                raise
+
+    def _read_terminal(self) -> None:
         if not sys.stdin.isatty():
             self.say(
                 "human_interface: stdin is not a terminal (started by `ros2 launch`?). To type "
