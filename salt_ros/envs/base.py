@@ -46,7 +46,7 @@ class Box:
 
 
 #: Batches of at most this many elements are checked in Python floats, with the same results
-#: as the tensor ops (``test/test_envs.py`` compares both): a request's one goal then takes a
+#: as the tensor ops (``test/test_margins.py`` compares both): a request's one goal then takes a
 #: few microseconds instead of 30-70 us, and the decision path checks it four times.
 SMALL_BATCH = 64
 
@@ -174,20 +174,22 @@ class Environment(ABC):
     def check_goals(self, goals: torch.Tensor) -> torch.Tensor:
         """Raise InvalidInputError unless goals are finite, [N, goal_dim] and inside bounds."""
         check_batch("goals", goals, self.goal_space.dim)
+        row = None  # the first goal outside the space
         if goals.numel() <= SMALL_BATCH:
             lo, hi = _slack_bounds(self.goal_space, goals.dtype)
-            for row, g in enumerate(goals.tolist()):
-                if any(v < a or v > b for v, a, b in zip(g, lo, hi, strict=True)):
-                    raise InvalidInputError(
-                        f"goal {g} at index {row} is outside the goal space "
-                        f"[{list(self.goal_space.low)}, {list(self.goal_space.high)}]"
-                    )
-            return goals
-        low = self.goal_space.low_tensor(goals.dtype)
-        high = self.goal_space.high_tensor(goals.dtype)
-        out = (goals < low - 1e-6) | (goals > high + 1e-6)
-        if bool(out.any()):
-            row = int(torch.nonzero(out.any(dim=1))[0, 0])
+            outside = (
+                i
+                for i, g in enumerate(goals.tolist())
+                if any(v < a or v > b for v, a, b in zip(g, lo, hi, strict=True))
+            )
+            row = next(outside, None)
+        else:
+            low = self.goal_space.low_tensor(goals.dtype)
+            high = self.goal_space.high_tensor(goals.dtype)
+            out = (goals < low - 1e-6) | (goals > high + 1e-6)
+            if bool(out.any()):
+                row = int(torch.nonzero(out.any(dim=1))[0, 0])
+        if row is not None:
             raise InvalidInputError(
                 f"goal {goals[row].tolist()} at index {row} is outside the goal space "
                 f"[{list(self.goal_space.low)}, {list(self.goal_space.high)}]"

@@ -325,12 +325,24 @@ def init(args: list[str] | None = None) -> StopRequest:
     return stop
 
 
-def spin(executor, stop: StopRequest) -> None:
-    """Spin until a stop is requested or the context shuts down."""
+def spin(executor, stop: StopRequest, drive: Callable | None = None) -> None:
+    """Spin until a stop is requested or the context shuts down.
+
+    ``drive``, if given, runs the loop itself (goal_filter: its decisions) and is passed the
+    one bounded spin to call whenever it has nothing else to do, which returns whether to go on.
+    """
+
+    def step() -> bool:
+        executor.spin_once(timeout_sec=STOP_POLL_S)
+        return not stop.requested and executor.context.ok()
+
     stop.phase = "spinning"
     try:
-        while not stop.requested and executor.context.ok():
-            executor.spin_once(timeout_sec=STOP_POLL_S)
+        if drive is not None:
+            drive(step)
+        else:
+            while not stop.requested and executor.context.ok():
+                step()
     finally:
         stop.phase = "stopping"
 

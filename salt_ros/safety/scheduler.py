@@ -178,8 +178,7 @@ class DecisionQueue:
                     if self._closed:
                         return None
                     if self._waiting:
-                        n = min(self.batch, len(self._waiting))
-                        return [self._waiting.popleft() for _ in range(n)]
+                        return self._pop_batch()
                 if not self._idle():  # outside the lock: what it runs may submit
                     return None
         with self._wake:
@@ -187,8 +186,12 @@ class DecisionQueue:
                 self._wake.wait()
             if self._closed:
                 return None
-            n = min(self.batch, len(self._waiting))
-            return [self._waiting.popleft() for _ in range(n)]
+            return self._pop_batch()
+
+    def _pop_batch(self) -> list[_Item]:
+        """Up to ``batch`` waiting items, oldest first (with ``_wake`` held)."""
+        n = min(self.batch, len(self._waiting))
+        return [self._waiting.popleft() for _ in range(n)]
 
     def _decide_loop(self) -> None:
         h = self.handler

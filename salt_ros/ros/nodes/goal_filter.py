@@ -51,6 +51,7 @@ from salt_ros.ros.common import (
     positive,
     run,
     server_of,
+    spin,
 )
 from salt_ros.ros.conversions import (
     decision_to_msg,
@@ -287,7 +288,8 @@ class GoalFilterNode(Node):
         # this node only converts messages and talks to its peers. Its decisions run on the
         # thread that spins the executor (spin_in), and their waits for a peer spin it too: a
         # request or an answer is taken and decided on by one thread, with no hand-off
-        # between threads (each cost 0.3-0.8 ms while the other thread still held the GIL).
+        # between threads (each cost 0.3-1.2 ms while the other thread still held the GIL:
+        # bench/graph_latency.py --trace, docs/graph.md).
         self.queue = DecisionQueue(self, self.queue_size).start(decisions=False)
         self._executor = None  # set by spin_in
         self._stop = None
@@ -295,16 +297,7 @@ class GoalFilterNode(Node):
     def spin_in(self, executor, stop) -> None:
         """Spin ``executor`` and decide, in this thread, until a stop is requested."""
         self._executor, self._stop = executor, stop
-        stop.phase = "spinning"
-
-        def idle() -> bool:
-            executor.spin_once(timeout_sec=STOP_POLL_S)
-            return not stop.requested and executor.context.ok()
-
-        try:
-            self.queue.run(idle)
-        finally:
-            stop.phase = "stopping"
+        spin(executor, stop, drive=self.queue.run)
 
     def stopping(self) -> bool:
         """Whether the node was asked to stop (a wait for a peer then ends)."""
