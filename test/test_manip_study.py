@@ -287,7 +287,7 @@ def test_joint_features_script_to_the_same_function(extra):
 
 
 def test_shares_and_their_intervals():
-    from salt_ros.evaluation.manip_study import _share
+    from salt_ros.evaluation.manip_study_report import _share
 
     assert _share(0, 0) == "0 of 0"  # a probe whose starts all succeed, or none do
     assert _share(1, 4).startswith("1 of 4 (25.0 %")

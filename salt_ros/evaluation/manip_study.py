@@ -43,10 +43,9 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
-from salt_ros.core.metrics import value_confusion, wilson
+from salt_ros.core.metrics import value_confusion
 from salt_ros.core.outcome import Outcome
 from salt_ros.envs.tabletop_spec import TabletopTask
 from salt_ros.learning.trajectories import TrajectoryBatch, ValidationSet
@@ -546,7 +545,7 @@ def probe(cfg: dict, progress: bool = True) -> dict:
     }
 
 
-# ------------------------------------------------------------------ report
+# ------------------------------------------------------------------ what the report says
 def summarise(results: list[dict]) -> list[dict]:
     """One row per run for the report's tables."""
     rows = []
@@ -576,297 +575,33 @@ def comparison_n(rows: list[dict]) -> int:
     return next((r["n"] for r in rows if r["state"] != "20D"), max(r["n"] for r in rows))
 
 
-def plot(rows: list[dict], never_f1: float, path: Path) -> None:
-    """F1 against training episodes; F1 per state and loss at the largest n (PNG)."""
-    import matplotlib
+def summary(cfg: dict, data: StudyData | None, results: list[dict], probe_result, status=""):
+    """Everything the report says, computed: the JSON payload :mod:`.manip_study_report` writes.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5))
-    for kind, state, loss, style in (
-        ("salt", "20D", "huber (m)", "o-"),
-        ("salt", "20D", "logistic (sign)", "^-"),
-        ("salt", "20D", "logistic (sign), unbounded", "v-"),
-        ("rewardsum", "20D", "mse (return)", "s--"),
-        ("reference", "20D", "gradient-boosted trees (starts)", "d-."),
-    ):
-        pts = sorted(
-            (r["n"], r["f1"])
-            for r in rows
-            if (r["kind"], r["state"], r["loss"]) == (kind, state, loss)
-        )
-        if pts:
-            a.plot(*zip(*pts, strict=True), style, label=f"{kind}, {state}, {loss}")
-        chosen = sorted(
-            (r["n"], r["f1_chosen"])
-            for r in rows
-            if (r["kind"], r["state"], r["loss"]) == (kind, state, loss)
-        )
-        if chosen and (kind, loss) == ("salt", "huber (m)"):
-            a.plot(
-                *zip(*chosen, strict=True),
-                "o:",
-                color="tab:blue",
-                alpha=0.6,
-                label=f"{kind}, {state}, {loss}, threshold from validation",
-            )
-    a.axhline(never_f1, color="grey", ls=":", label="never flag")
-    a.set_xscale("log")
-    a.set_xlabel("training episodes")
-    a.set_ylabel("F1 on the 1,000 test starts")
-    a.set_title("data")
-    a.legend(fontsize=8)
-    n_max = comparison_n(rows)
-    top = [r for r in rows if r["n"] == n_max and r["kind"] != "reference"]
-    labels = [f"{r['kind']}\n{r['state']}\n{r['loss']}" for r in top]
-    b.barh(
-        range(len(top)),
-        [r["f1"] for r in top],
-        color=["tab:blue" if r["kind"] == "salt" else "tab:orange" for r in top],
-    )
-    b.axvline(never_f1, color="grey", ls=":")
-    b.set_yticks(range(len(top)), labels, fontsize=6)
-    b.set_xlabel("test F1")
-    b.set_xlim(0.5, 1.0)
-    b.set_title(f"state and loss, {n_max} training episodes")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def _share(k: int, n: int) -> str:
-    if n == 0:
-        return "0 of 0"
-    lo, hi = wilson(k, n)
-    return f"{k} of {n} ({100 * k / n:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
-
-
-def plot_probe(p: dict, path: Path) -> None:
-    """One row per start, one column per posture (the start's own first): the outcome."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-
-    rows = sorted(
-        (s for s in p["per_start"] if len(s["outcomes"]) > 1),
-        key=lambda s: (len(set(s["outcomes"])) > 1, s["outcomes"][0]),
-    )
-    cols = ["own"] + [f"{a:+.1f} rad" for a in p["amplitudes"]]
-    grid = np.full((len(rows), len(cols)), np.nan)
-    for i, s in enumerate(rows):
-        for a, o in zip(s["postures"], s["outcomes"], strict=True):
-            grid[i, 0 if a == 0.0 else 1 + p["amplitudes"].index(a)] = o
-    fig, ax = plt.subplots(figsize=(4.5, 7))
-    cmap = ListedColormap(["tab:green", "tab:red", "tab:orange"])
-    ax.imshow(grid, aspect="auto", cmap=cmap, vmin=-0.5, vmax=2.5, interpolation="nearest")
-    ax.set_xticks(range(len(cols)), cols, rotation=45, fontsize=8)
-    ax.set_ylabel("start (sorted; changed outcomes at the bottom)")
-    ax.set_title(
-        "outcome by elbow posture, same 20D state\ngreen lifted, red failed, orange timed out",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def probe_lines(cfg: dict, p: dict) -> list[str]:
-    """The probe's section of the report."""
-    n = p["with_other_postures"]
-    fails = n - p["nominal_success"]
-    return [
-        "## The joint hypothesis, directly: other elbow postures, the same 20D state",
-        "",
-        f"{p['starts']} fresh deployment starts (seeds {cfg['study']['probe_seed_base']:,} + k, "
-        f"goal k % 3); for {n} of them other postures were found by moving the arm along the "
-        f"null space of its end-effector Jacobian by {p['amplitudes']} rad and restoring the "
-        f"end-effector pose (20D states equal within {p['max_state_gap']:.1e}), each run with "
-        f"the policy to the horizon ({p['episodes']} episodes). The deployment's joint noise "
-        "moves the end effector too, which the 20D state shows; what the state hides is the "
-        "null-space (elbow) posture and the joints' velocities (zero at a start), so this is "
-        "the variation the joint hypothesis is about.",
-        "",
-        f"- Success (lifted, against failed or timed out) changed with the posture alone from "
-        f"{_share(p['success_changed'], n)} starts; any outcome from "
-        f"{_share(p['outcome_changed'], n)}.",
-        f"- Of the {p['other_postures']} other postures, "
-        f"{_share(p['other_postures'] - p['other_postures_agreeing'], p['other_postures'])} "
-        "end otherwise than the start's own posture (success or not).",
-        f"- The own posture lifts from {p['nominal_success']} of the {n} starts; another "
-        f"posture lifts from {_share(p['failing_starts_rescued'], fails)} of the failing ones "
-        f"and fails from {_share(p['succeeding_starts_broken'], p['nominal_success'])} of the "
-        "succeeding ones.",
-        "",
-        "![probe](value_study_probe.png)",
-        "",
-    ]
-
-
-def write_report(
-    cfg: dict,
-    data: StudyData | None,
-    results: list[dict],
-    probe_result,
-    out: Path,
-    status: str = "",
-):
-    """The JSON, the PNGs and the Markdown report (the runs' part only when they ran)."""
-    out.mkdir(parents=True, exist_ok=True)
+    ``data`` None (too few episodes recorded): only the probe and the status.
+    """
     rows = summarise(results)
-    md = [
-        "# What the manipulation value needs (generated by `python -m "
-        "salt_ros.evaluation.manip_study`)",
-        "",
-    ]
-    if status:
-        md += [f"**Status**: {status}", ""]
     payload = {"status": status, "rows": rows, "probe": probe_result, "runs": results}
     if data is not None and results:
         test = data.starts("none", "test")
         never = rates(torch.ones_like(test.success), test.success)
-        failed = 100.0 * float((~test.success).float().mean())
+        split = data.split
         payload.update(
             episodes=len(data.episodes),
-            split={k: len(v) for k, v in data.split.items()},
-            test_failed_pct=failed,
+            split={k: len(v) for k, v in split.items()},
+            validation_episodes=[split["validation"][0], split["validation"][-1]],
+            test_failed_pct=100.0 * float((~test.success).float().mean()),
             never_flag=never,
+            never_flag_stderr=f1_stderr(never["f1"], len(split["test"])),
         )
         sizes = sorted({r["n"] for r in rows if r["state"] == "20D"})
-        ref = reference_runs(data, sizes)
-        payload["reference"] = ref
-        plot(rows + ref, never["f1"], out / "value_study.png")
-        shipped = chosen_run(results, ship_states(cfg))
+        payload["reference"] = reference_runs(data, sizes)
+        best, shipped = chosen_run(results), chosen_run(results, ship_states(cfg))
+        payload["chosen"] = {"best": best["key"], "shipped": shipped["key"]}
         n_cmp = comparison_n(rows)
         others = [r for r in results if r["run"]["n"] == n_cmp and r is not shipped]
-        gaps = paired_gaps(cfg, data, shipped, others)
-        payload["paired_gaps"] = gaps
-        md += run_lines(cfg, data, results, rows, never, failed, gaps, ref)
-    if probe_result:
-        plot_probe(probe_result, out / "value_study_probe.png")
-        md += probe_lines(cfg, probe_result)
-    (out / "value_study.json").write_text(json.dumps(payload, indent=1, default=float))
-    (out / "value_study.md").write_text("\n".join(md) + "\n")
+        payload["paired_gaps"] = paired_gaps(cfg, data, shipped, others)
     return payload
-
-
-def run_lines(
-    cfg: dict,
-    data: StudyData,
-    results: list[dict],
-    rows,
-    never: dict,
-    failed: float,
-    gaps,
-    ref=(),
-):
-    """The runs' sections of the report (``gaps``: :func:`paired_gaps` against the shipped)."""
-    n_max = comparison_n(rows)
-
-    def table(sel) -> list[str]:
-        lines = [
-            "| model | state | loss | training episodes | F1 (V <= 0) | F1 (threshold from "
-            "validation) | FSR % | FFR % | failure recall | flag precision |",
-            "|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        for r in sel:
-            lines.append(
-                f"| {r['kind']} | {r['state']} | {r['loss']} | {r['n']} | {r['f1']:.3f} | "
-                f"{r['f1_chosen']:.3f} | {r['fsr']:.1f} | {r['ffr']:.1f} | {r['recall']:.2f} | "
-                f"{r['precision']:.2f} |"
-            )
-        return lines
-
-    se = f1_stderr(never["f1"], len(data.split["test"]))
-    md = [
-        f"Data: {len(data.episodes)} recorded deployment episodes (seeds 5,000,000 + i, goal "
-        f"i % 3; objects +-4 cm, the arm's joints with 0.25 rad of noise, the shipped BC policy, "
-        f"horizon 500). Test: episodes 0-{len(data.split['test']) - 1}, "
-        f"{failed:.1f} % of which fail; no run trains on them or chooses anything on them. "
-        f"Validation: episodes {data.split['validation'][0]}-{data.split['validation'][-1]} "
-        f"(early stopping, thresholds chosen on data). Training: the next "
-        f"{len(data.split['train'])}. "
-        f"F1 has success as the positive class (Table I's); on the test starts 'never flag' "
-        f"scores {never['f1']:.3f}, and an F1 there has a standard error of about {se:.3f}. "
-        "Figures are from one training seed each.",
-        "",
-        "![value study](value_study.png)",
-        "",
-        "## Data: the values against the number of training episodes",
-        "",
-        *table(
-            sorted(
-                (
-                    r
-                    for r in rows
-                    if r["state"] == "20D"
-                    and r["loss"] in ("huber (m)", "mse (return)", *SIGN_FITS)
-                ),
-                key=lambda r: (r["kind"] != "salt", r["loss"], r["n"]),
-            )
-        ),
-        "",
-        "### A non-value reference: how far the start state predicts the outcome",
-        "",
-        "Gradient-boosted trees (scikit-learn's `HistGradientBoostingClassifier`, 300 "
-        "rounds, early stopping on a tenth of its data) trained on the training episodes' "
-        "start states and outcomes alone, one row per episode; F1 at probability 1/2 (the "
-        "'V <= 0' column) and at the threshold chosen on validation. Another learner family on "
-        "the same episodes: where it stops too, the limit is the data or the state, not the "
-        "value's network or loss.",
-        "",
-        *table(list(ref)),
-        "",
-        f"## State and loss at {n_max} training episodes",
-        "",
-        *table([r for r in rows if r["n"] == n_max]),
-        "",
-    ]
-    best = chosen_run(results)
-    shipped = chosen_run(results, ship_states(cfg))
-
-    def said(r: dict) -> str:
-        b = r["run"]
-        return (
-            f"{b['state']}, {b['loss']}, {b['n']} training episodes (run `{r['key']}`, "
-            f"validation F1 {r['validation_fixed']['f1']:.3f}); on the test starts F1 "
-            f"{r['test_fixed']['f1']:.3f}, failure recall "
-            f"{r['test_fixed']['failure_recall']:.2f}, flag precision "
-            f"{r['test_fixed']['flag_precision']:.2f}"
-        )
-
-    md += ["## The value chosen on validation", ""]
-    md.append(f"Among all SALT runs, the best validation F1 at V <= 0 is {said(best)}.")
-    if shipped is not best:
-        md.append(
-            f"Among the runs on the states the graph's bridge publishes today "
-            f"({', '.join(ship_states(cfg))}; `study.ship_states`), it is {said(shipped)}: "
-            "`--export FILE` ships this one."
-        )
-    else:
-        md.append("`--export FILE` ships it.")
-    md.append("")
-    if gaps:
-        sb = shipped["run"]
-        md += [
-            f"Paired comparison on the same {len(data.split['test'])} test starts against "
-            f"the shipped run ({sb['state']}, {sb['loss']}, {sb['n']}): test-F1 gap and its "
-            "95 % paired-bootstrap interval (2,000 resamples of the starts; one training seed "
-            "per run, so seed-to-seed spread is not in the interval).",
-            "",
-            "| run | state | loss | training episodes | F1 gap | 95 % CI |",
-            "|---|---|---|---|---|---|",
-        ]
-        for g in gaps:
-            r = g["run"]
-            md.append(
-                f"| {r['kind']} | {r['state']} | {r['loss']} | {r['n']} | {g['gap']:+.3f} | "
-                f"{g['ci'][0]:+.3f} to {g['ci'][1]:+.3f} |"
-            )
-        md.append("")
-    return md
 
 
 def chosen_run(results: list[dict], states=None) -> dict:
@@ -1048,6 +783,7 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: the study on the recorded episodes, and the probe."""
     from salt_ros.core.config import deployment_config, load_stage_config, stage_parser
     from salt_ros.core.model_store import read_manifest
+    from salt_ros.evaluation.manip_study_report import write_report
     from salt_ros.rollouts.episode_store import store_of
 
     ap = stage_parser(__doc__)
@@ -1099,7 +835,7 @@ def main(argv: list[str] | None = None) -> None:
         )
         if args.export:
             raise SystemExit(f"nothing to export: {status}")
-        write_report(cfg, None, [], probe_result, out, status)
+        write_report(cfg, summary(cfg, None, [], probe_result, status), out)
         print(status)
         return
     if args.export_rewardsum and not args.export:
@@ -1118,7 +854,8 @@ def main(argv: list[str] | None = None) -> None:
     if left:
         parts.append(f"{left} planned runs have not run yet (`--max-new-runs`); not shown")
     status = "partial: " + "; ".join(parts) if parts else ""
-    payload = write_report(cfg, data, results, probe_result, out, status)
+    payload = summary(cfg, data, results, probe_result, status)
+    write_report(cfg, payload, out)
     if args.export:
         path = export(cfg, data, results, store.key.digest(), args.export)
         print(f"shipped {path} (study run {chosen_run(results, ship_states(cfg))['key']})")
