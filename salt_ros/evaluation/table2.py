@@ -161,12 +161,17 @@ def evaluate_batched(cfg: dict, progress: bool = True, rollouts=BATCHED) -> dict
         per_seed.append(rows)
         sweeps.append(swept)
         failed.append(fail_pct)
+    head = {"task": task.name, "env": env.name, "pairs_per_seed": n, "seeds": seeds}
+    monitors = (threshold, ensemble, rewardsum)
+    return _result(head, env, monitors, per_seed, sweeps, sweep, failed, t0)
+
+
+def _result(head: dict, env, monitors, per_seed, sweeps, sweep, failed, t0: float) -> dict:
+    """Table II's result: ``head`` (which runs), the monitors' settings, the seeds' rows."""
+    threshold, ensemble, rewardsum = monitors
     sweep_table, best = sweep_summary(sweeps, sweep)
     return {
-        "task": task.name,
-        "env": env.name,
-        "pairs_per_seed": n,
-        "seeds": seeds,
+        **head,
         "salt_threshold": threshold,
         "ensemble_epsilon": ensemble.epsilon,
         "ensemble_members": len(ensemble.members),
@@ -557,26 +562,16 @@ def evaluate_pool(cfg: dict, progress: bool = True, rollouts=POOL) -> dict:
             sweeps.append(swept)
             failed.append(fail_pct)
             seeds_done.append(seed)
-    sweep_table, best = sweep_summary(sweeps, sweep)
-    return {
+    head = {
         "task": task.name,
         "env": env.name,
         "pairs_per_seed": int(t2.get("pairs", 1000)),
         "seeds": len(seeds_done),
         "seed_list": seeds_done,
         "distribution": {"sim": cfg["sim"], "value_file": value_file},
-        "salt_threshold": threshold,
-        "ensemble_epsilon": ensemble.epsilon,
-        "ensemble_members": len(ensemble.members),
-        "rewardsum_threshold": rewardsum.threshold if rewardsum is not None else None,
-        "failed_pct": _mean_std(failed),
-        "table": aggregate(per_seed),
-        "per_seed": per_seed,
-        "epsilon_sweep": sweep_table,
-        "best_epsilon": best,
-        "paper_f1": PAPER_F1.get(env.name, {}),
-        "seconds": round(time.perf_counter() - t0, 1),
     }
+    monitors = (threshold, ensemble, rewardsum)
+    return _result(head, env, monitors, per_seed, sweeps, sweep, failed, t0)
 
 
 def main(argv: list[str] | None = None) -> None:
