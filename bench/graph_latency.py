@@ -2,7 +2,9 @@
 
 With the bridge, monitor, executor and filter in their own processes (real time, 10 Hz):
 
-- baseline: a GoalRequest bounced by an echo node in another process (round trip);
+- baseline: a GoalRequest bounced by an echo node in another process (round trip), back to
+  back and after 10 ms of idling (a node of the graph idles before its turn; this host's idle
+  vCPUs wake cold);
 - latency, one request at a time, request published -> GoalSuggestion received here: at idle
   (unsafe goals from the Fig. 3 start: ALTERNATIVE or NO_SAFE_GOAL, nothing executes) and while
   an execution runs (goals from -3 to 3 from the default start: approvals keep the car moving);
@@ -18,6 +20,7 @@ Prints each figure beside the ping-pong (goal: p99 < 10 ms, p50 within 3x of the
 """
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -42,6 +45,8 @@ except BaseException:
     pass
 """
 SAFE_START = [-3.0, 0.0, 1.5707963]
+#: s of idling before each ping of the second baseline (the gaps the graph's nodes see)
+IDLE_GAP_S = 0.01
 OOD_START = [-1.604, 0.639, 5.718]
 
 
@@ -77,14 +82,24 @@ def main() -> None:
 
     trace_dir = os.environ.get(trace.ENV)
 
-    echo = subprocess.Popen([sys.executable, "-c", ECHO])
-    graph = Graph(
-        "params/nav_graph.yaml",
-        nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
-        stdout=subprocess.DEVNULL,
-    )
-    rclpy.init()
-    c = GraphClient("salt_bench")
+    # Whatever ends the run (a failed start included), the echo and the graph are stopped.
+    cleanup = contextlib.ExitStack()
+    echo = subprocess.Popen([sys.executable, "-c", ECHO], stdout=subprocess.DEVNULL)
+    cleanup.callback(lambda: (echo.terminate(), echo.wait(5)))
+    try:
+        graph = Graph(
+            "params/nav_graph.yaml",
+            nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
+            stdout=subprocess.DEVNULL,
+        )
+        cleanup.callback(graph.stop)
+        rclpy.init()
+        cleanup.callback(rclpy.shutdown)
+        c = GraphClient("salt_bench")
+        cleanup.callback(c.close)
+    except BaseException:
+        cleanup.close()
+        raise
     out: dict = {}
 
     def one_at_a_time(tag, start, ys, n):
@@ -171,21 +186,29 @@ def main() -> None:
         lambda m: arrivals.append((time.perf_counter(), m.request_id, m.reason)),
         names.SUGGESTIONS,
     )
-    assert c.wait_ready(60), graph.alive()
-    try:
+    with cleanup:
+        assert c.wait_ready(60), graph.alive()
         got = []
         c.node.create_subscription(GoalRequest, "/bench/pong", got.append, 10)
         ping = c.node.create_publisher(GoalRequest, "/bench/ping", 10)
         c.spin_until(lambda: False, 1.0)
-        rtt = []
-        for i in tqdm(range(args.n + 20), desc="ping-pong"):
-            k = len(got)
-            t0 = time.perf_counter()
-            ping.publish(GoalRequest(request_id=f"p{i}"))
-            if c.spin_until(lambda k=k: len(got) > k, 2.0) and i >= 20:
-                rtt.append(1e3 * (time.perf_counter() - t0))
-        b50, b99 = percentiles(rtt)
-        out["ping_pong"] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99}
+        # Back to back, and after IDLE_GAP_S of idling: every process on the decision path
+        # idles for milliseconds before its turn, and an idle vCPU wakes cold on this host.
+        for key, gap, tag in (
+            ("ping_pong", 0.0, "ping-pong"),
+            ("ping_pong_idle", IDLE_GAP_S, "ping-pong after idling"),
+        ):
+            rtt = []
+            for i in tqdm(range(args.n + 20), desc=tag):
+                if gap:
+                    time.sleep(gap)
+                k = len(got)
+                t0 = time.perf_counter()
+                ping.publish(GoalRequest(request_id=f"p{i}"))
+                if c.spin_until(lambda k=k: len(got) > k, 2.0) and i >= 20:
+                    rtt.append(1e3 * (time.perf_counter() - t0))
+            b50, b99 = percentiles(rtt)
+            out[key] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99, "idle_before_s": gap}
         if "idle" in phases:
             out["idle"] = one_at_a_time("idle", OOD_START, np.linspace(2.0, 3.0, 11), args.n)
         if "executing" in phases:
@@ -197,23 +220,23 @@ def main() -> None:
         if "bursts" in phases:
             out["burst_200"] = at_rate("b200-", 200, 1000)
             out["burst_1000"] = at_rate("b1000-", 1000, 1000)
-    finally:
-        c.close()
-        rclpy.shutdown()
-        graph.stop()
-        echo.terminate()
-        echo.wait(5)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=2))
     b50 = out["ping_pong"]["p50_ms"]
     print(f"DDS ping-pong round trip  p50 {b50:7.3f} ms  p99 {out['ping_pong']['p99_ms']:7.3f} ms")
+    cold = out["ping_pong_idle"]
+    print(
+        f"  the same after {1e3 * IDLE_GAP_S:.0f} ms idle  p50 {cold['p50_ms']:7.3f} ms  "
+        f"p99 {cold['p99_ms']:7.3f} ms  (the decision path has three round trips)"
+    )
     for phase in ("idle", "executing"):
         if phase not in out:
             continue
         r = out[phase]
         print(
             f"{phase:9s} one at a time  p50 {r['p50_ms']:7.3f} ms  p99 {r['p99_ms']:7.3f} ms  "
-            f"({r['p50_ms'] / b50:5.2f}x the ping-pong at p50; statuses {r['statuses']})"
+            f"({r['p50_ms'] / b50:5.2f}x the ping-pong at p50, "
+            f"{r['p50_ms'] / cold['p50_ms']:5.2f}x after idling; statuses {r['statuses']})"
         )
         stages = ", ".join(f"{k[7:-3]} {v:.3f}" for k, v in r.items() if k.startswith("median_"))
         print(f"          filter's median per stage (ms): {stages}")
