@@ -119,7 +119,10 @@ class ReachAvoidMonitor(Node):
         self.loop_ms = math.nan
         self.pub = self.create_publisher(MonitorStatus, names.MONITOR, 10)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
-        state_sub = self.create_subscription(StateStamped, names.STATE, self.on_state, 10)
+        # Keep only the newest state: rclpy takes one message per subscription before serving
+        # a request, so after a long callback (a value map) a deeper queue would have a request
+        # judged on the oldest waiting state, which may predate a reset.
+        state_sub = self.create_subscription(StateStamped, names.STATE, self.on_state, 1)
         self.goal_sub = self.create_subscription(
             GoalRequest, names.ACTIVE_GOAL, self.on_goal, names.LATCHED
         )
