@@ -295,6 +295,22 @@ def test_a_goal_checked_against_an_old_state_is_refused(machine):
     assert "checked against a state 0.500 s older" in admit(machine)
 
 
+def test_a_goal_checked_before_a_reset_is_refused(machine):
+    """The step count going back is a reset: a goal judged at an earlier state is refused."""
+    machine.on_state(FREE, 40, False, STAMP)
+    machine.on_state(FREE, 41, False, STAMP + 1)
+    assert admit(machine, stamp=STAMP) is None  # no reset: an older state within the limit
+    machine.on_state(FREE, 0, False, STAMP + 2)  # reset
+    assert admit(machine, stamp=STAMP + 1) == (
+        "checked against a state from before the robot was reset"
+    )
+    assert admit(machine, stamp=STAMP + 2) is None  # judged at the reset state
+    machine.on_state(FREE, 1, False, STAMP + 3)
+    assert admit(machine, stamp=STAMP + 2) is None  # steps go on: no new reset
+    machine.on_state(FREE, 1, False, STAMP + 4)
+    assert admit(machine, stamp=STAMP + 3) is None  # an idle robot repeats its step
+
+
 def test_no_goal_is_admitted_once_the_episode_is_over(machine, env):
     machine.on_state(FREE, 7, True, STAMP)
     assert "episode is over (step 7)" in admit(machine)

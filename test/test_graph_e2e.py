@@ -28,6 +28,8 @@ SAFE_START = [-3.0, 0.0, 1.5707963]  # heading east; (3, 0) is safe from here
 # Asked for (3, 2) from here the policy collides (V = +0.23), and the calibrated search proposes
 # (3, 1.27), 0.2 inside the first goal it found with V <= tau_b, which it reaches.
 OOD_START = [1.391, 2.514, 0.506]
+#: States in one evaluate_states call of the busy-monitor test: about 0.2 s of the monitor's time
+BUSY_STATES = 10_000
 
 
 class Client(GraphClient):
@@ -241,3 +243,33 @@ def test_monitor_and_filter_publish_diagnostics(graph):
     assert int(filt["late_handovers_cancelled"]) == 0
     ex = seen["/salt/policy_executor"]
     assert int(ex["refused_goals"]) == 0 and ex["last_refusal"] == ""
+
+
+def test_a_request_while_the_monitor_is_busy_is_judged_on_the_newest_state(graph):
+    """A goal asked for during a long callback of the monitor is judged at the newest state.
+
+    From SAFE_START the goal (3, 2) is safe (V about -0.26); from OOD_START it is not (+0.23).
+    The monitor is kept busy by calls the size of a page's value map while the robot is reset
+    from the first to the second and the goal is asked for. rclpy takes one message per
+    subscription before it serves a request: with a state queue of 10 the goal was judged on
+    the oldest state waiting, from before the reset, and approved.
+    """
+    from salt_msgs.srv import EvaluateStates, ResetState
+
+    g, c = graph
+    c.reset(SAFE_START)
+    big = EvaluateStates.Request(
+        states=[float(v) for _ in range(BUSY_STATES) for v in SAFE_START],
+        state_dim=3,
+        goals=[0.0],
+        goal_dim=1,
+    )
+    busy = [c.states_cli.call_async(big) for _ in range(3)]
+    c.spin_until(lambda: False, 0.05)  # the first call runs; states before the reset queue up
+    reset = c.reset_cli.call_async(ResetState.Request(state=[float(v) for v in OOD_START]))
+    assert c.spin_until(reset.done, 10) and reset.result().ok
+    assert not busy[0].done(), "the monitor was not busy any more: nothing was tested"
+    s = c.request("busy-1", 2.0, timeout=30)
+    assert c.spin_until(lambda: all(f.done() for f in busy), 60)
+    assert s.status != GoalSuggestion.APPROVED, s.reason  # judged at OOD_START
+    assert s.requested_value > 0, s

@@ -114,6 +114,9 @@ class ExecutionMachine:
         self._lock = threading.Lock()
         self.run: Run | None = None
         self.latest: LatestState | None = None
+        #: Stamp of the first state after the step count went back (a reset): a goal checked
+        #: against an earlier state was judged where the robot no longer is.
+        self.episode_start_ns = 0
         self._executed: OrderedDict[str, None] = OrderedDict()  # request ids run, newest last
 
     def state_age(self) -> float:
@@ -142,6 +145,7 @@ class ExecutionMachine:
             return f"arrived {late:.3f} s after its hand-over deadline (the filter gave up)"
         with self._lock:
             latest, seen = self.latest, request_id in self._executed
+            start = self.episode_start_ns
         if seen:
             return f"request {request_id!r} was executed before (a replayed goal)"
         if latest is None:
@@ -154,6 +158,8 @@ class ExecutionMachine:
         lag = (latest.stamp_ns - state_stamp_ns) / 1e9
         if not lag <= self.state_timeout:
             return f"checked against a state {lag:.3f} s older than the latest"
+        if state_stamp_ns < start:
+            return "checked against a state from before the robot was reset"
         return None
 
     def zero(self) -> torch.Tensor:
@@ -204,6 +210,8 @@ class ExecutionMachine:
     def on_state(self, state: torch.Tensor, step: int, done: bool, stamp_ns: int = 0) -> Command:
         """Decide at a new state: the policy's action, a stop with an outcome, or nothing."""
         with self._lock:
+            if self.latest is not None and int(step) < self.latest.step:
+                self.episode_start_ns = int(stamp_ns)
             self.latest = LatestState(int(stamp_ns), int(step), bool(done), self.clock())
             run = self.run
         if run is None:

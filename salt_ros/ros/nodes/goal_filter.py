@@ -601,7 +601,7 @@ class GoalFilterNode(Node):
         if resp is None or not resp.accepted:
             why = (
                 "policy_executor refused the goal (its log and /diagnostics say why: a stale "
-                "state, a finished episode, a late or unsigned goal)"
+                "state or one from before a reset, a finished episode, a late or unsigned goal)"
             )
             return self.core.handover_failed(d, why)
         return d
