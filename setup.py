@@ -55,6 +55,7 @@ setup(
             "reach_avoid_monitor = salt_ros.ros.nodes.reach_avoid_monitor:main",
             "policy_executor = salt_ros.ros.nodes.policy_executor:main",
             "goal_filter = salt_ros.ros.nodes.goal_filter:main",
+            "filter_with_monitor = salt_ros.ros.nodes.filter_with_monitor:main",
             "human_interface = salt_ros.ros.nodes.human_interface:main",
             "web_interface = salt_ros.ros.nodes.web_interface:main",
         ],

@@ -1,6 +1,7 @@
 """The decision path's latency and throughput, beside a bare DDS ping-pong of the same run.
 
-With the bridge, monitor, executor and filter in their own processes (real time, 10 Hz):
+With the bridge, monitor, executor and filter in their own processes (real time, 10 Hz), or
+with ``--compose`` the filter and the monitor in one (filter_with_monitor):
 
 - baseline: a GoalRequest bounced by an echo node in another process (round trip), back to
   back and after 10 ms of idling (a node of the graph idles before its turn; this host's idle
@@ -16,6 +17,7 @@ With the bridge, monitor, executor and filter in their own processes (real time,
 Prints each figure beside the ping-pong (goal: p99 < 10 ms, p50 within 3x of the ping-pong).
 
     .venv/bin/python bench/graph_latency.py [--n 1000] [--out artifacts/graph_latency.json]
+        [--compose]  # goal_filter and reach_avoid_monitor composed in one process
         [--trace]  # also each hop's median across the processes (salt_ros.ros.trace)
 """
 
@@ -67,6 +69,11 @@ def main() -> None:
         help="also time each hop of the one-at-a-time phases across the processes "
         "(salt_ros.ros.trace; the trace points add about 5 us each)",
     )
+    ap.add_argument(
+        "--compose",
+        action="store_true",
+        help="goal_filter and reach_avoid_monitor in one process (filter_with_monitor)",
+    )
     args = ap.parse_args()
     if args.trace:  # before salt_ros.ros.trace is imported here or in a node
         os.environ["SALT_TRACE_DIR"] = tempfile.mkdtemp(prefix="salt_trace_")
@@ -91,6 +98,7 @@ def main() -> None:
             "params/nav_graph.yaml",
             nodes=("sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"),
             stdout=subprocess.DEVNULL,
+            compose=args.compose,
         )
         cleanup.callback(graph.stop)
         rclpy.init()
@@ -221,7 +229,13 @@ def main() -> None:
             out["burst_200"] = at_rate("b200-", 200, 1000)
             out["burst_1000"] = at_rate("b1000-", 1000, 1000)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    out["processes"] = "composed" if args.compose else "separate"
     Path(args.out).write_text(json.dumps(out, indent=2))
+    print(
+        "graph: goal_filter and reach_avoid_monitor in one process (filter_with_monitor)"
+        if args.compose
+        else "graph: goal_filter and reach_avoid_monitor in processes of their own"
+    )
     b50 = out["ping_pong"]["p50_ms"]
     print(f"DDS ping-pong round trip  p50 {b50:7.3f} ms  p99 {out['ping_pong']['p99_ms']:7.3f} ms")
     cold = out["ping_pong_idle"]

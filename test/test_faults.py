@@ -258,6 +258,41 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
     REPORT.append(row)
 
 
+@pytest.mark.parametrize("how", ["kill", "pause"])
+def test_the_composed_filter_and_monitor_down_during_execution(how):
+    """filter_with_monitor faulted mid-execution: both nodes go; the executor stops the run.
+
+    What composing changes against the two processes above: no request is answered while the
+    process is down (as with goal_filter alone), and the run stops for want of the monitor's
+    values (as with reach_avoid_monitor alone).
+    """
+    name = "filter_with_monitor"
+    with running_graph(70, {}, check_exit=False, client=FaultClient, compose=True) as (g, c):
+        assert name in g.procs and "goal_filter" not in g.procs
+        start_execution(c, f"{name}-{how}-run")
+        t_fault = time.monotonic()
+        (g.kill if how == "kill" else g.pause)(name)
+        row: dict = {"fault": f"{'SIGKILL' if how == 'kill' else 'SIGSTOP'} {name} mid-execution"}
+        out = c.outcome(f"{name}-{how}-run", 10)
+        assert out.outcome == Outcome.STOPPED, out.reason
+        assert "reach_avoid_monitor" in out.reason or "no state" in out.reason, out.reason
+        row["stopped_after_s"] = time.monotonic() - t_fault
+        row["stop_reason"] = out.reason
+        assert row["stopped_after_s"] < 1.0 + 2.0
+        c.pub.publish(GoalRequest(request_id=f"{name}-{how}-ask", kind=0))
+        c.spin_until(lambda: False, 1.0)
+        assert c.suggestion(f"{name}-{how}-ask") is None  # nothing answers, nothing approves
+        row["request_while_down"] = "no answer"
+        t_back = time.monotonic()
+        (g.start if how == "kill" else g.resume)(name)
+        if how == "pause":  # what waited is answered on resume, once, and truthfully
+            assert c.spin_until(lambda: c.suggestion(f"{name}-{how}-ask") is not None, 20)
+            assert sum(s.request_id == f"{name}-{how}-ask" for s in c.suggestions) == 1
+        row["recovery_s"] = recovered(c, f"{name}-{how}-back", since=t_back)
+        assert all(g.alive().values()), g.alive()
+        REPORT.append(row)
+
+
 def test_an_over_episode_gets_a_clear_answer_not_an_approval():
     """After the episode ends, requests are refused with the reason; a reset brings it back."""
     with running_graph(

@@ -54,13 +54,21 @@ class Client(GraphClient):
 
 @contextlib.contextmanager
 def running_graph(
-    domain_base, overrides=None, check_exit=True, params="params/nav_graph.yaml", client=None
+    domain_base,
+    overrides=None,
+    check_exit=True,
+    params="params/nav_graph.yaml",
+    client=None,
+    compose=False,
 ):
-    """The graph in a ROS domain of its own, with a ready test client."""
+    """The graph in a ROS domain of its own, with a ready test client.
+
+    ``compose``: goal_filter and reach_avoid_monitor in one process (filter_with_monitor).
+    """
     domain = str(domain_base + os.getpid() % 30)  # no leftover process hears us
     env = {**os.environ, "ROS_DOMAIN_ID": domain}
     os.environ["ROS_DOMAIN_ID"] = domain
-    g = Graph(params, nodes=NODES, overrides=overrides or {}, env=env)
+    g = Graph(params, nodes=NODES, overrides=overrides or {}, env=env, compose=compose)
     rclpy.init()
     client = (client or Client)()
     try:
@@ -75,11 +83,17 @@ def running_graph(
         assert all(c in (0, -2, 130) for c in codes.values()), codes  # clean exit on SIGINT
 
 
-@pytest.fixture(scope="module")
-def graph():
+@pytest.fixture(scope="module", params=[False, True], ids=["separate", "composed"])
+def graph(request):
+    """The graph, its filter and monitor in processes of their own, then in one.
+
+    Every test of this module runs on both: the filter asking its monitor over DDS, and
+    filter_with_monitor asking it by a function call.
+    """
     # Lockstep: the simulation waits for the executor's command for each state, so a loaded
     # machine slows the run down instead of changing it.
-    with running_graph(10, {"sim_bridge": ["real_time_factor:=4.0", "lockstep:=true"]}) as gc:
+    over = {"sim_bridge": ["real_time_factor:=4.0", "lockstep:=true"]}
+    with running_graph(10 if not request.param else 100, over, compose=request.param) as gc:
         yield gc
 
 

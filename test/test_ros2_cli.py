@@ -384,6 +384,13 @@ def test_ros2_param_set_applies_live_values_and_refuses_bad_and_read_only_ones(r
             "l-nav",
             r"0",
         ),
+        # compose:=true: goal_filter and reach_avoid_monitor in one process, both listed.
+        (
+            "salt_nav.launch.py compose:=true",
+            "{request_id: l-composed, kind: 0, position: {x: 3.0, y: 0.0}}",
+            "l-composed",
+            r"0",
+        ),
         # An object request on the robosuite tabletop: answered (which answer the shipped,
         # uncalibrated manipulation value gives is not this test's concern).
         (
@@ -393,14 +400,18 @@ def test_ros2_param_set_applies_live_values_and_refuses_bad_and_read_only_ones(r
             r"[0-4]",
         ),
     ],
-    ids=["nav", "manip"],
+    ids=["nav", "nav-composed", "manip"],
 )
 def test_ros2_launch_brings_the_graph_up_answers_and_stops_on_ctrl_c(
     ros2, tmp_path, launch_file, goal, rid, status
 ):
     domain = _domain(200 + len(launch_file))
     log = tmp_path / "launch.log"
-    proc = ros2.start(log, "launch", "salt_ros", launch_file, "operator:=accept", domain=domain)
+    launch_file, *args = launch_file.split()
+    proc = ros2.start(
+        log, "launch", "salt_ros", launch_file, *args, "operator:=accept", domain=domain
+    )
+    filter_ready = r"\[(goal_filter|filter_with_monitor)-\d+\].*ready: "
     try:
         want = {f"/salt/{n}" for n in (*GRAPH, "human_interface")}
         seen: set[str] = set()
@@ -408,11 +419,11 @@ def test_ros2_launch_brings_the_graph_up_answers_and_stops_on_ctrl_c(
         while time.monotonic() < deadline and proc.poll() is None:
             listed = ros2.run("node", "list", "--no-daemon", "--spin-time", "2", domain=domain)
             seen = set(listed.stdout.split())
-            if want <= seen and re.search(r"\[goal_filter-\d+\].*ready: ", log.read_text(), re.M):
+            if want <= seen and re.search(filter_ready, log.read_text(), re.M):
                 break
             time.sleep(1.0)
         assert want <= seen, (seen, log.read_text()[-4000:])
-        assert wait_for(log, r"\[goal_filter-\d+\].*ready: ", 60, [proc]), log.read_text()[-4000:]
+        assert wait_for(log, filter_ready, 60, [proc]), log.read_text()[-4000:]
         heard = publish_and_hear(ros2, domain, tmp_path, goal, rid)
         assert f"request_id: {rid}" in heard, (heard, log.read_text()[-4000:])
         assert re.search(rf"^status: {status}$", heard, re.M), heard

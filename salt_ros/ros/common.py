@@ -408,14 +408,35 @@ def parameter_reference(node: Node) -> list[dict]:
     return rows
 
 
-def _help_text(name: str, module_doc: str, rows: list[dict]) -> str:
+def _hosted(node: Node) -> tuple:
+    """The other nodes a composed process runs beside ``node`` (none for most)."""
+    return tuple(getattr(node, "hosted_nodes", ()))
+
+
+def _help_text(
+    name: str,
+    module_doc: str,
+    rows: list[dict],
+    hosted: dict[str, list[dict]] | None = None,
+    own: str = "",
+) -> str:
+    whose = f" of {own}" if hosted else ""
     lines = [
         f"usage: ros2 run salt_ros {name} [--ros-args -p NAME:=VALUE ... --params-file FILE]",
         "",
         (module_doc or "").strip().splitlines()[0] if module_doc else "",
         "",
-        "parameters (read-only ones are fixed at start; live ones take `ros2 param set`):",
+        f"parameters{whose} (read-only ones are fixed at start; live ones take `ros2 param set`):",
     ]
+    lines += _parameter_lines(rows)
+    for other, its_rows in (hosted or {}).items():
+        lines += ["", f"parameters of {other}, in this process under its own name:"]
+        lines += _parameter_lines(its_rows)
+    return "\n".join(lines)
+
+
+def _parameter_lines(rows: list[dict]) -> list[str]:
+    lines = []
     for r in rows:
         rng = f", range [{r['range'][0]}, {r['range'][1]}]" if r["range"] else ""
         if "range [" in r["description"]:
@@ -424,7 +445,7 @@ def _help_text(name: str, module_doc: str, rows: list[dict]) -> str:
         lines.append(f"  {r['name']} ({r['type']}, {mode}, default {r['default']!r}{rng})")
         if r["description"]:
             lines.append(f"      {r['description']}")
-    return "\n".join(lines)
+    return lines
 
 
 _DESCRIBING = False
@@ -478,7 +499,10 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
             if "--json" in sys.argv:  # for the generated reference (docs/parameters.md)
                 print(json.dumps(rows, default=str))
             else:
-                print(_help_text(name, sys.modules[node_factory.__module__].__doc__, rows))
+                doc = sys.modules[node_factory.__module__].__doc__
+                # a composed process (filter_with_monitor): each node's own, under its name
+                hosted = {n.get_name(): parameter_reference(n) for n in _hosted(node)}
+                print(_help_text(name, doc, rows, hosted, node.get_name()))
         # Nodes that never block in a callback spin single-threaded: rclpy's multi-threaded
         # executor costs CPU and latency that the control loop cannot spare.
         executor = (

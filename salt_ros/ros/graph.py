@@ -20,7 +20,15 @@ from pathlib import Path
 
 import yaml
 
-from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED, VIEWER
+from salt_ros.ros.interfaces import (
+    ADAPTER,
+    COMPOSED,
+    NAMESPACE,
+    NODES,
+    SIGNED,
+    VIEWER,
+    composed,
+)
 from salt_ros.safety.handover import make_secret_file
 
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
@@ -38,7 +46,13 @@ class Graph:
         stdout=None,
         namespace: str = NAMESPACE,
         prefix: dict[str, list[str]] | None = None,
+        compose: bool = False,
     ):
+        """Start ``nodes``, each in a process of its own.
+
+        ``compose``: goal_filter and reach_avoid_monitor in one (filter_with_monitor);
+        ``overrides`` are by node name, also for a node of a composed process.
+        """
         self.procs: dict[str, subprocess.Popen] = {}
         self._tmp = tempfile.TemporaryDirectory(prefix="salt_graph_")
         # A fresh hand-over secret per graph (mode 0600): only goals the filter signed run.
@@ -51,7 +65,7 @@ class Graph:
         self._params, self._namespace, self._env, self._stdout = params, namespace, env, stdout
         self._overrides = overrides
         self._prefix = prefix or {}  # a node's command prefix (for example ip netns exec NS)
-        for name in nodes:
+        for name in composed(nodes) if compose else nodes:
             self.start(name)
 
     def start(self, name: str) -> None:
@@ -67,9 +81,10 @@ class Graph:
             "-r",
             f"__ns:={self._namespace}",
         ]
-        items = self._overrides.get(name, [])
-        if items:
-            args += ["--params-file", self._override_file(name, items)]
+        for node in COMPOSED.get(name, (name,)):  # a composed process: each node's own
+            items = self._overrides.get(node, [])
+            if items:
+                args += ["--params-file", self._override_file(node, items)]
         # The node starts with SIGINT and SIGTERM blocked and unblocks them once its quiet
         # handler is in place (salt_ros.ros.quiet_start): a Ctrl-C while its interpreter
         # starts then waits for it, instead of a traceback from inside `site` or a lost signal.
@@ -195,6 +210,12 @@ def main(argv: list[str] | None = None) -> None:
         help="sim: the task's simulator; odometry: your robot through robot_adapter "
         "(odom in, cmd_vel out)",
     )
+    ap.add_argument(
+        "--compose",
+        action="store_true",
+        help="goal_filter and reach_avoid_monitor in one process (filter_with_monitor): one "
+        "round trip fewer per decision, one fate for the two",
+    )
     args = ap.parse_args(argv)
     params = args.params or get_task(args.task).graph_config
     if not Path(params).is_file():
@@ -209,6 +230,8 @@ def main(argv: list[str] | None = None) -> None:
     graph = Graph(params, nodes=(), overrides=over)
     nodes = [ADAPTER if n == "sim_bridge" and args.robot == "odometry" else n for n in NODES]
     nodes.insert(-1, VIEWER)  # the markers for RViz and Foxglove, before the person's node
+    if args.compose:
+        nodes = list(composed(tuple(nodes)))
     for name in nodes:  # one at a time, so that a Ctrl-C during start-up starts no more
         if stop["now"]:
             break

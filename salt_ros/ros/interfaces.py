@@ -22,6 +22,19 @@ VIEWER = "scene_markers"
 ADAPTER = "robot_adapter"
 #: The nodes that share the hand-over secret (parameter ``handover_secret_file``).
 SIGNED = ("goal_filter", "policy_executor")
+#: Executables that run several of the graph's nodes in one process, and those nodes.
+COMPOSED = {"filter_with_monitor": ("goal_filter", "reach_avoid_monitor")}
+
+
+def composed(nodes: tuple[str, ...]) -> tuple[str, ...]:
+    """``nodes`` with the goal filter and its monitor as one process (filter_with_monitor)."""
+    pair = COMPOSED["filter_with_monitor"]
+    if not set(pair) <= set(nodes):
+        return nodes
+    return tuple(
+        "filter_with_monitor" if n == "goal_filter" else n for n in nodes if n not in pair[1:]
+    )
+
 
 # Frames (REP 103 / REP 105): states, goals and outcomes are in the world frame; a command is
 # in the robot's body frame. Diagnostics are not spatial and keep an empty frame_id.

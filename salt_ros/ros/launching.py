@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from salt_ros.ros.interfaces import ADAPTER, NAMESPACE, NODES, SIGNED, VIEWER
+from salt_ros.ros.interfaces import ADAPTER, COMPOSED, NAMESPACE, NODES, SIGNED, VIEWER
 
 #: How the launch serves the person: ``terminal`` starts no human_interface (a launched
 #: process cannot read the terminal: run ``ros2 run salt_ros human_interface`` in one), ``web``
@@ -21,14 +21,15 @@ def graph_launch_description(params_file: str):
     (``$ROS_HOME/salt_ros/handover.secret``, made on first use), which a node started later
     with ``ros2 run`` shares too.
     The ``operator`` launch argument (one of :data:`OPERATORS`) says who answers suggestions,
-    and ``robot`` (one of :data:`ROBOTS`) whether the simulator or one's own robot is driven.
+    ``robot`` (one of :data:`ROBOTS`) whether the simulator or one's own robot is driven, and
+    ``compose:=true`` runs goal_filter and reach_avoid_monitor as one process.
     """
     import os
 
     from ament_index_python.packages import get_package_share_directory
     from launch import LaunchDescription
     from launch.actions import DeclareLaunchArgument, LogInfo
-    from launch.conditions import IfCondition
+    from launch.conditions import IfCondition, UnlessCondition
     from launch.substitutions import EqualsSubstitution, LaunchConfiguration
     from launch_ros.actions import Node
 
@@ -40,14 +41,16 @@ def graph_launch_description(params_file: str):
     ns = NAMESPACE.strip("/")
 
     def node(name: str, condition=None, extra: dict | None = None):
+        hosted = COMPOSED.get(name, (name,))
         return Node(
             package="salt_ros",
             executable=name,
-            name=name,
+            # a composed process keeps each node's own name (a name given here renames all)
+            name=None if name in COMPOSED else name,
             namespace=ns,
             parameters=[
                 params,
-                *([{"handover_secret_file": secret}] if name in SIGNED else []),
+                *([{"handover_secret_file": secret}] if set(hosted) & set(SIGNED) else []),
                 *([extra] if extra else []),
             ],
             output="screen",
@@ -62,11 +65,16 @@ def graph_launch_description(params_file: str):
     def robot_is(value: str):
         return IfCondition(EqualsSubstitution(robot, value))
 
-    nodes = [
-        node(name, robot_is("sim") if name == "sim_bridge" else None)
-        for name in NODES
-        if name != "human_interface"
-    ]
+    compose = LaunchConfiguration("compose")
+    pair = COMPOSED["filter_with_monitor"]
+
+    def condition(name: str):
+        if name == "sim_bridge":
+            return robot_is("sim")
+        return UnlessCondition(compose) if name in pair else None
+
+    nodes = [node(name, condition(name)) for name in NODES if name != "human_interface"]
+    nodes.append(node("filter_with_monitor", IfCondition(compose)))
     nodes.append(node(ADAPTER, robot_is("odometry")))
     nodes.append(node(VIEWER))  # markers for RViz and Foxglove: watches, never commands
     nodes += [
@@ -103,6 +111,13 @@ def graph_launch_description(params_file: str):
                 choices=list(ROBOTS),
                 description="sim: the task's simulator (sim_bridge); odometry: your robot, "
                 "through robot_adapter (odom in, cmd_vel out; docs/your_robot.md)",
+            ),
+            DeclareLaunchArgument(
+                "compose",
+                default_value="false",
+                choices=["true", "false"],
+                description="true: goal_filter and reach_avoid_monitor in one process "
+                "(filter_with_monitor): one round trip fewer per decision, one fate for both",
             ),
             *nodes,
         ]

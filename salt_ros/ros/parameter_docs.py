@@ -27,11 +27,14 @@ NODES = (
     "reach_avoid_monitor",
     "policy_executor",
     "goal_filter",
+    "filter_with_monitor",
     "human_interface",
     "web_interface",
     "scene_markers",
     "bag_recorder",
 )
+#: Executables that compose nodes of the package: their parameters are those nodes' own.
+COMPOSED = {"filter_with_monitor": ("goal_filter", "reach_avoid_monitor")}
 #: Defaults computed at start, written as what they look like.
 COMPUTED = {("bag_recorder", "output"): "bags/session_<YYYYmmdd_HHMMSS>.mcap (the start time)"}
 #: rclpy's own parameter, declared by every node.
@@ -102,6 +105,17 @@ def render(tables: dict[str, list[dict]]) -> str:
         "",
     ]
     for node, rows in tables.items():
+        if node in COMPOSED:
+            hosted = " and ".join(f"`{n}`" for n in COMPOSED[node])
+            sections = ", ".join(f"`/**/{n}`" for n in COMPOSED[node])
+            lines += [
+                f"## {node}",
+                "",
+                f"The nodes {hosted} in one process: their parameters are the ones above, each "
+                f"under its own node's name ({sections} in a params file).",
+                "",
+            ]
+            continue
         lines += node_table(node, rows)
     return "\n".join(lines).rstrip() + "\n"
 
@@ -112,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--check", action="store_true", help="exit 1 if the file is out of date")
     ap.add_argument("--output", default=str(DOC), help="where to write it")
     args = ap.parse_args(argv)
-    text = render({n: declarations(n) for n in NODES})
+    text = render({n: [] if n in COMPOSED else declarations(n) for n in NODES})
     out = Path(args.output)
     if args.check:
         if not out.is_file() or out.read_text() != text:

@@ -133,8 +133,11 @@ class _Handover:
 class GoalFilterNode(Node):
     """The goal filter node."""
 
-    def __init__(self):
+    def __init__(self, local_monitor=None):
+        """``local_monitor``: a reach_avoid_monitor node in this process, asked directly."""
         super().__init__("goal_filter", namespace=names.NAMESPACE)
+        # filter_with_monitor: the monitor's evaluation called in this process, not over DDS
+        self.local_monitor = local_monitor
         env = declare_env(self)
         try:
             search = ContinuousSearchConfig(
@@ -237,8 +240,10 @@ class GoalFilterNode(Node):
         self.serial = MutuallyExclusiveCallbackGroup()
         intake = MutuallyExclusiveCallbackGroup()  # only queues requests: never waits
         io = ReentrantCallbackGroup()
-        self.eval_client = self.create_client(
-            EvaluateGoals, names.EVALUATE_GOALS, callback_group=io
+        self.eval_client = (
+            None
+            if local_monitor is not None
+            else self.create_client(EvaluateGoals, names.EVALUATE_GOALS, callback_group=io)
         )
         # The action's own send_goal and cancel_goal services, not an rclpy ActionClient: the
         # filter needs neither feedback nor status, and a client decodes every status message
@@ -267,14 +272,12 @@ class GoalFilterNode(Node):
             RespondToSuggestion, names.RESPOND, self.on_respond, callback_group=self.serial
         )
         self.create_timer(1.0, self.publish_diagnostics, callback_group=io)
+        peers = [server_of(self.exec_client, "policy_executor", "action")]
+        if self.eval_client is not None:
+            peers.insert(0, server_of(self.eval_client, "reach_avoid_monitor"))
         Needs(
             self,
-            dict(
-                [
-                    server_of(self.eval_client, "reach_avoid_monitor"),
-                    server_of(self.exec_client, "policy_executor", "action"),
-                ]
-            ),
+            dict(peers),
             "every request is answered UNAVAILABLE and nothing is executed",
             group=io,
         )
@@ -327,8 +330,14 @@ class GoalFilterNode(Node):
             return self.service_timeout
         return max(0.0, self.wait_until - time.monotonic())
 
+    def monitor_up(self) -> bool:
+        """Whether the monitor's service is there (always, for one in this process)."""
+        return self.eval_client is None or self.eval_client.service_is_ready()
+
     def ready(self, peer: str) -> bool:
         """Whether a peer is up: a cheap check, with one wait for its first discovery only."""
+        if peer == "reach_avoid_monitor" and self.eval_client is None:
+            return True  # in this process
         client = self.eval_client if peer == "reach_avoid_monitor" else self.exec_client
         up = client.service_is_ready()
         if not up and peer not in self.seen_ready and self.wait_left() > 0:
@@ -399,6 +408,14 @@ class GoalFilterNode(Node):
         if not self.ready("reach_avoid_monitor"):
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
         t0 = time.perf_counter()
+        if self.local_monitor is not None:
+            try:
+                ev = self.local_monitor.evaluate(goals, self.core.config.state_timeout)
+            except EvaluatorUnavailableError as exc:
+                raise EvaluatorUnavailableError(f"reach_avoid_monitor: {exc}") from exc
+            self.last_age = ev.state_age
+            self.monitor_ms += 1e3 * (time.perf_counter() - t0)
+            return ev
         req = EvaluateGoals.Request(
             goals=goals.reshape(-1).tolist(),  # floats at once (iterating makes a tensor each)
             goal_dim=self.goal_dim,
@@ -487,7 +504,7 @@ class GoalFilterNode(Node):
             if not self.ready("policy_executor"):
                 # Never approve what nobody can execute: the suggestion would promise motion.
                 missing = ["policy_executor"]
-                if not self.eval_client.service_is_ready():
+                if not self.monitor_up():
                     missing.insert(0, "reach_avoid_monitor")
                 decision = self.core.unavailable(request, missing)
             else:
@@ -634,7 +651,7 @@ class GoalFilterNode(Node):
 
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time, state age and peer readiness, once a second."""
-        monitor = self.eval_client.service_is_ready()
+        monitor = self.monitor_up()
         executor = self.exec_client.service_is_ready()
         missing = [
             n

@@ -22,6 +22,7 @@ import time
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
+from rclpy.time import Time
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
 from salt_msgs.srv import EvaluateGoals, EvaluateStates
 
@@ -41,7 +42,8 @@ from salt_ros.ros.common import (
     run,
 )
 from salt_ros.ros.conversions import age_seconds, request_from_msg, state_tensor
-from salt_ros.safety.goal_filter import goal_tensor
+from salt_ros.safety.goal_filter import Evaluation, EvaluatorUnavailableError, goal_tensor
+from salt_ros.safety.goal_values import GoalValues, StateSample, state_age
 from salt_ros.safety.monitor import MonitorError, load_monitor, monitor_names
 
 
@@ -111,9 +113,10 @@ class ReachAvoidMonitor(Node):
         sha = getattr(self.monitor, "info", {}).get("sha256", "?")[:12]
         self.model = f"{self.monitor.describe()}: {self.monitor.source or kind} sha256:{sha}"
         self.lock = threading.Lock()
-        self.state: torch.Tensor | None = None
+        # The newest state and the rules every evaluation follows (salt_ros.safety.goal_values;
+        # a goal_filter in this process calls them directly: filter_with_monitor).
+        self.values = GoalValues(self.monitor, self.op)
         self.state_stamp = None
-        self.step, self.done = 0, False
         self.goal_msg: GoalRequest | None = None
         self.goal: torch.Tensor | None = None
         self.loop_ms = math.nan
@@ -149,9 +152,12 @@ class ReachAvoidMonitor(Node):
     def on_state(self, msg: StateStamped) -> None:
         """Keep the latest state; publish V for the active goal."""
         s = state_tensor(msg.state)
+        done = bool(msg.done) or msg.step >= self.env.horizon
+        self.values.observe(
+            StateSample(s, Time.from_msg(msg.header.stamp).nanoseconds, int(msg.step), done)
+        )
         with self.lock:
-            self.state, self.state_stamp = s, msg.header.stamp
-            self.step, self.done = int(msg.step), bool(msg.done) or msg.step >= self.env.horizon
+            self.state_stamp = msg.header.stamp
             goal, goal_msg = self.goal, self.goal_msg
         if goal is None:
             return
@@ -175,28 +181,21 @@ class ReachAvoidMonitor(Node):
     def on_evaluate(self, req: EvaluateGoals.Request, resp: EvaluateGoals.Response):
         """Values of candidate goals for the latest state; ok=False with a reason otherwise."""
         trace.point("monitor_request")
-        with self.lock:
-            state, stamp, step, done = self.state, self.state_stamp, self.step, self.done
         resp.ok, resp.values, resp.monitor = False, [], self.monitor.name
         resp.baseline = bool(self.monitor.baseline)
         resp.approve_threshold, resp.suggest_threshold = self.op.approve, self.op.suggest
         resp.operating_point = self.op.text
-        if state is None:
-            resp.message = "no state received yet"
+        now = self.get_clock().now().nanoseconds
+        try:
+            sample, age = self.values.fresh(now, self.limit(req.max_state_age))
+        except EvaluatorUnavailableError as exc:
+            resp.message = str(exc)
+            s = self.values.sample
+            if s is not None and not s.done:
+                resp.state_stamp = Time(nanoseconds=s.stamp_ns).to_msg()
+                resp.state_age = state_age(now, s.stamp_ns)
             return resp
-        if done:  # nothing can be executed: say so rather than approve a goal that times out
-            resp.message = f"the episode is over (step {step}): reset the robot first"
-            return resp
-        age = age_seconds(self.get_clock().now(), stamp)
-        resp.state_stamp, resp.state_age = stamp, age
-        limit = req.max_state_age if req.max_state_age > 0 else self.state_timeout
-        if not -limit <= age <= limit:
-            resp.message = (
-                f"state is {age:.3f} s old (limit {limit} s)"
-                if not age < -limit
-                else f"state stamp is {-age:.3f} s in the future: clocks not synchronised"
-            )
-            return resp
+        resp.state_stamp, resp.state_age = Time(nanoseconds=sample.stamp_ns).to_msg(), age
         dim = int(req.goal_dim)
         n = len(req.goals)
         if dim != self.env.goal_space.dim or n == 0 or n % dim:
@@ -205,13 +204,26 @@ class ReachAvoidMonitor(Node):
         goals = torch.tensor(list(req.goals), dtype=torch.float32).reshape(-1, dim)
         try:
             trace.point("monitor_values")
-            resp.values = self.monitor.values_at(state, goals).tolist()  # floats at once
-        except (InvalidInputError, MonitorError) as exc:
+            resp.values = self.values.at(sample, age, goals).values.tolist()  # floats at once
+        except EvaluatorUnavailableError as exc:
             resp.message = str(exc)
             return resp
         resp.ok, resp.message = True, ""
         trace.point("monitor_answer")
         return resp
+
+    def limit(self, max_state_age: float) -> float:
+        """The age limit of a request: its own if positive, else this node's state_timeout."""
+        return max_state_age if max_state_age > 0 else self.state_timeout
+
+    def evaluate(self, goals: torch.Tensor, max_state_age: float = 0.0) -> Evaluation:
+        """Values of goals [M, goal_dim] at the newest state (EvaluatorUnavailableError: why).
+
+        The same rules as the evaluate_goals service, without DDS: a goal_filter in this
+        process calls it directly (filter_with_monitor).
+        """
+        now = self.get_clock().now().nanoseconds
+        return self.values.evaluate(goals, now, self.limit(max_state_age))
 
     def on_evaluate_states(self, req: EvaluateStates.Request, resp: EvaluateStates.Response):
         """V at the states asked for (a viewer's); ok=False with a reason for bad input."""
