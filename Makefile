@@ -107,6 +107,7 @@ bench: $(STAMP)
 	$(PY) bench/nav_grid_eval.py
 	$(PY) bench/nav_value_training.py
 	$(PY) bench/graph_latency.py
+	$(PY) bench/graph_latency.py --compose --out artifacts/graph_latency_composed.json
 	$(PY) bench/decision_queue.py
 	$(PY) bench/similarity.py
 	$(PY) bench/manip_sim.py

@@ -41,6 +41,7 @@ from salt_ros.ros.common import (
     STOP_POLL_S,
     Needs,
     ParameterError,
+    QuickLog,
     declare,
     declare_env,
     declare_handover_secret,
@@ -214,6 +215,8 @@ class GoalFilterNode(Node):
             bounds=(1, 100000),
         )
         self.late_cancelled = 0
+        # each decision's line: rclpy's own logger spends up to 1 ms finding its caller
+        self.log = QuickLog(self)
         self.core_lock = threading.Lock()  # the core decides one thing at a time
         self.pub_lock = threading.Lock()
         self.seen_ready: set[str] = set()
@@ -488,7 +491,7 @@ class GoalFilterNode(Node):
 
     def log_error(self, text: str) -> None:
         """A failure the scheduler turned into an answer."""
-        self.get_logger().error(text)
+        self.log.error(text)
 
     def decide(self, msg: GoalRequest, queued: float) -> Opened:
         """Decide on one request and send its hand-over if approved; never raises on content.
@@ -567,7 +570,7 @@ class GoalFilterNode(Node):
             trace.point("filter_publish")
             self.pub.publish(msg)
         # repr: an id or reason with a newline cannot forge a log line
-        self.get_logger().info(f"{d.request_id!r}: {Status(d.status).name} ({d.reason!r})")
+        self.log.info(f"{d.request_id!r}: {Status(d.status).name} ({d.reason!r})")
 
     def send_goal(self, d: Decision) -> _Handover:
         """Send a checked goal to the executor, signed and with a deadline; does not wait."""
