@@ -56,3 +56,25 @@ def test_quick_log_lines_look_like_rclpys_reach_rosout_and_obey_the_level(tmp_pa
     assert [row[1] for row in rosout] == ["20", "20", "40"], rosout
     # the caller rclpy would have named: the function, the file and the line of the call
     assert rosout[0][2] == f"'r-1': APPROVED ('because') decide probe.py {line}", rosout
+
+
+def test_goal_ids_print_as_numpy_prints_them_and_other_arrays_are_numpys(tmp_path):
+    """quick_goal_ids, in a process of its own (it changes how that process prints arrays)."""
+    probe = r"""
+import numpy as np
+rng = np.random.default_rng(0)
+ids = [rng.integers(0, 256, 16, dtype=np.uint8) for _ in range(2000)]
+ids += [np.zeros(16, np.uint8), np.full(16, 255, np.uint8), np.arange(16, dtype=np.uint8)]
+others = [np.arange(16), np.zeros(15, np.uint8), np.zeros((4, 4), np.uint8), np.linspace(0, 1, 7)]
+before = [str(a) for a in ids + others]
+from salt_ros.ros.common import quick_goal_ids
+assert quick_goal_ids()
+after = [str(a) for a in ids + others]
+assert after == before, next((b, a) for b, a in zip(before, after) if a != b)
+assert "{0}".format(ids[0]) == before[0]
+print("same", len(after))
+"""
+    r = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert r.returncode == 0 and "same 2007" in r.stdout, r.stdout + r.stderr

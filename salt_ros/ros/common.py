@@ -488,6 +488,34 @@ class QuickLog:
         self._log(rclpy.logging.LoggingSeverity.ERROR, text, self.logger.error)
 
 
+def quick_goal_ids() -> bool:
+    """Print goal ids (1-D uint8 arrays of 16) without numpy's array printer, in this process.
+
+    rclpy's action server puts each goal's id into its debug lines whether or not debug is on
+    (``str`` of a numpy array: 0.13 ms back to back, 0.25 ms after idling here), twice before
+    it answers a goal request and again as the goal runs and ends. This prints such an array
+    with the text numpy's printer gives it (``test/test_quick_log.py`` compares them) and
+    leaves every other array to numpy's own ``array_str``. Returns False where numpy has no
+    hook for it (numpy 2), and the printer then stays as it is.
+    """
+    import numpy as np
+
+    hook = getattr(np, "set_string_function", None)
+    if hook is None:  # pragma: no cover - numpy 2
+        return False
+    default = np.array_str
+
+    def text(a) -> str:
+        if a.ndim == 1 and a.size == 16 and a.dtype == np.uint8:
+            items = [str(v) for v in a.tolist()]
+            width = max(len(v) for v in items)  # numpy pads to the widest element
+            return "[" + " ".join(v.rjust(width) for v in items) + "]"
+        return default(a)
+
+    hook(text, repr=False)
+    return True
+
+
 _DESCRIBING = False
 
 

@@ -39,6 +39,7 @@ from salt_ros.ros.common import (
     diagnostics,
     positive,
     publisher_of,
+    quick_goal_ids,
     run,
 )
 from salt_ros.ros.conversions import request_from_msg, state_tensor
@@ -280,6 +281,7 @@ class PolicyExecutor(Node):
 
 def main() -> None:
     """Entry point: ``ros2 run salt_ros policy_executor``."""
+    quick_goal_ids()  # rclpy's action server prints every goal's id, debug level or not
     run(PolicyExecutor, threads=1)
 
 
