@@ -3,7 +3,8 @@
 Run with the venv's python after sourcing ``<ws>/install/setup.bash``. It finds the package
 through the ament index, checks that the launch files and params are installed, and starts every
 node executable that the installed entry points name from ``<prefix>/lib/salt_ros`` with
-``--ros-args``. Each must join the ROS graph under its own name, load the interfaces' libraries
+``--ros-args``. Each must join the ROS graph under its own name (a composed one, such as
+filter_with_monitor: its nodes, in a namespace of their own), load the interfaces' libraries
 from the workspace, and exit with 0 and no traceback on SIGINT; web_interface must also serve
 its page. Exit status 1 on any failure.
 """
@@ -33,6 +34,23 @@ REQUIRED = (
     "bag_recorder",
 )
 NAMESPACE = "/ws_check"
+
+
+def composed() -> dict[str, tuple[str, ...]]:
+    """Executables that run several nodes in one process, and those nodes' names."""
+    from salt_ros.ros.interfaces import COMPOSED
+
+    return COMPOSED
+
+
+def namespace_of(name: str) -> str:
+    """Where an executable's nodes run: a composed one apart (its nodes' names are taken)."""
+    return f"{NAMESPACE}_{name}" if name in composed() else NAMESPACE
+
+
+def expected(name: str) -> set[tuple[str, str]]:
+    """The (node, namespace) pairs an executable must bring into the graph."""
+    return {(n, namespace_of(name)) for n in composed().get(name, (name,))}
 
 
 def fail(msg: str) -> None:
@@ -127,20 +145,21 @@ def overrides_file(tmp: Path, port: int) -> Path:
     return path
 
 
-def wait_for_nodes(procs: dict[str, subprocess.Popen], timeout: float) -> set[str]:
-    """Poll the ROS graph until every node is seen in NAMESPACE; return the names seen."""
+def wait_for_nodes(procs: dict[str, subprocess.Popen], timeout: float) -> set[tuple[str, str]]:
+    """Poll the ROS graph until every executable's nodes are seen; return (name, ns) seen."""
     import rclpy
 
     rclpy.init()
     probe = rclpy.create_node("workspace_probe")
-    seen: set[str] = set()
+    seen: set[tuple[str, str]] = set()
+    want = set().union(*(expected(name) for name in procs))
     try:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             rclpy.spin_once(probe, timeout_sec=0.2)
-            seen = {n for n, ns in probe.get_node_names_and_namespaces() if ns == NAMESPACE}
+            seen = set(probe.get_node_names_and_namespaces())
             dead = [n for n, p in procs.items() if p.poll() is not None]
-            if dead or set(procs) <= seen:
+            if dead or want <= seen:
                 break
     finally:
         probe.destroy_node()
@@ -194,7 +213,7 @@ def run_nodes(prefix: Path, share: Path, nodes: list[str], install: Path, timeou
                     "--params-file",
                     str(over),
                     "-r",
-                    f"__ns:={NAMESPACE}",
+                    f"__ns:={namespace_of(name)}",
                 ],
                 stdin=subprocess.DEVNULL,
                 stdout=logs[name],
@@ -227,8 +246,8 @@ def run_nodes(prefix: Path, share: Path, nodes: list[str], install: Path, timeou
                 why.append("exited before SIGINT")
             if name == "web_interface" and page:
                 why.append(page)
-            if name not in seen:
-                why.append(f"never appeared in the graph under {NAMESPACE}")
+            if not expected(name) <= seen:
+                why.append(f"never appeared in the graph under {namespace_of(name)}")
             if codes[name] != 0:
                 why.append(f"exit status {codes[name]} after SIGINT")
             if "Traceback" in text:
@@ -240,7 +259,8 @@ def run_nodes(prefix: Path, share: Path, nodes: list[str], install: Path, timeou
             print(f"  {name:22s} {status}  (salt_msgs libraries mapped: {len(libs[name])})")
             if why:
                 problems.append(f"{name}: {status}\n--- its output ---\n{text[-3000:]}")
-        print(f"  all nodes in the graph after {up:.1f} s; seen: {sorted(seen)}")
+        ours = sorted(f"{ns}/{n}" for n, ns in seen if ns.startswith(NAMESPACE))
+        print(f"  all nodes in the graph after {up:.1f} s; seen: {ours}")
         if problems:
             fail("\n".join(problems))
 
