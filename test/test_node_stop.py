@@ -89,6 +89,8 @@ def test_sigterm_stops_each_node_like_ctrl_c(working_pair):
         p.send_signal(signal.SIGTERM)
     for name, p in working_pair.items():
         code, out = ended(p)
+        if code != 0:
+            print(f"--- {name} exited {code}; its whole output:\n{out}")  # shown on failure
         assert code == 0, (name, out[-3000:])
         assert "Traceback" not in out, (name, out[-3000:])
 
