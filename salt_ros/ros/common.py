@@ -578,6 +578,12 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
             if threads == 1
             else MultiThreadedExecutor(num_threads=threads)
         )
+        # A composed process's other nodes first: in one wait, the executor runs their callbacks
+        # before the node's own, so the monitor takes its newest state before the filter
+        # decides on a request that waited beside it (after a long callback, a decision on
+        # the state before a reset was seen otherwise).
+        for other in _hosted(node):
+            executor.add_node(other)
         executor.add_node(node)
         if not wants_help:
             # A node that decides on the spinning thread (goal_filter) drives the spin itself.
@@ -607,6 +613,8 @@ def run(node_factory: Callable[[], Node], threads: int = 4, name: str | None = N
         stop.ignore_further()
         if executor is not None:  # the node leaves the executor before its entities go
             executor.remove_node(node)
+            for other in _hosted(node) if node is not None else ():
+                executor.remove_node(other)
             executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()

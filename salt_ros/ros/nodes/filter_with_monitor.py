@@ -39,14 +39,6 @@ class FilterWithMonitor(GoalFilterNode):
         """The other nodes of this process (their parameters are listed by ``--help``)."""
         return (self.monitor_node,)
 
-    def spin_in(self, executor, stop) -> None:
-        """Spin both nodes on the filter's deciding thread until a stop is requested."""
-        executor.add_node(self.monitor_node)
-        try:
-            super().spin_in(executor, stop)
-        finally:
-            executor.remove_node(self.monitor_node)
-
     def destroy_node(self) -> None:
         """Destroy the filter, then the monitor."""
         try:
