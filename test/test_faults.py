@@ -197,6 +197,33 @@ def test_goals_that_bypass_the_filter_are_refused(graph):
     REPORT.append({"fault": "3 unsigned or forged goals sent to the executor", "moved": False})
 
 
+def stopped_for_a_silent_monitor(c, rid: str, t_fault: float, row: dict) -> None:
+    """The run ``rid`` was STOPPED for want of the monitor's values (monitor_timeout 1 s).
+
+    On a starved 2-core machine a state gap may stop it first: stopped all the same.
+    """
+    out = c.outcome(rid, 10)
+    assert out.outcome == Outcome.STOPPED, out.reason
+    assert "reach_avoid_monitor" in out.reason or "no state" in out.reason, out.reason
+    row["stopped_after_s"] = time.monotonic() - t_fault
+    row["stop_reason"] = out.reason
+    assert row["stopped_after_s"] < 1.0 + 2.0
+
+
+def nothing_answers(c, rid: str, row: dict) -> None:
+    """A request ``rid`` gets no answer (a dead or paused filter approves nothing)."""
+    c.pub.publish(GoalRequest(request_id=rid, kind=0))
+    c.spin_until(lambda: False, 1.0)
+    assert c.suggestion(rid) is None
+    row["request_while_down"] = "no answer"
+
+
+def answered_once(c, rid: str) -> None:
+    """The request ``rid``, queued while its filter was paused, is answered once on resume."""
+    assert c.spin_until(lambda: c.suggestion(rid) is not None, 20)
+    assert sum(s.request_id == rid for s in c.suggestions) == 1
+
+
 @pytest.mark.parametrize("how", ["kill", "pause"])
 @pytest.mark.parametrize(
     "node", ["sim_bridge", "reach_avoid_monitor", "policy_executor", "goal_filter"]
@@ -220,14 +247,8 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
         row["car_stopped_after_s"] = c.last_motion() - t_fault
         assert row["car_stopped_after_s"] < ACTION_TIMEOUT + 1.0, row
     elif node == "reach_avoid_monitor":
-        # The runtime monitor fell silent: the executor stops the run (monitor_timeout 1 s).
-        # (On a starved 2-core machine a state gap may stop it first: stopped all the same.)
-        out = c.outcome(f"{node}-{how}-run", 10)
-        assert out.outcome == Outcome.STOPPED, out.reason
-        assert "reach_avoid_monitor" in out.reason or "no state" in out.reason, out.reason
-        row["stopped_after_s"] = time.monotonic() - t_fault
-        row["stop_reason"] = out.reason
-        assert row["stopped_after_s"] < 1.0 + 2.0
+        # The runtime monitor fell silent: the executor stops the run.
+        stopped_for_a_silent_monitor(c, f"{node}-{how}-run", t_fault, row)
     else:
         # The running, already checked goal goes on; no new goal can be approved.
         c.spin_until(lambda: False, 0.5)
@@ -237,10 +258,7 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
         row["request_while_down"] = "UNAVAILABLE"
     else:
         # A dead or paused filter answers nothing, and so approves nothing.
-        c.pub.publish(GoalRequest(request_id=f"{node}-{how}-ask", kind=0))
-        c.spin_until(lambda: False, 1.0)
-        assert c.suggestion(f"{node}-{how}-ask") is None
-        row["request_while_down"] = "no answer"
+        nothing_answers(c, f"{node}-{how}-ask", row)
     t_back = time.monotonic()
     if how == "kill":
         g.start(node)
@@ -248,8 +266,7 @@ def test_a_node_down_during_execution_and_idle(graph, node, how):
         g.resume(node)
     if node == "goal_filter" and how == "pause":
         # Requests queued while it was paused are answered on resume, once each.
-        assert c.spin_until(lambda: c.suggestion(f"{node}-{how}-ask") is not None, 20)
-        assert sum(s.request_id == f"{node}-{how}-ask" for s in c.suggestions) == 1
+        answered_once(c, f"{node}-{how}-ask")
     # Recovery: the time from the restart (or SIGCONT) to the next approval.
     row["recovery_s"] = recovered(c, f"{node}-{how}-back", since=t_back)
     if not (node == "policy_executor" and how == "kill"):  # a killed executor's run is gone
@@ -273,21 +290,12 @@ def test_the_composed_filter_and_monitor_down_during_execution(how):
         t_fault = time.monotonic()
         (g.kill if how == "kill" else g.pause)(name)
         row: dict = {"fault": f"{'SIGKILL' if how == 'kill' else 'SIGSTOP'} {name} mid-execution"}
-        out = c.outcome(f"{name}-{how}-run", 10)
-        assert out.outcome == Outcome.STOPPED, out.reason
-        assert "reach_avoid_monitor" in out.reason or "no state" in out.reason, out.reason
-        row["stopped_after_s"] = time.monotonic() - t_fault
-        row["stop_reason"] = out.reason
-        assert row["stopped_after_s"] < 1.0 + 2.0
-        c.pub.publish(GoalRequest(request_id=f"{name}-{how}-ask", kind=0))
-        c.spin_until(lambda: False, 1.0)
-        assert c.suggestion(f"{name}-{how}-ask") is None  # nothing answers, nothing approves
-        row["request_while_down"] = "no answer"
+        stopped_for_a_silent_monitor(c, f"{name}-{how}-run", t_fault, row)
+        nothing_answers(c, f"{name}-{how}-ask", row)
         t_back = time.monotonic()
         (g.start if how == "kill" else g.resume)(name)
         if how == "pause":  # what waited is answered on resume, once, and truthfully
-            assert c.spin_until(lambda: c.suggestion(f"{name}-{how}-ask") is not None, 20)
-            assert sum(s.request_id == f"{name}-{how}-ask" for s in c.suggestions) == 1
+            answered_once(c, f"{name}-{how}-ask")
         row["recovery_s"] = recovered(c, f"{name}-{how}-back", since=t_back)
         assert all(g.alive().values()), g.alive()
         REPORT.append(row)

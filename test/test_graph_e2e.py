@@ -259,7 +259,7 @@ def test_monitor_and_filter_publish_diagnostics(graph):
     assert int(ex["refused_goals"]) == 0 and ex["last_refusal"] == ""
 
 
-def test_a_request_while_the_monitor_is_busy_is_judged_on_the_newest_state(graph, request):
+def test_a_request_while_the_monitor_is_busy_is_judged_on_the_newest_state(graph):
     """A goal asked for during a long callback of the monitor is judged at the newest state.
 
     From SAFE_START the goal (3, 2) is safe (V about -0.26); from OOD_START it is not (+0.23).
@@ -271,13 +271,6 @@ def test_a_request_while_the_monitor_is_busy_is_judged_on_the_newest_state(graph
     from salt_msgs.srv import EvaluateStates, ResetState
 
     g, c = graph
-    if "filter_with_monitor" in g.procs:
-        # Known defect of the composed layout (docs/graph.md#composed-filter_with_monitor): the
-        # filter can decide before the monitor, on the same thread, took the state after the
-        # reset (1 of 3 runs alone; 1 of 8 with the monitor's callbacks ordered first).
-        request.applymarker(
-            pytest.mark.xfail(reason="composed: judged before the reset", strict=False)
-        )
     c.reset(SAFE_START)
     big = EvaluateStates.Request(
         states=[float(v) for _ in range(BUSY_STATES) for v in SAFE_START],
@@ -294,3 +287,24 @@ def test_a_request_while_the_monitor_is_busy_is_judged_on_the_newest_state(graph
     assert c.spin_until(lambda: all(f.done() for f in busy), 60)
     assert s.status != GoalSuggestion.APPROVED, s.reason  # judged at OOD_START
     assert s.requested_value > 0, s
+
+
+def test_a_goal_asked_for_right_after_a_reset_is_judged_at_the_new_state(graph):
+    """The request goes out the moment the reset is answered, with no wait for its states.
+
+    The bridge answered a reset before it had published the new state, which went out with
+    its next step, up to a control period later: until then the monitor's newest state was
+    the one before the reset, still fresh, and (3, 2) was judged from SAFE_START.
+    """
+    from salt_msgs.srv import ResetState
+
+    g, c = graph
+    for k in range(5):
+        c.reset(SAFE_START)  # and its states reach every node
+        ood = ResetState.Request(state=[float(v) for v in OOD_START])
+        assert c.call(c.reset_cli, ood).ok
+        s = c.request(f"after-reset-{k}", 2.0)
+        assert s.status != GoalSuggestion.APPROVED, (k, s.reason)
+        assert s.requested_value > 0, (k, s)
+        if s.status == GoalSuggestion.ALTERNATIVE:
+            assert c.respond(f"after-reset-{k}", False).ok

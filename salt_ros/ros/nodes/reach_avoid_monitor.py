@@ -125,7 +125,7 @@ class ReachAvoidMonitor(Node):
         # Keep only the newest state: rclpy takes one message per subscription before serving
         # a request, so after a long callback (a value map) a deeper queue would have a request
         # judged on the oldest waiting state, which may predate a reset.
-        state_sub = self.create_subscription(StateStamped, names.STATE, self.on_state, 1)
+        self.state_sub = self.create_subscription(StateStamped, names.STATE, self.on_state, 1)
         self.goal_sub = self.create_subscription(
             GoalRequest, names.ACTIVE_GOAL, self.on_goal, names.LATCHED
         )
@@ -134,7 +134,7 @@ class ReachAvoidMonitor(Node):
         self.create_timer(1.0, self.publish_diagnostics)
         Needs(
             self,
-            dict([publisher_of(state_sub, "sim_bridge or robot_adapter")]),
+            dict([publisher_of(self.state_sub, "sim_bridge or robot_adapter")]),
             "every evaluation is answered 'no state received yet' (not ok)",
         )
 
@@ -222,8 +222,23 @@ class ReachAvoidMonitor(Node):
         The same rules as the evaluate_goals service, without DDS: a goal_filter in this
         process calls it directly (filter_with_monitor).
         """
+        self.take_waiting_state()
         now = self.get_clock().now().nanoseconds
         return self.values.evaluate(goals, now, self.limit(max_state_age))
+
+    def take_waiting_state(self) -> None:
+        """Take a state that waits in the subscription now, as its callback would.
+
+        A goal_filter in this process decides on the thread that runs this node's callbacks:
+        a state that arrived during the filter's own callback (a reset's, just before the
+        request) would otherwise wait for the executor's next turn, after the decision. Only
+        from that thread: the executor takes from the same subscription.
+        """
+        sub = self.state_sub
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        if taken is not None:
+            self.on_state(taken[0])
 
     def on_evaluate_states(self, req: EvaluateStates.Request, resp: EvaluateStates.Response):
         """V at the states asked for (a viewer's); ok=False with a reason for bad input."""

@@ -9,7 +9,8 @@ with a command computed for the state it last published (matched by the command'
 instead of replaying its stale commands, so a run does not depend on the machine's load (tests
 use it; a real robot has no such luxury). /salt/reset restarts an episode: from
 a given state (``env:=dubins``) or from an episode seed (``env:=robosuite``, the Panda
-tabletop, whose scene state is 30D: see salt_ros.envs.tabletop_spec).
+tabletop, whose scene state is 30D: see salt_ros.envs.tabletop_spec), and publishes the new
+state before it answers.
 """
 
 from __future__ import annotations
@@ -142,7 +143,10 @@ class SimBridge(Node):
             resp.ok, resp.message = False, str(exc)
             return resp
         self.step_count, self.done, self.action = 0, False, None
-        self.state_since = 0  # the next publication starts the new episode
+        self.state_since = 0
+        # Published at once, before the answer: a goal asked for after the reset is then
+        # judged at the new state, not at the one before it (fresh for up to a control period)
+        self.publish()
         what = self.state[0].tolist() if self.sim.settable else f"episode seed {self.sim.seed}"
         resp.ok, resp.message = True, f"reset to {what}"
         return resp
@@ -161,6 +165,10 @@ class SimBridge(Node):
             self.state_since = 0
             if self.lockstep:
                 self.action = None  # each command once
+        self.publish()
+
+    def publish(self) -> None:
+        """Publish the current state (stamped now; the first publication starts its stamp)."""
         now = self.get_clock().now()
         if self.state_since == 0:
             self.state_since = now.nanoseconds
