@@ -131,14 +131,100 @@ class _Handover:
     give_up: float  # time.monotonic() of the deadline plus HANDOVER_SLACK
 
 
+class MonitorInProcess:
+    """A reach_avoid_monitor node in this process, asked by a function call.
+
+    filter_with_monitor: the same rules as its evaluate_goals service, without DDS.
+    """
+
+    peers: tuple = ()  # nothing to discover
+
+    def __init__(self, monitor_node):
+        self.node = monitor_node
+
+    def up(self) -> bool:
+        """Always: it lives and dies with this process."""
+        return True
+
+    def ready(self) -> bool:
+        """Always (see ``up``)."""
+        return True
+
+    def values(self, goals: torch.Tensor, max_state_age: float) -> Evaluation:
+        """Values of goals [M, goal_dim] at its newest state (EvaluatorUnavailableError: why)."""
+        try:
+            return self.node.evaluate(goals, max_state_age)
+        except EvaluatorUnavailableError as exc:
+            raise EvaluatorUnavailableError(f"reach_avoid_monitor: {exc}") from exc
+
+
+class MonitorService:
+    """The evaluate_goals service of a reach_avoid_monitor in another process.
+
+    Its waits spin the filter's executor, out of the decision's budget for waiting on peers.
+    """
+
+    def __init__(self, filt: GoalFilterNode, callback_group):
+        self.filt = filt
+        self.client = filt.create_client(
+            EvaluateGoals, names.EVALUATE_GOALS, callback_group=callback_group
+        )
+        self.peers = (server_of(self.client, "reach_avoid_monitor"),)
+
+    def up(self) -> bool:
+        """Whether the service is there now."""
+        return self.client.service_is_ready()
+
+    def ready(self) -> bool:
+        """Whether the service is there, waiting once for its first discovery."""
+        return self.filt.found("reach_avoid_monitor", self.client)
+
+    def values(self, goals: torch.Tensor, max_state_age: float) -> Evaluation:
+        """Values of goals [M, goal_dim] at the monitor's latest state, over its service."""
+        filt = self.filt
+        req = EvaluateGoals.Request(
+            goals=goals.reshape(-1).tolist(),  # floats at once (iterating makes a tensor each)
+            goal_dim=filt.goal_dim,
+            max_state_age=max_state_age,
+        )
+        done = threading.Event()
+        trace.point("filter_monitor_call")
+        future = self.client.call_async(req)
+        future.add_done_callback(lambda _: (trace.point("filter_monitor_answer"), done.set()))
+        if not filt._wait(done.is_set, filt.wait_left()):
+            self.client.remove_pending_request(future)
+            if filt.stopping():
+                raise EvaluatorUnavailableError("goal_filter is stopping")
+            # Silent for a whole timeout: not asked again in this batch (one wait, not one
+            # per request), asked afresh in the next.
+            filt.silent = f"reach_avoid_monitor did not answer within {filt.service_timeout} s"
+            raise EvaluatorUnavailableError(filt.silent)
+        trace.point("filter_monitor_resume")
+        resp = future.result()
+        if filt.wait_until is not None:  # it answered: only silence is budgeted, not work
+            filt.begin_wait()
+        if resp is None or not resp.ok:
+            raise EvaluatorUnavailableError(
+                f"reach_avoid_monitor: {resp.message if resp else 'no response'}"
+            )
+        return Evaluation(
+            torch.tensor(list(resp.values)),
+            resp.state_age,
+            Time.from_msg(resp.state_stamp).nanoseconds,
+            resp.monitor or "salt",
+            resp.approve_threshold,
+            resp.suggest_threshold,
+            resp.operating_point,
+            bool(resp.baseline),
+        )
+
+
 class GoalFilterNode(Node):
     """The goal filter node."""
 
     def __init__(self, local_monitor=None):
         """``local_monitor``: a reach_avoid_monitor node in this process, asked directly."""
         super().__init__("goal_filter", namespace=names.NAMESPACE)
-        # filter_with_monitor: the monitor's evaluation called in this process, not over DDS
-        self.local_monitor = local_monitor
         env = declare_env(self)
         try:
             search = ContinuousSearchConfig(
@@ -243,10 +329,11 @@ class GoalFilterNode(Node):
         self.serial = MutuallyExclusiveCallbackGroup()
         intake = MutuallyExclusiveCallbackGroup()  # only queues requests: never waits
         io = ReentrantCallbackGroup()
-        self.eval_client = (
-            None
+        # How the monitor is asked, chosen once: in this process or over its service
+        self.monitor = (
+            MonitorInProcess(local_monitor)
             if local_monitor is not None
-            else self.create_client(EvaluateGoals, names.EVALUATE_GOALS, callback_group=io)
+            else MonitorService(self, callback_group=io)
         )
         # The action's own send_goal and cancel_goal services, not an rclpy ActionClient: the
         # filter needs neither feedback nor status, and a client decodes every status message
@@ -275,12 +362,9 @@ class GoalFilterNode(Node):
             RespondToSuggestion, names.RESPOND, self.on_respond, callback_group=self.serial
         )
         self.create_timer(1.0, self.publish_diagnostics, callback_group=io)
-        peers = [server_of(self.exec_client, "policy_executor", "action")]
-        if self.eval_client is not None:
-            peers.insert(0, server_of(self.eval_client, "reach_avoid_monitor"))
         Needs(
             self,
-            dict(peers),
+            dict([*self.monitor.peers, server_of(self.exec_client, "policy_executor", "action")]),
             "every request is answered UNAVAILABLE and nothing is executed",
             group=io,
         )
@@ -333,20 +417,15 @@ class GoalFilterNode(Node):
             return self.service_timeout
         return max(0.0, self.wait_until - time.monotonic())
 
-    def monitor_up(self) -> bool:
-        """Whether the monitor's service is there (always, for one in this process)."""
-        return self.eval_client is None or self.eval_client.service_is_ready()
+    def found(self, peer: str, client) -> bool:
+        """Whether a peer's service is up: a cheap check, with one wait for its first discovery.
 
-    def ready(self, peer: str) -> bool:
-        """Whether a peer is up: a cheap check, with one wait for its first discovery only."""
-        if peer == "reach_avoid_monitor" and self.eval_client is None:
-            return True  # in this process
-        client = self.eval_client if peer == "reach_avoid_monitor" else self.exec_client
+        Discovery of a peer can lag its start by a moment: that is waited for once, out of the
+        decision's budget (a peer never found leaves no budget for another wait; one found
+        ended its silence, as an answer does).
+        """
         up = client.service_is_ready()
         if not up and peer not in self.seen_ready and self.wait_left() > 0:
-            # Discovery of a peer can lag its start by a moment: wait that long, once, out of
-            # the decision's budget (a peer never found leaves no budget for another wait;
-            # one found ended its silence, as an answer does).
             up = self._wait(client.service_is_ready, self.wait_left(), poll=0.05)
             if up and self.wait_until is not None:
                 self.begin_wait()
@@ -408,55 +487,13 @@ class GoalFilterNode(Node):
         """Ask the monitor for the values of candidate goals at its latest state."""
         if self.silent is not None:
             raise EvaluatorUnavailableError(f"{self.silent} (asked once for this batch)")
-        if not self.ready("reach_avoid_monitor"):
+        if not self.monitor.ready():
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
         t0 = time.perf_counter()
-        if self.local_monitor is not None:
-            try:
-                ev = self.local_monitor.evaluate(goals, self.core.config.state_timeout)
-            except EvaluatorUnavailableError as exc:
-                raise EvaluatorUnavailableError(f"reach_avoid_monitor: {exc}") from exc
-            self.last_age = ev.state_age
-            self.monitor_ms += 1e3 * (time.perf_counter() - t0)
-            return ev
-        req = EvaluateGoals.Request(
-            goals=goals.reshape(-1).tolist(),  # floats at once (iterating makes a tensor each)
-            goal_dim=self.goal_dim,
-            max_state_age=self.core.config.state_timeout,
-        )
-        done = threading.Event()
-        trace.point("filter_monitor_call")
-        future = self.eval_client.call_async(req)
-        future.add_done_callback(lambda _: (trace.point("filter_monitor_answer"), done.set()))
-        if not self._wait(done.is_set, self.wait_left()):
-            self.eval_client.remove_pending_request(future)
-            if self.stopping():
-                raise EvaluatorUnavailableError("goal_filter is stopping")
-            # Silent for a whole timeout: not asked again in this batch (one wait, not one
-            # per request), asked afresh in the next.
-            self.silent = f"reach_avoid_monitor did not answer within {self.service_timeout} s"
-            raise EvaluatorUnavailableError(self.silent)
-        trace.point("filter_monitor_resume")
-        resp = future.result()
-        if self.wait_until is not None:  # it answered: only silence is budgeted, not work
-            self.begin_wait()
-        if resp is None or not resp.ok:
-            raise EvaluatorUnavailableError(
-                f"reach_avoid_monitor: {resp.message if resp else 'no response'}"
-            )
-        self.last_age = resp.state_age
+        ev = self.monitor.values(goals, self.core.config.state_timeout)
+        self.last_age = ev.state_age
         self.monitor_ms += 1e3 * (time.perf_counter() - t0)
-        stamp = Time.from_msg(resp.state_stamp).nanoseconds
-        return Evaluation(
-            torch.tensor(list(resp.values)),
-            resp.state_age,
-            stamp,
-            resp.monitor or "salt",
-            resp.approve_threshold,
-            resp.suggest_threshold,
-            resp.operating_point,
-            bool(resp.baseline),
-        )
+        return ev
 
     def on_request(self, msg: GoalRequest) -> None:
         """Queue a request for a decision, or answer at once that there is no room."""
@@ -504,10 +541,10 @@ class GoalFilterNode(Node):
         self.monitor_ms = 0.0
         self.begin_wait()
         with self.core_lock:
-            if not self.ready("policy_executor"):
+            if not self.found("policy_executor", self.exec_client):
                 # Never approve what nobody can execute: the suggestion would promise motion.
                 missing = ["policy_executor"]
-                if not self.monitor_up():
+                if not self.monitor.up():
                     missing.insert(0, "reach_avoid_monitor")
                 decision = self.core.unavailable(request, missing)
             else:
@@ -654,7 +691,7 @@ class GoalFilterNode(Node):
 
     def publish_diagnostics(self) -> None:
         """Decision count, last decision time, state age and peer readiness, once a second."""
-        monitor = self.monitor_up()
+        monitor = self.monitor.up()
         executor = self.exec_client.service_is_ready()
         missing = [
             n
