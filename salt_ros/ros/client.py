@@ -10,19 +10,19 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
 from salt_msgs.srv import EvaluateGoals, EvaluateStates, ResetState, RespondToSuggestion
 
 from salt_ros.ros import interfaces as names
 from salt_ros.ros import trace
+from salt_ros.ros.base_node import SaltNode
 
 
 class GraphClient:
     """Publishes goal requests and collects what the graph answers."""
 
     def __init__(self, name: str = "salt_client", namespace: str = names.NAMESPACE):
-        self.node = Node(name, namespace=namespace)
+        self.node = SaltNode(name, namespace=namespace)
         self.namespace = namespace
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)

@@ -20,11 +20,11 @@ import importlib
 import sys
 import threading
 
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from salt_ros.ros import interfaces as names
 from salt_ros.ros.bags import BagError, BagWriter, qos_profile, type_hash
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import ParameterError, declare, describing, positive, run
 
 
@@ -59,7 +59,7 @@ def request_for(offers: list) -> QoSProfile:
     return qos
 
 
-class BagRecorder(Node):
+class BagRecorder(SaltNode):
     """The recorder node."""
 
     def __init__(self):

@@ -37,6 +37,7 @@ from unique_identifier_msgs.msg import UUID
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
 from salt_ros.ros import trace
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import (
     STOP_POLL_S,
     Needs,
@@ -219,7 +220,7 @@ class MonitorService:
         )
 
 
-class GoalFilterNode(Node):
+class GoalFilterNode(SaltNode):
     """The goal filter node."""
 
     def __init__(self, local_monitor=None):

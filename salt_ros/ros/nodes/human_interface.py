@@ -25,12 +25,12 @@ from collections import deque
 from pathlib import Path
 
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
 from salt_msgs.msg import ExecutionOutcome, GoalRequest, GoalSuggestion, StateStamped
 from salt_msgs.srv import EvaluateGoals, ResetState, RespondToSuggestion
 
 from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -66,7 +66,7 @@ def _floats(words: list[str]) -> list[float] | None:
     return values if all(math.isfinite(v) for v in values) else None
 
 
-class HumanInterface(Node):
+class HumanInterface(SaltNode):
     """The human interface node."""
 
     def __init__(self):

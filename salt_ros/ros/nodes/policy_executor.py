@@ -13,7 +13,6 @@ from __future__ import annotations
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.time import Time
 from salt_msgs.action import ExecuteGoal
@@ -29,6 +28,7 @@ from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError, load_model
 from salt_ros.ros import interfaces as names
 from salt_ros.ros import trace
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -51,7 +51,7 @@ from salt_ros.tasks import get_task
 R = ExecuteGoal.Result
 
 
-class PolicyExecutor(Node):
+class PolicyExecutor(SaltNode):
     """The executor node."""
 
     def __init__(self):

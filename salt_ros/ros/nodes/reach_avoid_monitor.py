@@ -21,7 +21,6 @@ import time
 
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.node import Node
 from rclpy.time import Time
 from salt_msgs.msg import GoalRequest, MonitorStatus, StateStamped
 from salt_msgs.srv import EvaluateGoals, EvaluateStates
@@ -30,6 +29,7 @@ from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.model_store import ModelError
 from salt_ros.ros import interfaces as names
 from salt_ros.ros import trace
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -47,7 +47,7 @@ from salt_ros.safety.goal_values import GoalValues, StateSample, state_age
 from salt_ros.safety.monitor import MonitorError, load_monitor, monitor_names
 
 
-class ReachAvoidMonitor(Node):
+class ReachAvoidMonitor(SaltNode):
     """The monitor node."""
 
     def __init__(self):

@@ -23,11 +23,11 @@ import time
 import torch
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from salt_msgs.msg import ActionStamped, GoalRequest, StateStamped
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -40,7 +40,7 @@ from salt_ros.ros.common import (
 from salt_ros.ros.conversions import state_to_msg, yaw_of_quaternion
 
 
-class RobotAdapter(Node):
+class RobotAdapter(SaltNode):
     """Odometry in, Twist out, for a planar robot the task's environment describes."""
 
     def __init__(self):

@@ -12,7 +12,6 @@ bags record it. It only watches: nothing here can move the robot.
 from __future__ import annotations
 
 import torch
-from rclpy.node import Node
 from salt_msgs.msg import GoalRequest, GoalSuggestion, StateStamped
 from salt_msgs.srv import EvaluateStates
 from visualization_msgs.msg import MarkerArray
@@ -20,12 +19,13 @@ from visualization_msgs.msg import MarkerArray
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
 from salt_ros.ros import markers
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import Needs, declare, declare_env, non_negative, positive, run
 from salt_ros.ros.conversions import request_from_msg
 from salt_ros.safety.goal_filter import goal_tensor
 
 
-class SceneMarkers(Node):
+class SceneMarkers(SaltNode):
     """Turns the graph's topics into markers; holds plumbing only (markers.py draws)."""
 
     def __init__(self):

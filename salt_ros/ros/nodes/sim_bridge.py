@@ -19,13 +19,13 @@ import math
 import time
 
 import torch
-from rclpy.node import Node
 from rclpy.time import Time
 from salt_msgs.msg import ActionStamped, StateStamped
 from salt_msgs.srv import ResetState
 
 from salt_ros.core.errors import InvalidInputError
 from salt_ros.ros import interfaces as names
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -39,7 +39,7 @@ from salt_ros.ros.conversions import state_to_msg
 from salt_ros.tasks import get_task
 
 
-class SimBridge(Node):
+class SimBridge(SaltNode):
     """The simulator bridge node."""
 
     def __init__(self):

@@ -35,7 +35,6 @@ from pathlib import Path
 
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.node import Node
 from salt_msgs.msg import (
     ExecutionOutcome,
     GoalRequest,
@@ -49,6 +48,7 @@ from salt_ros.core.errors import InvalidInputError
 from salt_ros.core.outcome import outcome_name
 from salt_ros.ros import interfaces as names
 from salt_ros.ros import web_access
+from salt_ros.ros.base_node import SaltNode
 from salt_ros.ros.common import (
     Needs,
     ParameterError,
@@ -123,7 +123,7 @@ def suggestion_json(m: GoalSuggestion) -> dict:
     }
 
 
-class WebInterface(Node):
+class WebInterface(SaltNode):
     """The web interface node: ROS on one side, the page's WebSocket on the other."""
 
     def __init__(self):
