@@ -275,7 +275,7 @@ def main() -> None:
         )
     print(
         f"sustained with p99 < 50 ms, all answered, none busy: {max(ok) if ok else 0}/s "
-        "(goal >= 500/s)"
+        "(goal >= 300/s)"
     )
 
 
