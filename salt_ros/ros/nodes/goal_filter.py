@@ -192,7 +192,7 @@ class MonitorService:
         trace.point("filter_monitor_call")
         future = self.client.call_async(req)
         future.add_done_callback(lambda _: (trace.point("filter_monitor_answer"), done.set()))
-        if not filt._wait(done.is_set, filt.wait_left()):
+        if not filt.wait_for(done.is_set, filt.wait_left()):
             self.client.remove_pending_request(future)
             if filt.stopping():
                 raise EvaluatorUnavailableError("goal_filter is stopping")
@@ -394,7 +394,7 @@ class GoalFilterNode(SaltNode):
         """Whether the node was asked to stop (a wait for a peer then ends)."""
         return self._stop is not None and self._stop.requested
 
-    def _wait(self, ready, timeout: float, poll: float | None = None) -> bool:
+    def wait_for(self, ready, timeout: float, poll: float | None = None) -> bool:
         """Spin the executor until ``ready()``, ``timeout`` s pass or a stop; True if ready.
 
         ``poll`` bounds each spin for a condition that no callback signals (discovery).
@@ -427,7 +427,7 @@ class GoalFilterNode(SaltNode):
         """
         up = client.service_is_ready()
         if not up and peer not in self.seen_ready and self.wait_left() > 0:
-            up = self._wait(client.service_is_ready, self.wait_left(), poll=0.05)
+            up = self.wait_for(client.service_is_ready, self.wait_left(), poll=0.05)
             if up and self.wait_until is not None:
                 self.begin_wait()
         if up:
@@ -645,7 +645,7 @@ class GoalFilterNode(SaltNode):
     def confirm(self, d: Decision, h: _Handover) -> Decision:
         """Wait for the executor's answer to a hand-over; returns the decision to publish."""
         # A common deadline per goal, so the waits of a batch's hand-overs overlap.
-        if not self._wait(h.done.is_set, max(0.0, h.give_up - time.monotonic())):
+        if not self.wait_for(h.done.is_set, max(0.0, h.give_up - time.monotonic())):
             h.future.add_done_callback(lambda f: self._cancel_late(f, h.goal_id))
             why = (
                 f"policy_executor did not confirm the goal within {self.handover_timeout} s "
