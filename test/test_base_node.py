@@ -98,6 +98,22 @@ def test_a_peer_requesting_incompatible_qos_and_one_of_another_type(ctx):
     )
 
 
+def test_peers_with_default_qos_are_not_warned_about(ctx):
+    """Default deadlines and leases: unspecified here, infinite as the graph reports them."""
+    salt = make(ctx, SaltNode, "salt_probe")
+    salt.create_publisher(Int32, "/probe/default_out", 10)
+    salt.create_subscription(Int32, "/probe/default_in", lambda _: None, 10)
+    peer = make(ctx, Node, "default_peer")
+    peer.create_subscription(Int32, "/probe/default_out", lambda _: None, 10)
+    peer.create_publisher(Int32, "/probe/default_in", 10)
+    other = make(ctx, SaltNode, "salt_peer")  # and one SaltNode beside another
+    other.create_subscription(Int32, "/probe/default_out", lambda _: None, 10)
+    assert discovered(salt, "/probe/default_out", publishers=False, n=2)
+    assert discovered(salt, "/probe/default_in", publishers=True, n=1)
+    assert salt.check_peers() == []
+    assert other.check_peers() == []
+
+
 def test_matching_peers_are_not_warned_about_and_messages_flow(ctx):
     salt = make(ctx, SaltNode, "salt_probe")
     got = []

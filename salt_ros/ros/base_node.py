@@ -14,12 +14,29 @@ node's publishers or subscriptions, naming the peer. A caller that passes its ow
 
 from __future__ import annotations
 
+import copy
+
+from rclpy.duration import Infinite
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 
 #: How often a node compares its publishers' and subscriptions' QoS and types with its peers', s
 QOS_CHECK_S = 2.0
+
+
+def as_the_graph_says(qos):
+    """A copy of a QoS profile with durations left unspecified (0) written as infinite.
+
+    The graph reports a peer's default deadline, lifespan and liveliness lease as infinite,
+    while a profile of this process keeps them unspecified; ``qos_check_compatible`` takes an
+    unspecified publisher deadline beside an infinite subscription deadline for an error.
+    """
+    out = copy.copy(qos)
+    for field in ("deadline", "lifespan", "liveliness_lease_duration"):
+        if getattr(out, field).nanoseconds == 0:
+            setattr(out, field, Infinite)
+    return out
 
 
 def type_name(msg_type) -> str:
@@ -75,15 +92,18 @@ class SaltNode(Node):
                         f"{'sent to' if offering else 'received from'} it"
                     )
                 else:
+                    mine = as_the_graph_says(ours.qos_profile)
                     pub_qos, sub_qos = (
-                        (ours.qos_profile, info.qos_profile)
-                        if offering
-                        else (info.qos_profile, ours.qos_profile)
+                        (mine, info.qos_profile) if offering else (info.qos_profile, mine)
                     )
                     ok, reason = qos_check_compatible(pub_qos, sub_qos)
                     if ok != QoSCompatibility.ERROR:
                         continue
-                    why = reason.strip().removeprefix("ERROR:").strip().rstrip(";")
+                    why = "; ".join(
+                        part.strip().removeprefix("ERROR:").strip()
+                        for part in reason.split(";")
+                        if part.strip().startswith("ERROR:")
+                    )
                     text = (
                         f"{peer} {'requests' if offering else 'offers'} QoS on '{topic}' "
                         f"incompatible with this node's: no messages will be "
