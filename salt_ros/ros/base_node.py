@@ -3,8 +3,9 @@
 Unless told otherwise, rclpy gives every publisher and subscription two QoS event handlers (a
 peer whose QoS cannot match, a peer with another type), only to log a warning. Each is a
 waitable that every spin of the executor adds to its wait set and checks again in Python: in
-filter_with_monitor they were 20 of its 57 entities, and an idle spin took 297 us with them
-against 178 us without (docs/graph.md). A node spins several times per decision.
+filter_with_monitor they were 20 of its wait set's entities (about 50), and an idle spin took
+307-318 us with them against 190-192 us without (docs/graph.md). A node spins several times
+per decision.
 
 The warnings are kept: :meth:`SaltNode.check_peers` looks at the graph every ``QOS_CHECK_S``
 on a timer and warns once for each peer endpoint whose QoS or type cannot match one of this
