@@ -39,11 +39,18 @@ def make(ctx, cls, name):
 
 
 def discovered(node, topic, publishers: bool, n: int, timeout: float = 10.0) -> bool:
-    """Wait until ``node`` sees ``n`` publishers (or subscriptions) of ``topic``."""
-    count = node.count_publishers if publishers else node.count_subscribers
+    """Wait until ``node`` sees ``n`` publishers (or subscriptions) of ``topic``, by name.
+
+    A participant's endpoints can be discovered before the node names it announces (one run
+    named the other process's node ``_NODE_NAME_UNKNOWN_``), so wait for both.
+    """
+    info = (
+        node.get_publishers_info_by_topic if publishers else node.get_subscriptions_info_by_topic
+    )
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if count(topic) >= n:
+        seen = info(topic)
+        if len(seen) >= n and all("_UNKNOWN_" not in e.node_name for e in seen):
             return True
         time.sleep(0.05)
     return False
