@@ -172,7 +172,15 @@ def main(argv: list[str] | None = None) -> int:
     from salt_ros.ros.bags import bag_summary
     from salt_ros.ros.client import GraphClient
     from salt_ros.ros.graph import Graph
-    from salt_ros.ros.interfaces import NODES, RECORDER, VIEWER
+    from salt_ros.ros.interfaces import (
+        GOAL_REQUEST,
+        NAMESPACE,
+        NODES,
+        OUTCOME,
+        RECORDER,
+        SUGGESTION,
+        VIEWER,
+    )
 
     bag = Path(args.bag)
     if bag.exists():
@@ -195,8 +203,19 @@ def main(argv: list[str] | None = None) -> int:
         if not client.wait_ready(60):
             print(f"graph did not come up: {graph.alive()}", file=sys.stderr)
             return 1
-        client.spin_until(lambda: False, 1.0)  # let the recorder discover every topic
+        # Let the recorder discover every topic: a blind 1 s once lost a suggestion under load.
+        node = client.node
+        recorded = [f"{NAMESPACE}/{t}" for t in (GOAL_REQUEST, SUGGESTION, OUTCOME)]
+        client.spin_until(
+            lambda: all(
+                any(s.node_name == RECORDER for s in node.get_subscriptions_info_by_topic(t))
+                for t in recorded
+            ),
+            20,
+        )
+        client.spin_until(lambda: False, 1.0)  # and each publisher match it (pair by pair)
         ok = task.session_script()(client, ok)  # the task's own requests
+        client.spin_until(lambda: False, 0.5)  # the recorder takes the last answer too
     finally:
         client.close()
         rclpy.shutdown()
