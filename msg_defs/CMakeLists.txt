@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActionStamped.msg"
   "msg/MonitorStatus.msg"
   "msg/ExecutionOutcome.msg"
+  "msg/GoalRelease.msg"
   "srv/RespondToSuggestion.srv"
   "srv/EvaluateGoals.srv"
   "srv/EvaluateStates.srv"

@@ -8,6 +8,7 @@ import pytest
 
 from salt_ros.safety.handover import (
     HandoverSecretError,
+    Release,
     Ticket,
     default_secret_path,
     load_secret,
@@ -36,6 +37,26 @@ def test_a_token_verifies_only_for_its_own_ticket_and_secret():
         Ticket(T.request_id, 0, T.position, "", T.deadline_ns, T.state_stamp_ns - 1),
     ):
         assert not verify(secret, changed, token), changed
+
+
+def test_a_held_goal_and_its_release_verify_only_as_signed():
+    """A held goal's token is not a token of the same goal unheld, and a release names one goal."""
+    secret = b"0123456789abcdef0123456789abcdef"
+    held = Ticket(*list(T.__dict__.values())[:6], held=True)
+    token = sign(secret, held)
+    assert verify(secret, held, token) and not verify(secret, T, token)
+    assert not verify(secret, held, sign(secret, T))
+    gid = bytes(range(16))
+    r = Release(gid, "req-1", -0.25)
+    token = sign(secret, r)
+    assert verify(secret, r, token)
+    for changed in (
+        Release(bytes(range(1, 17)), "req-1", -0.25),
+        Release(gid, "req-2", -0.25),
+        Release(gid, "req-1", -0.2500001),
+    ):
+        assert not verify(secret, changed, token), changed
+    assert r.message() != held.message() and not verify(secret, held, token)
 
 
 def test_secret_files_are_private_random_and_checked(tmp_path):

@@ -54,6 +54,7 @@ GOAL_REQUEST = "goal_request"  # salt_msgs/GoalRequest, anyone -> goal_filter
 GOAL_POSE = "goal_pose"  # geometry_msgs/PoseStamped, a viewer's goal tool -> goal_filter
 SUGGESTION = "suggestion"  # salt_msgs/GoalSuggestion, goal_filter -> anyone
 ACTIVE_GOAL = "active_goal"  # salt_msgs/GoalRequest, latched, policy_executor -> monitor
+RELEASE_GOAL = "release_goal"  # salt_msgs/GoalRelease, goal_filter -> policy_executor (held)
 OUTCOME = "outcome"  # salt_msgs/ExecutionOutcome, policy_executor -> anyone
 MONITOR = "monitor"  # salt_msgs/MonitorStatus, reach_avoid_monitor -> anyone
 SCENE = "scene"  # visualization_msgs/MarkerArray, scene_markers -> RViz, Foxglove, bags
@@ -81,4 +82,6 @@ SUGGESTIONS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000)
 #: filter sends a batch's approvals back to back and a service's default history (keep-last
 #: 10) would silently drop all but the last ten.
 HANDOVER = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000)
+#: Releases of held goals: reliable and keep-all, as a batch's releases go back to back.
+RELEASES = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000)
 LATCHED_TOPICS = (ACTIVE_GOAL,)

@@ -5,9 +5,13 @@ the goal against, and a token: the HMAC-SHA256 of all of these under a secret th
 graph's processes can read: a file, mode 0600, named by the ``handover_secret_file``
 parameter or, where that is empty, the user's default secret (``default_secret_path``), made on
 first use and shared by every node of that user on that host. The executor refuses a goal whose
-token does not
-verify (anyone else's goal), whose deadline has passed (a hand-over the filter gave up on and
-answered "nothing executed"), or that it has run before (a replay). ROS-free.
+token does not verify (anyone else's goal), whose deadline has passed (a hand-over the filter
+gave up on and answered "nothing executed"), or that it has run before (a replay).
+
+A goal may be handed over *held* (``Ticket.held``): admitted with the same checks, but run
+only once a ``Release`` signed with the same secret names it. The filter holds the goal it was
+asked for while it computes that goal's value, and releases it once approved, so the
+executor's checks and the round trip to it overlap the decision. ROS-free.
 """
 
 from __future__ import annotations
@@ -133,6 +137,9 @@ class Ticket:
     object_id: str
     deadline_ns: int
     state_stamp_ns: int
+    #: Admitted, but run only on a signed ``Release`` (signed: a held goal's token never
+    #: verifies for the same goal unheld).
+    held: bool = False
 
     def message(self) -> bytes:
         """A canonical encoding (floats by their exact repr)."""
@@ -143,16 +150,36 @@ class Ticket:
             self.object_id,
             int(self.deadline_ns),
             int(self.state_stamp_ns),
+            bool(self.held),
         ]
         return json.dumps(fields, separators=(",", ":")).encode()
 
 
-def sign(secret: bytes, ticket: Ticket) -> str:
-    """The token of ``ticket`` (hex HMAC-SHA256)."""
+@dataclass(frozen=True)
+class Release:
+    """What a release's token covers: the held goal's action id, its request, the value."""
+
+    goal_id: bytes  # the action goal id (16 bytes)
+    request_id: str
+    approved_value: float
+
+    def message(self) -> bytes:
+        """A canonical encoding, distinct from any ticket's (it starts with "release")."""
+        fields = [
+            "release",
+            bytes(self.goal_id).hex(),
+            self.request_id,
+            repr(float(self.approved_value)),
+        ]
+        return json.dumps(fields, separators=(",", ":")).encode()
+
+
+def sign(secret: bytes, ticket: Ticket | Release) -> str:
+    """The token of ``ticket`` or a release (hex HMAC-SHA256)."""
     return hmac.new(secret, ticket.message(), hashlib.sha256).hexdigest()
 
 
-def verify(secret: bytes, ticket: Ticket, token: str) -> bool:
+def verify(secret: bytes, ticket: Ticket | Release, token: str) -> bool:
     """Whether ``token`` is the ticket's token (constant-time comparison)."""
     return bool(token) and hmac.compare_digest(sign(secret, ticket), str(token))
 
