@@ -311,6 +311,19 @@ def test_a_goal_checked_before_a_reset_is_refused(machine):
     assert admit(machine, stamp=STAMP + 3) is None  # an idle robot repeats its step
 
 
+def test_a_held_goal_admitted_before_a_reset_is_refused_at_its_release(machine):
+    """check_state, made again at a held goal's release, sees a reset since its admission."""
+    machine.on_state(FREE, 40, False, STAMP)
+    assert admit(machine, stamp=STAMP) is None  # admitted, held
+    assert machine.check_state("r", STAMP) is None  # released at once: still fine
+    machine.on_state(FREE, 0, False, STAMP + 1)  # reset before the release
+    assert machine.check_state("r", STAMP) == (
+        "checked against a state from before the robot was reset"
+    )
+    machine.start(GOAL, "r2")
+    assert "was executed before" in machine.check_state("r2", STAMP + 1)
+
+
 def test_no_goal_is_admitted_once_the_episode_is_over(machine, env):
     machine.on_state(FREE, 7, True, STAMP)
     assert "episode is over (step 7)" in admit(machine)

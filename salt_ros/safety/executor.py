@@ -143,6 +143,14 @@ class ExecutionMachine:
         if now_ns > deadline_ns:
             late = (now_ns - deadline_ns) / 1e9
             return f"arrived {late:.3f} s after its hand-over deadline (the filter gave up)"
+        return self.check_state(request_id, state_stamp_ns)
+
+    def check_state(self, request_id: str, state_stamp_ns: int) -> str | None:
+        """Why a goal checked at ``state_stamp_ns`` must not start now, or None.
+
+        ``admit``'s checks of the robot's state, also made again when a held goal is released:
+        a reset, a stale state or the episode's end in between refuses it then.
+        """
         with self._lock:
             latest, seen = self.latest, request_id in self._executed
             start = self.episode_start_ns

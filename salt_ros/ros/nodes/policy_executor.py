@@ -3,12 +3,16 @@
 Serves the /salt/execute_goal action, publishes the commands on /salt/action and reports each
 outcome as the action result and on /salt/outcome. It accepts only goals the goal filter signed
 (``salt_ros.safety.handover``: token, deadline, checked state); anyone else's goal, a late or
-replayed one is rejected and the reason logged and counted in /diagnostics. When to admit,
-command, stop or finish is decided by the ROS-free `salt_ros.safety.executor.ExecutionMachine`;
-this node is plumbing.
+replayed one is rejected and the reason logged and counted in /diagnostics. A goal handed over
+held waits, admitted but not running, for the filter's signed release on /salt/release_goal (a
+cancel drops it; one not released within HELD_FOR_S of its deadline is dropped with a STOPPED
+outcome). When to admit, command, stop or finish is decided by the ROS-free
+`salt_ros.safety.executor.ExecutionMachine`; this node is plumbing.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -19,6 +23,7 @@ from salt_msgs.action import ExecuteGoal
 from salt_msgs.msg import (
     ActionStamped,
     ExecutionOutcome,
+    GoalRelease,
     GoalRequest,
     MonitorStatus,
     StateStamped,
@@ -45,10 +50,23 @@ from salt_ros.ros.common import (
 from salt_ros.ros.conversions import request_from_msg, state_tensor
 from salt_ros.safety.executor import Command, ExecutionMachine, Run
 from salt_ros.safety.goal_filter import goal_tensor
-from salt_ros.safety.handover import Ticket, verify
+from salt_ros.safety.handover import Release, Ticket, verify
 from salt_ros.tasks import get_task
 
 R = ExecuteGoal.Result
+#: s after its hand-over deadline that a held goal waits for its release (the filter sends it
+#: at once after its approval, which it publishes by the deadline plus HANDOVER_SLACK, 0.5 s).
+HELD_FOR_S = 1.0
+
+
+@dataclass
+class _Held:
+    """An admitted goal waiting for its release: ``done`` gets None (run) or why not."""
+
+    done: Future
+    request_id: str
+    state_stamp_ns: int
+    expires_ns: int  # on the graph's clock: the deadline plus HELD_FOR_S
 
 
 class PolicyExecutor(SaltNode):
@@ -63,6 +81,8 @@ class PolicyExecutor(SaltNode):
         self.secret = declare_handover_secret(self)
         self.refused = 0
         self.last_refusal = ""
+        #: Held goals by action goal id (16 bytes), admitted and waiting for their release.
+        self.held: dict[bytes, _Held] = {}
         folder = model_dir or get_task(self.env.name).model_dir
         try:
             self.policy, _ = load_model(
@@ -119,6 +139,7 @@ class PolicyExecutor(SaltNode):
             names.EXECUTE_GOAL,
             execute_callback=self.execute,
             goal_callback=self.on_goal,
+            handle_accepted_callback=self.on_accepted,
             cancel_callback=self.on_cancel,
             callback_group=group,
             goal_service_qos_profile=names.HANDOVER,
@@ -133,6 +154,9 @@ class PolicyExecutor(SaltNode):
                 positive,
                 bounds=(1, 3600),
             ),
+        )
+        self.create_subscription(
+            GoalRelease, names.RELEASE_GOAL, self.on_release, names.RELEASES, callback_group=group
         )
         self.create_timer(0.05, self.watchdog, callback_group=group)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
@@ -161,6 +185,7 @@ class PolicyExecutor(SaltNode):
             g.object_id,
             Time.from_msg(goal.deadline).nanoseconds,
             Time.from_msg(goal.state_stamp).nanoseconds,
+            bool(goal.hold),
         )
         why = self.machine.admit(
             g.request_id,
@@ -177,9 +202,7 @@ class PolicyExecutor(SaltNode):
         if why is None:
             trace.point("executor_accept")
             return GoalResponse.ACCEPT
-        self.refused += 1
-        self.last_refusal = f"{g.request_id!r}: {why}"
-        self.get_logger().warn(f"refused goal {self.last_refusal}")
+        self.refuse(g.request_id, why)
         return GoalResponse.REJECT
 
     def publish_diagnostics(self) -> None:
@@ -215,19 +238,71 @@ class PolicyExecutor(SaltNode):
         out.action = [float(v) for v in cmd.action]
         self.action_pub.publish(out)
 
+    def on_accepted(self, handle) -> None:
+        """An admitted goal: a held one waits for its release from now on, then it executes.
+
+        Called as the acceptance is sent, before any other callback: a release that follows
+        the acceptance at once finds its goal held.
+        """
+        trace.point("executor_answered")
+        req = handle.request
+        if req.hold:
+            self.held[bytes(handle.goal_id.uuid)] = _Held(
+                Future(),
+                req.goal.request_id,
+                Time.from_msg(req.state_stamp).nanoseconds,
+                Time.from_msg(req.deadline).nanoseconds + int(HELD_FOR_S * 1e9),
+            )
+        handle.execute()
+
+    def on_release(self, msg: GoalRelease) -> None:
+        """The filter's release of a held goal: run it if signed and the state still allows."""
+        key = bytes(msg.goal_id)
+        h = self.held.get(key)
+        if not verify(self.secret, Release(key, msg.request_id, msg.approved_value), msg.token):
+            self.refuse(msg.request_id, "release not signed by the goal_filter")
+        elif h is None or h.done.done() or h.request_id != msg.request_id:
+            self.refuse(msg.request_id, "release of no held goal (run, dropped or expired)")
+        else:
+            trace.point("executor_release")
+            why = self.machine.check_state(h.request_id, h.state_stamp_ns)
+            if why is not None:
+                self.refuse(msg.request_id, f"at its release: {why}")
+            h.done.set_result(None if why is None else (f"refused at its release: {why}", True))
+
+    def refuse(self, request_id: str, why: str) -> None:
+        """Count and log a refused goal or release (last one in /diagnostics)."""
+        self.refused += 1
+        self.last_refusal = f"{request_id!r}: {why}"
+        self.get_logger().warn(f"refused goal {self.last_refusal}")
+
     def on_cancel(self, handle):
-        """A cancel stops the run at once with the safe zero command."""
-        self.publish_command(self.machine.cancel(handle))
+        """A cancel stops the run at once with the safe zero command (a held goal: dropped)."""
+        h = self.held.get(bytes(handle.goal_id.uuid))
+        if h is not None and not h.done.done():
+            h.done.set_result(("cancelled before its release", False))
+        else:
+            self.publish_command(self.machine.cancel(handle))
         return CancelResponse.ACCEPT
 
     async def execute(self, handle):
-        """Run one checked goal to its outcome (preempting any goal still running)."""
+        """Run one checked goal to its outcome (preempting any goal still running).
+
+        A held goal first waits for its release, and runs only then.
+        """
         req = handle.request
         try:
             goal = goal_tensor(self.env, request_from_msg(req.goal))
         except InvalidInputError as exc:
+            self.held.pop(bytes(handle.goal_id.uuid), None)
             handle.abort()
             return R(outcome=R.STOPPED, reason=f"bad goal: {exc}")
+        h = self.held.get(bytes(handle.goal_id.uuid))
+        if h is not None:
+            await h.done
+            del self.held[bytes(handle.goal_id.uuid)]
+            if h.done.result() is not None:
+                return self.dropped(handle, *h.done.result())
         future = Future()
         run_ = self.machine.start(
             goal, req.goal.request_id, on_finish=lambda r: future.set_result(r), tag=handle
@@ -237,6 +312,23 @@ class PolicyExecutor(SaltNode):
         if self.machine.run is None:
             self.active_pub.publish(GoalRequest())  # idle
         return self.report(handle, run_)
+
+    def dropped(self, handle, why: str, tell: bool):
+        """Close a held goal that never ran; ``tell``: its approval was published, so say why."""
+        req = handle.request
+        if tell:
+            out = ExecutionOutcome(
+                request_id=req.goal.request_id, goal=req.goal, outcome=R.STOPPED, reason=why
+            )
+            out.header.stamp = self.get_clock().now().to_msg()
+            out.header.frame_id = names.WORLD_FRAME
+            self.outcome_pub.publish(out)
+            self.last_outcome = f"{req.goal.request_id!r}: STOPPED ({why})"
+        if handle.is_cancel_requested:
+            handle.canceled()
+        else:
+            handle.abort()
+        return R(outcome=R.STOPPED if tell else R.PREEMPTED, reason=why)
 
     def report(self, handle, run_: Run):
         """Publish a finished run's outcome and close its action goal."""
@@ -275,8 +367,15 @@ class PolicyExecutor(SaltNode):
             run_.tag.publish_feedback(feedback)
 
     def watchdog(self) -> None:
-        """Safe stop when the state goes stale during an execution."""
+        """Safe stop when the state goes stale during an execution; drop unreleased goals."""
         self.publish_command(self.machine.watchdog())
+        if self.held:
+            now = self.get_clock().now().nanoseconds
+            for h in self.held.values():
+                if now > h.expires_ns and not h.done.done():
+                    why = f"not released within {HELD_FOR_S} s of its hand-over deadline"
+                    self.refuse(h.request_id, why)
+                    h.done.set_result((why, True))
 
 
 def main() -> None:
