@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
 import statistics
 import threading
 import time
 import uuid
+from collections.abc import Callable
 
 import torch
 from action_msgs.msg import GoalInfo
@@ -30,7 +32,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.time import Time
 from salt_msgs.action import ExecuteGoal
-from salt_msgs.msg import GoalRequest, GoalSuggestion
+from salt_msgs.msg import GoalRelease, GoalRequest, GoalSuggestion
 from salt_msgs.srv import EvaluateGoals, RespondToSuggestion
 from unique_identifier_msgs.msg import UUID
 
@@ -69,9 +71,10 @@ from salt_ros.safety.goal_filter import (
     GoalFilter,
     Status,
     goal_tensor,
+    id_problem,
 )
 from salt_ros.safety.goal_search import ContinuousSearchConfig
-from salt_ros.safety.handover import Ticket, sign
+from salt_ros.safety.handover import Release, Ticket, sign
 from salt_ros.safety.scheduler import DecisionQueue, Opened
 from salt_ros.similarity import MEASURES, SimilarityConfigError, measure_for_env
 
@@ -130,6 +133,9 @@ class _Handover:
     goal_id: UUID
     done: threading.Event
     give_up: float  # time.monotonic() of the deadline plus HANDOVER_SLACK
+    #: Sent held (run only once released): what it names, (request id, kind, position,
+    #: object id), and the state stamp it was admitted at; None when sent to run at once.
+    held: tuple | None = None
 
 
 class MonitorInProcess:
@@ -151,10 +157,27 @@ class MonitorInProcess:
         """Always (see ``up``)."""
         return True
 
-    def values(self, goals: torch.Tensor, max_state_age: float) -> Evaluation:
-        """Values of goals [M, goal_dim] at its newest state (EvaluatorUnavailableError: why)."""
+    def pin(self) -> tuple[int | None, Callable[[], None] | None]:
+        """Take a waiting state: the stamp of the state evaluations will now use (or None).
+
+        Known before any value is, so a goal can be handed over held while its value is
+        computed; ``values(..., take_state=False)`` then keeps to that state. Also returns
+        what publishes the active goal's value at a state just taken (None: none taken), for
+        the caller to run once the hand-over is on its way.
+        """
+        report = self.node.take_waiting_state(report=False)
+        sample = self.node.values.sample
+        return (None if sample is None or sample.done else int(sample.stamp_ns)), report
+
+    def values(
+        self, goals: torch.Tensor, max_state_age: float, take_state: bool = True
+    ) -> Evaluation:
+        """Values of goals [M, goal_dim] at its newest state (EvaluatorUnavailableError: why).
+
+        ``take_state=False``: at the state it holds, without taking one that waits (``pin``).
+        """
         try:
-            return self.node.evaluate(goals, max_state_age)
+            return self.node.evaluate(goals, max_state_age, take_state)
         except EvaluatorUnavailableError as exc:
             raise EvaluatorUnavailableError(f"reach_avoid_monitor: {exc}") from exc
 
@@ -180,8 +203,17 @@ class MonitorService:
         """Whether the service is there, waiting once for its first discovery."""
         return self.filt.found("reach_avoid_monitor", self.client)
 
-    def values(self, goals: torch.Tensor, max_state_age: float) -> Evaluation:
-        """Values of goals [M, goal_dim] at the monitor's latest state, over its service."""
+    def pin(self) -> tuple[None, None]:
+        """None: which state the service will answer at is known only from its answer."""
+        return None, None
+
+    def values(
+        self, goals: torch.Tensor, max_state_age: float, take_state: bool = True
+    ) -> Evaluation:
+        """Values of goals [M, goal_dim] at the monitor's latest state, over its service.
+
+        ``take_state`` has no say here: the service always answers at its newest state.
+        """
         filt = self.filt
         req = EvaluateGoals.Request(
             goals=goals.reshape(-1).tolist(),  # floats at once (iterating makes a tensor each)
@@ -349,6 +381,9 @@ class GoalFilterNode(SaltNode):
         self.cancel_client = self.create_client(
             CancelGoal, f"{names.EXECUTE_GOAL}/_action/cancel_goal", callback_group=io
         )
+        self.release_pub = self.create_publisher(GoalRelease, names.RELEASE_GOAL, names.RELEASES)
+        self.release_topic = self.release_pub.topic_name
+        self.held_sent = self.held_run = 0
         self.pub = self.create_publisher(GoalSuggestion, names.SUGGESTION, names.SUGGESTIONS)
         self.diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
         self.create_subscription(
@@ -434,15 +469,16 @@ class GoalFilterNode(SaltNode):
             self.seen_ready.add(peer)
         return up
 
-    def evaluate(self, goals: torch.Tensor) -> Evaluation:
+    def evaluate(self, goals: torch.Tensor, take_state: bool = True) -> Evaluation:
         """Values of candidate goals at the monitor's latest state.
 
-        From the batch's one call when it holds them all and is young, else a call of their own.
+        From the batch's one call when it holds them all and is young, else a call of their own
+        (``take_state=False``: at the state a monitor in this process holds, see ``pin``).
         """
         cached = self.from_prefetch(goals)
         if cached is not None:
             return cached
-        return self.call_monitor(goals)
+        return self.call_monitor(goals, take_state)
 
     def from_prefetch(self, goals: torch.Tensor) -> Evaluation | None:
         """The batch's prefetched values of ``goals``, with the state's age now; or None."""
@@ -484,14 +520,14 @@ class GoalFilterNode(SaltNode):
         values = dict(zip(unique, ev.values.tolist(), strict=True))
         self.prefetched = (values, ev, time.perf_counter())
 
-    def call_monitor(self, goals: torch.Tensor) -> Evaluation:
+    def call_monitor(self, goals: torch.Tensor, take_state: bool = True) -> Evaluation:
         """Ask the monitor for the values of candidate goals at its latest state."""
         if self.silent is not None:
             raise EvaluatorUnavailableError(f"{self.silent} (asked once for this batch)")
         if not self.monitor.ready():
             raise EvaluatorUnavailableError("reach_avoid_monitor is not available")
         t0 = time.perf_counter()
-        ev = self.monitor.values(goals, self.core.config.state_timeout)
+        ev = self.monitor.values(goals, self.core.config.state_timeout, take_state)
         self.last_age = ev.state_age
         self.monitor_ms += 1e3 * (time.perf_counter() - t0)
         return ev
@@ -541,6 +577,7 @@ class GoalFilterNode(SaltNode):
         request = request_from_msg(msg)
         self.monitor_ms = 0.0
         self.begin_wait()
+        held = None
         with self.core_lock:
             if not self.found("policy_executor", self.exec_client):
                 # Never approve what nobody can execute: the suggestion would promise motion.
@@ -549,14 +586,80 @@ class GoalFilterNode(SaltNode):
                     missing.insert(0, "reach_avoid_monitor")
                 decision = self.core.unavailable(request, missing)
             else:
-                decision = self.core.decide(request, self.evaluate)
+                held = self.hold(request)
+                evaluate = self.evaluate
+                if held is not None:  # keep to the state the held goal was admitted at
+                    evaluate = functools.partial(self.evaluate, take_state=False)
+                decision = self.core.decide(request, evaluate)
         trace.point("filter_decided")
         t1 = time.perf_counter()
         handover = None
         if decision.status == Status.APPROVED:
             # APPROVED promises execution: publish it only once the executor took the goal.
-            handover = self.send_goal(decision)
+            if held is not None and held.held == self.held_key(decision):
+                handover = held  # released once the approval is published (finish)
+            else:
+                if held is not None:
+                    self.drop(held)
+                handover = self.send_goal(decision)
+        elif held is not None:
+            self.drop(held)  # never released: dropped without touching the running goal
         return Opened(msg, decision, handover, (queued, t0, t1, self.monitor_ms))
+
+    def hold(self, request) -> _Handover | None:
+        """Hand the requested goal over held, before its value is known; None if not now.
+
+        Only with a monitor in this process (which tells the state its values will be at
+        before computing them) and an executor that hears releases; only a well-formed goal.
+        The executor admits it as usual but runs it only on ``release``.
+        """
+        if self.release_pub.get_subscription_count() < max(
+            1, self.count_subscribers(self.release_topic)
+        ):
+            return None  # the executor may not hear the release yet (discovery is per pair)
+        if self.prefetched is not None:
+            stamp, report = self.prefetched[1].state_stamp_ns, None
+        else:
+            stamp, report = self.monitor.pin()
+        try:
+            if not stamp or id_problem(request) is not None:
+                return None
+            try:
+                goal_tensor(self.core.env, request)
+            except InvalidInputError:
+                return None
+            self.held_sent += 1
+            return self.send_goal(
+                Decision(
+                    request.request_id, Status.APPROVED, request, request, state_stamp_ns=stamp
+                ),
+                held=True,
+            )
+        finally:
+            if report is not None:  # the monitor's value of the running goal, after the send
+                report()
+
+    @staticmethod
+    def held_key(d: Decision) -> tuple:
+        """What an approved decision hands over and at which state (compared with ``held``)."""
+        p = d.proposed
+        return (p.request_id, int(p.kind), tuple(map(float, p.position)), p.object_id), int(
+            d.state_stamp_ns
+        )
+
+    def release(self, d: Decision, h: _Handover) -> None:
+        """Release a held goal whose approval is published: the executor now runs it."""
+        goal_id = bytes(h.goal_id.uuid)
+        value = float(d.proposed_value)
+        msg = GoalRelease(
+            goal_id=list(goal_id),
+            request_id=d.request_id,
+            approved_value=value,
+            token=sign(self.secret, Release(goal_id, d.request_id, value)),
+        )
+        trace.point("filter_release")
+        self.release_pub.publish(msg)
+        self.held_run += 1
 
     def finish(self, opened: Opened) -> None:
         """Confirm a decision's hand-over (if any), publish it, and record its stage times."""
@@ -565,6 +668,12 @@ class GoalFilterNode(SaltNode):
             decision = self.confirm(decision, opened.handover)
         t2 = time.perf_counter()
         self.publish(decision)
+        if (
+            opened.handover is not None
+            and opened.handover.held
+            and decision.status == Status.APPROVED
+        ):
+            self.release(decision, opened.handover)  # approved and said so: now it may move
         if opened.stamps is None:
             return
         queued, t0, t1, monitor_ms = opened.stamps
@@ -610,8 +719,11 @@ class GoalFilterNode(SaltNode):
         # repr: an id or reason with a newline cannot forge a log line
         self.log.info(f"{d.request_id!r}: {Status(d.status).name} ({d.reason!r})")
 
-    def send_goal(self, d: Decision) -> _Handover:
-        """Send a checked goal to the executor, signed and with a deadline; does not wait."""
+    def send_goal(self, d: Decision, held: bool = False) -> _Handover:
+        """Send a checked goal to the executor, signed and with a deadline; does not wait.
+
+        ``held``: to be run only on a release (``hold``), its value not yet known (NaN).
+        """
         now = self.get_clock().now()
         deadline = now + Duration(seconds=self.handover_timeout)
         msg = request_to_msg(d.proposed, now.to_msg(), self.core.config.world_frame)
@@ -623,13 +735,15 @@ class GoalFilterNode(SaltNode):
             msg.object_id,
             deadline.nanoseconds,
             int(d.state_stamp_ns),
+            held,
         )
         goal = ExecuteGoal.Goal(
             goal=msg,
-            approved_value=float(d.proposed_value),
+            approved_value=float("nan") if held else float(d.proposed_value),
             deadline=deadline.to_msg(),
             state_stamp=Time(nanoseconds=int(d.state_stamp_ns)).to_msg(),
             token=sign(self.secret, ticket),
+            hold=held,
         )
         req = ExecuteGoal.Impl.SendGoalService.Request(
             goal_id=UUID(uuid=list(uuid.uuid4().bytes)), goal=goal
@@ -640,7 +754,7 @@ class GoalFilterNode(SaltNode):
         future.add_done_callback(lambda _: (trace.point("filter_handover_answer"), done.set()))
         # The executor decides before the deadline; its answer gets HANDOVER_SLACK to arrive.
         give_up = time.monotonic() + self.handover_timeout + HANDOVER_SLACK
-        return _Handover(future, req.goal_id, done, give_up)
+        return _Handover(future, req.goal_id, done, give_up, self.held_key(d) if held else None)
 
     def confirm(self, d: Decision, h: _Handover) -> Decision:
         """Wait for the executor's answer to a hand-over; returns the decision to publish."""
@@ -663,6 +777,19 @@ class GoalFilterNode(SaltNode):
             )
             return self.core.handover_failed(d, why)
         return d
+
+    def drop(self, held: _Handover) -> None:
+        """Have the executor drop a held goal that will not be released (the running goal runs on).
+
+        Once it has answered: a cancel sent at once could overtake the goal (another service)
+        and find nothing to cancel.
+        """
+        held.future.add_done_callback(lambda f: self._drop_admitted(f, held.goal_id))
+
+    def _drop_admitted(self, future, goal_id: UUID) -> None:
+        resp = future.result()
+        if resp is not None and resp.accepted:
+            self.cancel_goal(goal_id)
 
     def cancel(self, handover: _Handover) -> None:
         """Cancel a hand-over the executor may have taken (an answer that could not go out)."""
@@ -712,6 +839,9 @@ class GoalFilterNode(SaltNode):
                     "monitor_ready": monitor,
                     "executor_ready": executor,
                     "late_handovers_cancelled": self.late_cancelled,
+                    # goals handed over held while V was computed, and those released
+                    "held_handovers": self.held_sent,
+                    "held_released": self.held_run,
                     "waiting": self.queue.waiting,
                     "busy_answers": self.queue.busy_answers,
                     "operating_point": self.core.operating_point or "not known yet (no decision)",

@@ -151,6 +151,10 @@ class ReachAvoidMonitor(SaltNode):
 
     def on_state(self, msg: StateStamped) -> None:
         """Keep the latest state; publish V for the active goal."""
+        self.report(msg, self.observe(msg))
+
+    def observe(self, msg: StateStamped) -> torch.Tensor:
+        """Keep a state as the latest; returns it as a tensor."""
         s = state_tensor(msg.state)
         done = bool(msg.done) or msg.step >= self.env.horizon
         self.values.observe(
@@ -158,6 +162,11 @@ class ReachAvoidMonitor(SaltNode):
         )
         with self.lock:
             self.state_stamp = msg.header.stamp
+        return s
+
+    def report(self, msg: StateStamped, s: torch.Tensor) -> None:
+        """Publish V for the active goal at the state ``msg`` (``s``), if a goal is active."""
+        with self.lock:
             goal, goal_msg = self.goal, self.goal_msg
         if goal is None:
             return
@@ -216,29 +225,42 @@ class ReachAvoidMonitor(SaltNode):
         """The age limit of a request: its own if positive, else this node's state_timeout."""
         return max_state_age if max_state_age > 0 else self.state_timeout
 
-    def evaluate(self, goals: torch.Tensor, max_state_age: float = 0.0) -> Evaluation:
+    def evaluate(
+        self, goals: torch.Tensor, max_state_age: float = 0.0, take_state: bool = True
+    ) -> Evaluation:
         """Values of goals [M, goal_dim] at the newest state (EvaluatorUnavailableError: why).
 
         The same rules as the evaluate_goals service, without DDS: a goal_filter in this
-        process calls it directly (filter_with_monitor).
+        process calls it directly (filter_with_monitor). ``take_state=False``: at the state
+        held now, which the filter has handed a goal over at (its ``pin``).
         """
-        self.take_waiting_state()
+        if take_state:
+            self.take_waiting_state()
         now = self.get_clock().now().nanoseconds
         return self.values.evaluate(goals, now, self.limit(max_state_age))
 
-    def take_waiting_state(self) -> None:
+    def take_waiting_state(self, report: bool = True):
         """Take a state that waits in the subscription now, as its callback would.
 
         A goal_filter in this process decides on the thread that runs this node's callbacks:
         a state that arrived during the filter's own callback (a reset's, just before the
         request) would otherwise wait for the executor's next turn, after the decision. Only
         from that thread: the executor takes from the same subscription.
+
+        ``report=False``: the active goal's value at it is left to the caller, who gets a
+        function that publishes it (or None when no state waited).
         """
         sub = self.state_sub
         with sub.handle:
             taken = sub.handle.take_message(sub.msg_type, sub.raw)
-        if taken is not None:
-            self.on_state(taken[0])
+        if taken is None:
+            return None
+        msg = taken[0]
+        s = self.observe(msg)
+        if report:
+            self.report(msg, s)
+            return None
+        return lambda: self.report(msg, s)
 
     def on_evaluate_states(self, req: EvaluateStates.Request, resp: EvaluateStates.Response):
         """V at the states asked for (a viewer's); ok=False with a reason for bad input."""
