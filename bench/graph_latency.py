@@ -128,6 +128,7 @@ def main() -> None:
         c.spin_until(lambda: False, 1.5)  # a fresh diagnostics message with the stage medians
         f = c.status("goal_filter")
         stages = {k: float(v) for k, v in f.items() if k.startswith("median_")}
+        held = {k: int(f[k]) for k in ("held_handovers", "held_released") if k in f}
         p50, p99 = percentiles(lat)
         hops = None
         if args.trace:
@@ -141,6 +142,7 @@ def main() -> None:
             "statuses": statuses,
             "unavailable": unavailable,
             **stages,
+            **held,  # since the graph started (goal_filter's /diagnostics)
             "hops": hops,
         }
 
@@ -256,6 +258,11 @@ def main() -> None:
         print(f"          filter's median per stage (ms): {stages}")
         if r["unavailable"]:
             print(f"          UNAVAILABLE: {r['unavailable']}")
+        if "held_handovers" in r:
+            print(
+                f"          held hand-overs so far {r['held_handovers']}, released "
+                f"{r['held_released']} (docs/graph.md#held-hand-over)"
+            )
         if r.get("hops"):
             h = r["hops"]
             print(f"          hops (median ms over {h['n']} requests; span {h['total_ms']:.3f}):")
