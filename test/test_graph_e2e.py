@@ -69,8 +69,12 @@ def running_graph(
     env = {**os.environ, "ROS_DOMAIN_ID": domain}
     os.environ["ROS_DOMAIN_ID"] = domain
     g = Graph(params, nodes=NODES, overrides=overrides or {}, env=env, compose=compose)
-    rclpy.init()
-    client = (client or Client)()
+    try:
+        rclpy.init()
+        client = (client or Client)()
+    except BaseException:
+        g.stop(timeout=15.0)  # a graph left running would answer the next one's requests
+        raise
     try:
         # The graph is up when the monitor answers and states flow.
         assert client.wait_ready(60), g.alive()
