@@ -1,9 +1,9 @@
 """The held hand-over between real processes: admitted, but still until the filter releases it.
 
-filter_with_monitor hands the goal it was asked for over held while it computes that goal's
-value, and releases it once the approval is published (docs/graph.md#held-hand-over). These
-tests send held goals and releases to the executor themselves, signed with the graph's secret
-or not, and watch the commands it publishes; the last one watches the filter do it.
+filter_with_monitor hands the goal it was asked for over held while it computes that goal's value,
+and releases it once the approval is published (docs/graph.md#held-hand-over). These tests send
+held goals and releases to the executor themselves, signed with the graph's secret or not, and
+watch the commands it publishes; the last one watches filter_with_monitor do it.
 """
 
 import time
@@ -160,17 +160,24 @@ def test_cancelling_a_held_goal_leaves_the_running_goal_running(graph):
 
 def test_the_composed_filter_releases_what_it_approved_and_drops_the_rest(graph):
     g, c, secret = graph
-    held = int(c.status("goal_filter")["held_handovers"])
-    released = int(c.status("goal_filter")["held_released"])
+
+    def counts():
+        f = c.status("goal_filter")
+        return int(f["held_handovers"]), int(f["held_released"])
+
+    held, released = counts()
     c.reset(SAFE_START)
     s = c.request(new_id("safe"), 0.0)
     assert s.status == GoalSuggestion.APPROVED, s.reason
     assert c.outcome(s.request_id, 30).outcome == Outcome.REACHED
+    assert c.spin_until(lambda: counts()[0] >= held + 1, 5)  # diagnostics since
+    assert counts()[1] == released + 1
+    held, released = counts()
     c.reset(OOD_START)
     u = c.request(new_id("unsafe"), 2.0)
     assert u.status == GoalSuggestion.ALTERNATIVE, u.reason
-    assert c.spin_until(lambda: int(c.status("goal_filter")["held_handovers"]) >= held + 2, 5)
-    assert int(c.status("goal_filter")["held_released"]) == released + 1
+    assert c.spin_until(lambda: counts()[0] >= held + 1, 5)
+    assert counts()[1] == released  # neither the requested goal nor the alternative
     # A held goal left behind would be dropped after handover_timeout (1 s) and HELD_FOR_S (1 s),
     # and say so on /salt/outcome.
     c.spin_until(lambda: False, 3.0)
