@@ -18,6 +18,8 @@ torch.set_num_threads(1)
 # tests, and every node process they start, use a folder of their own, never the user's ~/.ros.
 os.environ["ROS_HOME"] = tempfile.mkdtemp(prefix="salt_test_ros_home_")
 
+from salt_ros.core.errors import InvalidInputError  # noqa: E402
+from salt_ros.envs.base import Box, Environment  # noqa: E402
 from salt_ros.envs.dubins import DubinsCorridor  # noqa: E402
 from salt_ros.experts.grid_reach_avoid import (  # noqa: E402
     ExpertConfig,
@@ -137,3 +139,49 @@ def tiny_store(tmp_path):
 def pytest_configure(config):
     # TorchScript is what the package ships; its deprecation notice is noise here.
     config.addinivalue_line("filterwarnings", "ignore:`torch.jit.*deprecated:DeprecationWarning")
+
+
+class PlaneRobot(Environment):
+    """Goals of two dimensions, as a plugin task has them: a point (x, y) moving at (v_x, v_y).
+
+    Every built-in goal space has one dimension (dubins g_y, the tabletop's object index), so
+    without this a reshape that keeps only one coordinate passes every core test.
+    """
+
+    name = "plane_test"
+    state_space = Box((-2.5, -2.5), (2.5, 2.5), ("x", "y"))
+    goal_space = Box((-2.0, -2.0), (2.0, 2.0), ("g_x", "g_y"))
+    action_space = Box((-1.0, -1.0), (1.0, 1.0), ("v_x", "v_y"))
+    dt = 0.1
+    horizon = 50
+
+    def step(self, states, actions):
+        return states + self.dt * actions
+
+    def target_margin(self, states, goals):
+        return (states - goals).norm(dim=1) - 0.2  # the 0.2 m disc around the goal
+
+    def failure_margin(self, states, goals=None):
+        return states.abs().max(dim=1).values - 2.0  # outside the 4 m square
+
+    def features(self):
+        return torch.nn.Identity()
+
+    def margin_module(self):
+        raise NotImplementedError("not needed by the tests that use this environment")
+
+    def goal_from_position(self, position):
+        goal = torch.tensor([[float(position[0]), float(position[1])]])
+        if not bool(torch.isfinite(goal).all()):
+            raise InvalidInputError(f"goal position {position} is not finite")
+        return self.check_goals(goal)[0]
+
+    def position_of_goal(self, goal):
+        g = goal.reshape(-1)
+        return (float(g[0]), float(g[1]), 0.0)
+
+
+@pytest.fixture
+def plane() -> PlaneRobot:
+    """An environment with goals (g_x, g_y) in [-2, 2]^2."""
+    return PlaneRobot()

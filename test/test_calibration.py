@@ -312,6 +312,16 @@ def test_the_sequence_reports_whether_it_has_stopped():
     assert sequence_stopped(counts[:1], 0.01, 0.05) is False
 
 
+def test_the_joint_level_is_the_calibrations_own_or_the_union_bound():
+    # the calibration's own joint level (joint_delta), not the union bound (95 % here)
+    op = operating_point({"sha256": "abc", "calibration": record(delta=0.025, joint_delta=0.04)})
+    assert "each at 97.5 % confidence, both at 96 %" in op.text
+    assert calibration.guarantee_text(0.01, 0.025, 0.04).endswith("both at 96 %")
+    # without one, the union bound 1 - 2 delta, and never below 0 %
+    assert calibration.guarantee_text(0.01, 0.05).endswith("both at 90 %")
+    assert calibration.guarantee_text(0.01, 0.6).endswith("each at 40 % confidence, both at 0 %")
+
+
 def test_the_operating_point_texts_are_exact():
     forced = operating_point({"sha256": "abc"}, override=-0.2)
     assert forced.text == (

@@ -257,6 +257,25 @@ def test_a_seven_dimensional_action_is_commanded_whole(clock):
     assert m.zero().shape == (7,)
 
 
+def test_a_two_dimensional_goal_is_run_whole(plane, clock):
+    """A plugin task's goal (g_x, g_y): the run keeps both, the policy and the margins see both."""
+    inputs = []
+
+    def policy(aug):
+        inputs.append(aug.clone())
+        return torch.tensor([[0.5, -0.25]])
+
+    m = ExecutionMachine(plane, policy, 0.5, clock)
+    run = m.start(torch.tensor([1.0, -0.5]), "g2")
+    assert run.goal.tolist() == [1.0, -0.5]
+    cmd = m.on_state(torch.tensor([0.0, 0.0]), 0, False)
+    assert inputs[0].tolist() == [[0.0, 0.0, 1.0, -0.5]]
+    assert cmd.action.tolist() == [0.5, -0.25] and not run.done
+    # within 0.2 m of (1, -0.5), but 0.5 m from (1, 0): only the goal's own g_y makes it reached
+    m.on_state(torch.tensor([1.0, -0.4]), 1, False)
+    assert run.outcome == Outcome.REACHED
+
+
 # ---------------------------------------------------------------- admission of handed-over goals
 
 NOW = 5_000_000_000  # ns on the graph's clock
@@ -286,6 +305,12 @@ def test_unsigned_late_and_replayed_goals_are_refused(machine):
     machine.start(GOAL, "r")
     assert "was executed before" in admit(machine, rid="r")
     assert admit(machine, rid="r2") is None
+
+
+def test_before_any_reset_a_state_stamped_zero_admits(machine):
+    """A bridge without a clock stamps every state 0: no reset has been seen, nothing refused."""
+    machine.on_state(FREE, 3, False, 0)
+    assert admit(machine, stamp=0) is None
 
 
 def test_a_goal_checked_against_an_old_state_is_refused(machine):

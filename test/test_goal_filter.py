@@ -1052,3 +1052,38 @@ def test_the_filter_judges_by_what_the_monitor_states_not_by_its_name():
     assert v.status == Status.NO_SAFE_GOAL and "V = -0.0500 > -0.1" in v.reason, v.reason
     b = GoalFilter(env, own_threshold_none()).decide(req(1.0, "b"), stated("salt", True))
     assert b.status == Status.APPROVED and "not flagged by the salt baseline" in b.reason, b
+
+
+def disc(centre, radius, age=0.01):
+    """Safe exactly within ``radius`` of ``centre`` (g_x, g_y): V = |g - centre| - radius."""
+    c = torch.tensor(centre)
+
+    def evaluate(goals):
+        return Evaluation(values=(goals - c).norm(dim=1) - radius, state_age=age)
+
+    return evaluate
+
+
+def test_two_dimensional_goals_are_judged_whole(plane):
+    """A plugin task's goals (g_x, g_y): each coordinate reaches the value, the answer and the
+    re-check (the built-in goal spaces have one dimension)."""
+    cfg = FilterConfig(state_timeout=0.5, suggestion_ttl=10.0, search=ContinuousSearchConfig())
+    filt = GoalFilter(plane, cfg, clock=Clock())
+    safe = disc((1.0, 1.0), 0.5)
+    d = filt.decide(Request("a", CONTINUOUS, (1.2, 0.9, 0.0), "", ""), safe)
+    assert d.status == Status.APPROVED and d.proposed_goal.tolist() == pytest.approx([1.2, 0.9])
+    assert d.requested_value == pytest.approx(math.hypot(0.2, 0.1) - 0.5)
+    # (1.0, -1.0) is 2 m from the centre: unsafe, the alternative lies in the disc
+    d = filt.decide(Request("b", CONTINUOUS, (1.0, -1.0, 0.0), "", ""), safe)
+    assert d.status == Status.ALTERNATIVE and d.requested_value == pytest.approx(1.5)
+    x, y, _ = d.proposed.position
+    assert math.hypot(x - 1.0, y - 1.0) <= 0.5 + 1e-6
+    assert d.distance == pytest.approx(math.hypot(x - 1.0, y + 1.0), abs=1e-5)
+    ok, _, run = filt.respond("b", True, safe)
+    assert ok and run.status == Status.APPROVED
+    assert run.proposed_goal.tolist() == pytest.approx([x, y])
+    assert run.proposed_value == pytest.approx(math.hypot(x - 1.0, y - 1.0) - 0.5, abs=1e-6)
+    # the disc moved off the suggestion before the answer: the re-check refuses it
+    d = filt.decide(Request("c", CONTINUOUS, (1.0, -1.0, 0.0), "", ""), safe)
+    ok, reason, _ = filt.respond("c", True, disc((-1.0, 1.0), 0.5))
+    assert not ok and "no longer safe" in reason

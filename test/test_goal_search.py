@@ -21,11 +21,13 @@ from salt_ros.safety.goal_search import (
     REQUESTED,
     ContinuousSearchConfig,
     alternatives_at_thresholds,
+    choose_inset,
     closest,
     continuous_goal_search,
     discrete_goal_search,
     draw_round,
     euclidean,
+    inset_points,
     search_goals,
     truncated_normal,
 )
@@ -745,6 +747,63 @@ def test_an_inset_stays_in_the_goal_space(env):
     assert res.status == ALTERNATIVE and float(res.goal[0]) == pytest.approx(3.0)
 
 
-def test_a_negative_inset_is_refused():
+@pytest.mark.parametrize("inset", [-0.1, math.inf, math.nan])
+def test_a_negative_or_unbounded_inset_is_refused(inset):
     with pytest.raises(ValueError, match="inset"):
-        ContinuousSearchConfig(inset=-0.1)
+        ContinuousSearchConfig(inset=inset)
+
+
+def test_inset_points_go_along_the_ray_in_two_dimensions():
+    """From (0, 0) through (1.2, 0.5), a ray of length 1.3: 0.26 and 0.13 further along it."""
+    env = PlaneGoals()
+    pts = inset_points(env, torch.tensor([0.0, 0.0]), torch.tensor([1.2, 0.5]), 0.26)
+    assert pts.tolist() == [pytest.approx([1.44, 0.6]), pytest.approx([1.32, 0.55])]
+    # clipped to the goal space ([-3, 3] x [-1, 1]): the ray leaves it through g_z = 1
+    pts = inset_points(env, torch.tensor([0.0, 0.0]), torch.tensor([0.0, 0.9]), 0.5)
+    assert pts.tolist() == [pytest.approx([0.0, 1.0]), pytest.approx([0.0, 1.0])]
+    # a goal at the request itself has no ray: both points are the goal
+    pts = inset_points(env, torch.tensor([0.5, 0.5]), torch.tensor([0.5, 0.5]), 0.26)
+    assert pts.tolist() == [[0.5, 0.5], [0.5, 0.5]]
+
+
+def test_choose_inset_takes_the_first_point_at_or_below_the_threshold():
+    found = (torch.tensor([1.0, 0.0]), 1.0, -0.05)
+    req = torch.tensor([0.0, 0.0])
+    pts = torch.tensor([[1.2, 0.0], [1.1, 0.0]])
+    # exactly at the threshold counts
+    p, d, v = choose_inset(found, pts, torch.tensor([0.0, -0.1]), 0.0, req, euclidean)
+    assert p.tolist() == pytest.approx([1.2, 0.0]) and d == pytest.approx(1.2) and v == 0.0
+    p, d, v = choose_inset(found, pts, torch.tensor([0.1, -0.1]), 0.0, req, euclidean)
+    assert p.tolist() == pytest.approx([1.1, 0.0]) and d == pytest.approx(1.1)
+    assert v == pytest.approx(-0.1)
+    assert choose_inset(found, pts, torch.tensor([0.1, 0.2]), 0.0, req, euclidean) is found
+    # values that do not match the points are an error, not a shorter list
+    with pytest.raises(ValueError):
+        choose_inset(found, pts, torch.tensor([0.1, 0.2, 0.3]), 0.0, req, euclidean)
+    # the distance is asked as every distance is: candidates [M, goal_dim]
+    shapes = []
+
+    def recording(cand, requested):
+        shapes.append(tuple(cand.shape))
+        return euclidean(cand, requested)
+
+    choose_inset(found, pts, torch.tensor([0.1, -0.1]), 0.0, req, recording)
+    assert shapes == [(1, 2)]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_an_inset_at_many_thresholds_is_the_search_at_each(env, seed):
+    """The thresholds' form with an inset: each threshold's answer is the search's own."""
+    cfg = ContinuousSearchConfig(samples=200, sigma2=0.1, max_rounds=6, inset=0.2)
+    req = torch.tensor([0.0])
+    grid = [0.0, -0.2, -0.25, 0.1]
+    found = alternatives_at_thresholds(
+        env, ring(1.0, 0.3, []), req, grid, cfg, torch.Generator().manual_seed(seed)
+    )
+    for t, alt in zip(grid, found, strict=True):
+        res = search_goals(
+            env, ring(1.0, 0.3, []), req, cfg, torch.Generator().manual_seed(seed), suggest=t
+        )
+        assert res.status == ALTERNATIVE
+        assert torch.equal(alt[0], res.goal) and alt[1] == pytest.approx(res.distance)
+        assert alt[2] == pytest.approx(res.value) and alt[2] <= t
