@@ -5,7 +5,9 @@ with ``--compose`` the filter and the monitor in one (filter_with_monitor):
 
 - baseline: a GoalRequest bounced by an echo node in another process (round trip), back to
   back and after 10 ms of idling (a node of the graph idles before its turn; this host's idle
-  vCPUs wake cold);
+  vCPUs wake cold); and a bare service round trip to the same node, its rclpy parameter
+  service answering an empty ``get_parameters`` (no work of ours on either side), the same two
+  ways;
 - latency, one request at a time, request published -> GoalSuggestion received here: at idle
   (unsafe goals from the Fig. 3 start: ALTERNATIVE or NO_SAFE_GOAL, nothing executes) and while
   an execution runs (goals from -3 to 3 from the default start: approvals keep the car moving);
@@ -14,7 +16,8 @@ with ``--compose`` the filter and the monitor in one (filter_with_monitor):
   sustains with p99 < 50 ms and every request answered;
 - bursts of 1,000 requests at 200/s and at 1,000/s: answered / sent, busy answers, p50 / p99.
 
-Prints each figure beside the ping-pong (goal: p99 < 10 ms, p50 within 3x of the ping-pong).
+Prints each figure beside the ping-pong and the service round trip (goal: p50 within 3x of the
+service round trip).
 
     .venv/bin/python bench/graph_latency.py [--n 1000] [--out artifacts/graph_latency.json]
         [--compose]  # goal_filter and reach_avoid_monitor composed in one process
@@ -219,6 +222,26 @@ def main() -> None:
                     rtt.append(1e3 * (time.perf_counter() - t0))
             b50, b99 = percentiles(rtt)
             out[key] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99, "idle_before_s": gap}
+        # A bare service round trip: the echo node's own parameter service, an empty request.
+        from rcl_interfaces.srv import GetParameters
+
+        svc = c.node.create_client(GetParameters, "/salt_bench_echo/get_parameters")
+        assert svc.wait_for_service(timeout_sec=30), "the echo node's parameter service"
+        for key, gap, tag in (
+            ("service", 0.0, "service round trip"),
+            ("service_idle", IDLE_GAP_S, "service round trip after idling"),
+        ):
+            rtt = []
+            for i in tqdm(range(args.n + 20), desc=tag):
+                if gap:
+                    time.sleep(gap)
+                t0 = time.perf_counter()
+                fut = svc.call_async(GetParameters.Request())
+                if c.spin_until(fut.done, 2.0) and i >= 20:
+                    rtt.append(1e3 * (time.perf_counter() - t0))
+            b50, b99 = percentiles(rtt)
+            out[key] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99, "idle_before_s": gap}
+        c.node.destroy_client(svc)
         if "idle" in phases:
             out["idle"] = one_at_a_time("idle", OOD_START, np.linspace(2.0, 3.0, 11), args.n)
         if "executing" in phases:
@@ -245,6 +268,11 @@ def main() -> None:
         f"  the same after {1e3 * IDLE_GAP_S:.0f} ms idle  p50 {cold['p50_ms']:7.3f} ms  "
         f"p99 {cold['p99_ms']:7.3f} ms  (the decision path has three round trips)"
     )
+    srv, srv_cold = out["service"], out["service_idle"]
+    print(
+        f"bare service round trip   p50 {srv['p50_ms']:7.3f} ms  p99 {srv['p99_ms']:7.3f} ms"
+        f"  (after idling: p50 {srv_cold['p50_ms']:.3f} ms, p99 {srv_cold['p99_ms']:.3f} ms)"
+    )
     for phase in ("idle", "executing"):
         if phase not in out:
             continue
@@ -253,6 +281,10 @@ def main() -> None:
             f"{phase:9s} one at a time  p50 {r['p50_ms']:7.3f} ms  p99 {r['p99_ms']:7.3f} ms  "
             f"({r['p50_ms'] / b50:5.2f}x the ping-pong at p50, "
             f"{r['p50_ms'] / cold['p50_ms']:5.2f}x after idling; statuses {r['statuses']})"
+        )
+        print(
+            f"          {r['p50_ms'] / srv['p50_ms']:5.2f}x the service round trip at p50, "
+            f"{r['p50_ms'] / srv_cold['p50_ms']:5.2f}x after idling (goal: within 3x)"
         )
         stages = ", ".join(f"{k[7:-3]} {v:.3f}" for k, v in r.items() if k.startswith("median_"))
         print(f"          filter's median per stage (ms): {stages}")

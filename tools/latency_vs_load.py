@@ -37,6 +37,9 @@ def load(paths):
                 "layout": d.get("processes", "separate"),
                 "pp": d["ping_pong"]["p50_ms"],
                 "pp_idle": d["ping_pong_idle"]["p50_ms"],
+                # the bare service round trip (runs from 2026-12-25 on; NaN before)
+                "svc": d.get("service", {}).get("p50_ms", float("nan")),
+                "svc_idle": d.get("service_idle", {}).get("p50_ms", float("nan")),
                 "p50": ex["p50_ms"],
                 "p99": ex["p99_ms"],
                 "n": ex["n"],
@@ -48,13 +51,14 @@ def load(paths):
 def table(rows) -> str:
     """The runs in file order, and per layout how many met each requirement."""
     out = [
-        "| run | layout | ping-pong p50, back to back / after idling | executing p50 / p99 |",
-        "|---|---|---|---|",
+        "| run | layout | ping-pong p50, back to back / after idling "
+        "| service round trip p50, back to back / after idling | executing p50 / p99 |",
+        "|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
             f"| {r['file']} | {r['layout']} | {r['pp']:.2f} / {r['pp_idle']:.2f} ms "
-            f"| {r['p50']:.2f} / {r['p99']:.2f} ms |"
+            f"| {r['svc']:.2f} / {r['svc_idle']:.2f} ms | {r['p50']:.2f} / {r['p99']:.2f} ms |"
         )
     out.append("")
     for layout in LAYOUTS:
@@ -64,11 +68,20 @@ def table(rows) -> str:
         met50 = sum(r["p50"] <= REQUIRED_P50_MS for r in sel)
         met99 = sum(r["p99"] <= REQUIRED_P99_MS for r in sel)
         ratio = np.median([r["p50"] / r["pp_idle"] for r in sel])
-        out.append(
+        line = (
             f"- {layout}: p50 <= {REQUIRED_P50_MS:g} ms in {met50} of {len(sel)} runs, "
             f"p99 <= {REQUIRED_P99_MS:g} ms in {met99} of {len(sel)}; p50 / ping-pong "
             f"after idling, median {ratio:.1f}x"
         )
+        svc = [r for r in sel if np.isfinite(r["svc"])]
+        if svc:
+            back = np.median([r["p50"] / r["svc"] for r in svc])
+            idle = np.median([r["p50"] / r["svc_idle"] for r in svc])
+            line += (
+                f"; p50 / service round trip, median {back:.1f}x back to back and "
+                f"{idle:.1f}x after idling ({len(svc)} runs)"
+            )
+        out.append(line)
     return "\n".join(out)
 
 
