@@ -205,42 +205,39 @@ def main() -> None:
         c.node.create_subscription(GoalRequest, "/bench/pong", got.append, 10)
         ping = c.node.create_publisher(GoalRequest, "/bench/ping", 10)
         c.spin_until(lambda: False, 1.0)
-        # Back to back, and after IDLE_GAP_S of idling: every process on the decision path
-        # idles for milliseconds before its turn, and an idle vCPU wakes cold on this host.
-        for key, gap, tag in (
-            ("ping_pong", 0.0, "ping-pong"),
-            ("ping_pong_idle", IDLE_GAP_S, "ping-pong after idling"),
-        ):
-            rtt = []
-            for i in tqdm(range(args.n + 20), desc=tag):
-                if gap:
-                    time.sleep(gap)
-                k = len(got)
-                t0 = time.perf_counter()
-                ping.publish(GoalRequest(request_id=f"p{i}"))
-                if c.spin_until(lambda k=k: len(got) > k, 2.0) and i >= 20:
-                    rtt.append(1e3 * (time.perf_counter() - t0))
-            b50, b99 = percentiles(rtt)
-            out[key] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99, "idle_before_s": gap}
         # A bare service round trip: the echo node's own parameter service, an empty request.
         from rcl_interfaces.srv import GetParameters
 
         svc = c.node.create_client(GetParameters, "/salt_bench_echo/get_parameters")
         assert svc.wait_for_service(timeout_sec=30), "the echo node's parameter service"
-        for key, gap, tag in (
-            ("service", 0.0, "service round trip"),
-            ("service_idle", IDLE_GAP_S, "service round trip after idling"),
+
+        def ping_once(i):
+            k = len(got)
+            ping.publish(GoalRequest(request_id=f"p{i}"))
+            return lambda: len(got) > k
+
+        def call_once(i):
+            return svc.call_async(GetParameters.Request()).done
+
+        # Back to back, and after IDLE_GAP_S of idling: every process on the decision path
+        # idles for milliseconds before its turn, and an idle vCPU wakes cold on this host.
+        for name, send, what in (
+            ("ping_pong", ping_once, "ping-pong"),
+            ("service", call_once, "service round trip"),
         ):
-            rtt = []
-            for i in tqdm(range(args.n + 20), desc=tag):
-                if gap:
-                    time.sleep(gap)
-                t0 = time.perf_counter()
-                fut = svc.call_async(GetParameters.Request())
-                if c.spin_until(fut.done, 2.0) and i >= 20:
-                    rtt.append(1e3 * (time.perf_counter() - t0))
-            b50, b99 = percentiles(rtt)
-            out[key] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99, "idle_before_s": gap}
+            for key, gap, tag in (
+                (name, 0.0, what),
+                (f"{name}_idle", IDLE_GAP_S, f"{what} after idling"),
+            ):
+                rtt = []
+                for i in tqdm(range(args.n + 20), desc=tag):
+                    if gap:
+                        time.sleep(gap)
+                    t0 = time.perf_counter()
+                    if c.spin_until(send(i), 2.0) and i >= 20:
+                        rtt.append(1e3 * (time.perf_counter() - t0))
+                b50, b99 = percentiles(rtt)
+                out[key] = {"n": len(rtt), "p50_ms": b50, "p99_ms": b99, "idle_before_s": gap}
         c.node.destroy_client(svc)
         if "idle" in phases:
             out["idle"] = one_at_a_time("idle", OOD_START, np.linspace(2.0, 3.0, 11), args.n)

@@ -1,7 +1,8 @@
 """Decision latency against the host's own round trip, from runs of bench/graph_latency.py.
 
 Each result file of ``bench/graph_latency.py --phases executing`` holds the executing phase's
-p50 and p99 and the DDS ping-pong of the same run, back to back and after 10 ms of idling.
+p50 and p99 and the DDS ping-pong of the same run, back to back and after 10 ms of idling (and,
+from 2026-12-25 on, the bare service round trip, the same two ways).
 This plots the decision's p50 and p99 against the ping-pong after idling (the wake a node of
 the graph pays before its turn), one point per run and one colour per layout, with the
 required 5 ms and 20 ms, and prints the runs as a Markdown table.
